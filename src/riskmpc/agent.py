@@ -1,0 +1,124 @@
+"""An agent: predictor + error banks + controller; observation in, command and plan out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskmpc.config import RiskConfig
+from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.mpc import ControlResult, MPCController
+from riskmpc.geometry import box
+from riskmpc.prediction import ErrorBank, NeighbourTrack, NoNoise, Predictor, SharedPlan
+from riskmpc.types import FloatArray, Mode
+
+__all__ = ["Agent", "AgentStep", "NeighbourObservation", "Observation"]
+
+
+@dataclass(frozen=True)
+class NeighbourObservation:
+    """What agent i perceives of neighbour j at one step (possibly noisy)."""
+
+    id: str
+    position: FloatArray  # [m], (3,)
+    velocity: FloatArray  # [m/s], (3,)
+    yaw: float  # [rad]
+    shape_size: FloatArray  # box side lengths [m], (3,)
+    plan: SharedPlan | None = None  # j's last broadcast plan (distributed setting)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Everything agent i receives at control step `step`."""
+
+    step: int
+    state: FloatArray  # own state, (n_x,)
+    neighbours: tuple[NeighbourObservation, ...]
+
+
+@dataclass(frozen=True)
+class AgentStep:
+    """One control period's output of an agent.
+
+    Attributes:
+        result: The controller's result (command, plan, status, timing, solve record).
+        plan: The plan to broadcast, positions at steps k..k+T.
+        forecasts: Per neighbour, the data the constraints were given.
+        errors: Per neighbour, the q-step errors recorded this step, (T, 3), NaN where none.
+    """
+
+    result: ControlResult
+    plan: SharedPlan
+    forecasts: dict[str, NeighbourForecast]
+    errors: dict[str, FloatArray]
+
+
+class Agent:
+    """Runs the observe -> predict -> learn errors -> solve chain of one robot.
+
+    Args:
+        agent_id: Name.
+        controller: The agent's MPC, with slots for `len(neighbour_ids)` neighbours.
+        goal_state: Reference state x_ref [SI], (n_x,).
+        neighbour_ids: The neighbours, in the controller's slot order.
+        predictor: Predicts each neighbour's positions over the horizon.
+        risk: alpha, theta, N_s, d_min (theta is ignored in deterministic mode).
+        prediction_noise: Perturbs the predicted positions (paper Sec. III-C); NoNoise by default.
+    """
+
+    def __init__(
+        self,
+        agent_id: str,
+        controller: MPCController,
+        goal_state: FloatArray,
+        neighbour_ids: list[str],
+        predictor: Predictor,
+        risk: RiskConfig,
+        prediction_noise=None,
+    ) -> None:
+        self.id = agent_id
+        self.controller = controller
+        self.goal_state = np.asarray(goal_state, dtype=float)
+        self.neighbour_ids = list(neighbour_ids)
+        self.predictor = predictor
+        self.risk = risk
+        self.prediction_noise = prediction_noise if prediction_noise is not None else NoNoise()
+        T = controller.config.horizon
+        self._banks = {j: ErrorBank(T, risk.n_samples) for j in self.neighbour_ids}
+
+    @property
+    def horizon(self) -> int:
+        return self.controller.config.horizon
+
+    def _forecast(
+        self, step: int, nbr: NeighbourObservation
+    ) -> tuple[NeighbourForecast, FloatArray]:
+        T, dt = self.horizon, self.controller.config.dt
+        track = NeighbourTrack(step, nbr.position, nbr.velocity, nbr.plan)
+        predicted = np.array(self.predictor.predict(track, T, dt), dtype=float)
+        predicted[1:] = self.prediction_noise.perturb(predicted[1:])
+        bank = self._banks[nbr.id]
+        bank.update(step, nbr.position, predicted)
+        shape = box(nbr.shape_size, yaw=nbr.yaw)
+        samples, weights = bank.as_arrays()
+        forecast = NeighbourForecast(predicted[1:], shape.A, shape.b, samples, weights)
+        return forecast, bank.last_errors
+
+    def step(self, obs: Observation) -> AgentStep:
+        """One control period: predict the neighbours, update the error banks, solve."""
+        by_id = {n.id: n for n in obs.neighbours}
+        forecasts, errors = {}, {}
+        for j in self.neighbour_ids:
+            forecasts[j], errors[j] = self._forecast(obs.step, by_id[j])
+        theta = self.risk.theta if self.risk.mode is Mode.DRCVAR else 0.0
+        result = self.controller.step(
+            obs.state,
+            self.goal_state,
+            [forecasts[j] for j in self.neighbour_ids],
+            theta=theta,
+            alpha=self.risk.alpha,
+            d_min=self.risk.d_min,
+        )
+        positions = result.states[:, self.controller.dynamics.position_index]
+        return AgentStep(result, SharedPlan(obs.step, positions.copy()), forecasts, errors)

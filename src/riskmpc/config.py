@@ -1,0 +1,288 @@
+"""Validated, immutable scenario settings and the YAML loader.
+
+Every field carries its unit and, where there is one, the paper's symbol. A bad value fails at load
+time with a message naming the field's path and the allowed values, never with a stack trace.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from riskmpc.types import LambdaSharing, Mode, Setting
+
+__all__ = [
+    "AgentConfig",
+    "ModelConfig",
+    "MPCConfig",
+    "NoiseConfig",
+    "PredictionConfig",
+    "RiskConfig",
+    "ScenarioConfig",
+    "ScenarioError",
+    "SimConfig",
+    "SolverConfig",
+    "SupportConfig",
+    "apply_overrides",
+    "load_scenario",
+    "scenario_from_dict",
+]
+
+LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "spral")
+Vector3 = tuple[float, float, float]
+
+
+class _Settings(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", use_enum_values=False)
+
+
+class SolverConfig(_Settings):
+    """IPOPT settings. MA27 (the paper's) needs an HSL licence; MUMPS ships with CasADi."""
+
+    linear_solver: Literal["mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "spral"] = Field(
+        "mumps", description="IPOPT linear solver."
+    )
+    max_iter: int = Field(300, ge=1, le=100_000, description="IPOPT iteration limit.")
+    tol: float = Field(1e-8, gt=0, lt=1, description="IPOPT convergence tolerance.")
+    constr_viol_tol: float = Field(1e-7, gt=0, lt=1, description="IPOPT constraint tolerance.")
+    max_wall_time_s: float | None = Field(
+        None, gt=0, description="Cap on one solve's wall time [s]; None = no cap (deterministic)."
+    )
+    feasibility_tol: float = Field(
+        1e-6, gt=0, lt=1, description="Our own check of the returned point: max violation allowed."
+    )
+    print_level: int = Field(0, ge=0, le=12, description="IPOPT print level.")
+    extra: dict[str, float | int | str] = Field(
+        default_factory=dict, description="Further IPOPT options, passed through verbatim."
+    )
+
+
+class MPCConfig(_Settings):
+    """Finite-horizon problem (paper eq. OCP)."""
+
+    horizon: int = Field(20, ge=1, le=200, description="Horizon T [steps].")
+    dt: float = Field(0.1, gt=0, le=1.0, description="Sampling time [s].")
+    position_weight: float = Field(10.0, gt=0, description="Q entries on position error.")
+    velocity_weight: float = Field(1.0, ge=0, description="Q entries on velocity error.")
+    attitude_weight: float = Field(1.0, ge=0, description="Q entries on angles and body rates.")
+    input_weight: float = Field(0.1, gt=0, description="R entries on input deviation from hover.")
+
+
+class SupportConfig(_Settings):
+    """Polyhedral error support Omega = {w : C w <= h} [m]."""
+
+    C: list[Vector3] = Field(min_length=1, description="Rows of C.")
+    h: list[float] = Field(min_length=1, description="Right-hand side h [m].")
+
+    @model_validator(mode="after")
+    def _rows_match(self) -> SupportConfig:
+        if len(self.C) != len(self.h):
+            raise ValueError(f"C has {len(self.C)} rows but h has {len(self.h)}; they must match")
+        return self
+
+    @classmethod
+    def box(cls, half_width: float) -> SupportConfig:
+        """The cube |w_x|, |w_y|, |w_z| <= half_width."""
+        eye = np.eye(3)
+        rows = [tuple(float(v) for v in s * e) for e in eye for s in (1.0, -1.0)]
+        return cls(C=rows, h=[half_width] * 6)
+
+
+class RiskConfig(_Settings):
+    """Collision constraint: DR-CVaR (paper eq. drcvar_final) or the deterministic dual form."""
+
+    mode: Mode = Field(Mode.DRCVAR, description="Which collision constraint to impose.")
+    alpha: float = Field(0.1, gt=0, lt=1, description="CVaR level alpha in (0, 1).")
+    theta: float = Field(1e-3, ge=0, description="Wasserstein radius theta [m].")
+    n_samples: int = Field(10, ge=1, le=1000, description="Error samples per horizon step N_s.")
+    d_min: float = Field(0.3, ge=0, description="Safety margin d_min [m].")
+    lambda_sharing: LambdaSharing = Field(
+        LambdaSharing.SHARED, description="One dual vector for all samples, or one per sample."
+    )
+    support: SupportConfig | None = Field(None, description="Polyhedral error support; None = R^3.")
+
+
+class PredictionConfig(_Settings):
+    """How neighbours' futures are predicted (paper Sec. II-A)."""
+
+    setting: Setting = Field(Setting.DISTRIBUTED, description="Distributed or decentralized.")
+
+
+class NoiseConfig(_Settings):
+    """Gaussian noise on what an agent perceives of the others (paper Sec. III-C)."""
+
+    observation_std: float = Field(0.0, ge=0, description="Std on perceived position/velocity.")
+    prediction_std: float = Field(0.0, ge=0, description="Std on predicted positions [m].")
+
+
+class ModelConfig(_Settings):
+    """Robot dynamics."""
+
+    kind: Literal["quadrotor", "double_integrator"] = Field("quadrotor", description="Model.")
+    max_accel: float = Field(2.0, gt=0, description="Double integrator: |a| bound [m/s^2].")
+    max_speed: float = Field(3.0, gt=0, description="Speed bound per axis [m/s].")
+
+
+class AgentConfig(_Settings):
+    """One robot: where it starts, where it goes, the shape the others see."""
+
+    id: str = Field(pattern=r"^[A-Za-z0-9_\-]{1,32}$", description="Unique agent name.")
+    start: Vector3 = Field(description="Start position [m].")
+    goal: Vector3 = Field(description="Goal position [m].")
+    start_yaw: float = Field(0.0, description="Initial heading psi [rad].")
+    shape_size: Vector3 = Field((2.0, 2.0, 100.0), description="Box side lengths [m].")
+
+    @field_validator("start", "goal")
+    @classmethod
+    def _finite(cls, v: Vector3) -> Vector3:
+        if not all(math.isfinite(c) for c in v):
+            raise ValueError("coordinates must be finite numbers")
+        return v
+
+    @field_validator("shape_size")
+    @classmethod
+    def _positive(cls, v: Vector3) -> Vector3:
+        if not all(c > 0 and math.isfinite(c) for c in v):
+            raise ValueError("side lengths must be finite and > 0 m")
+        return v
+
+
+class SimConfig(_Settings):
+    """Numerical simulator."""
+
+    t_final: float = Field(30.0, gt=0, le=3600, description="Time limit [s].")
+    plant_dt: float = Field(1e-3, gt=0, le=0.1, description="Plant integration step [s].")
+    goal_tolerance: float = Field(0.25, gt=0, description="Goal reached within this [m].")
+    collision: Literal["point", "shapes"] = Field(
+        "point", description="point: a centre enters another's shape; shapes: boxes intersect."
+    )
+
+
+class ScenarioConfig(_Settings):
+    """A whole run: model, agents and every layer's settings."""
+
+    name: str = Field("scenario", description="Scenario name.")
+    description: str = Field("", description="Free text.")
+    seed: int = Field(0, ge=0, description="Seed of every random stream of the run.")
+    model: ModelConfig = Field(default_factory=ModelConfig)
+    agents: list[AgentConfig] = Field(min_length=1, max_length=64)
+    mpc: MPCConfig = Field(default_factory=MPCConfig)
+    solver: SolverConfig = Field(default_factory=SolverConfig)
+    risk: RiskConfig = Field(default_factory=RiskConfig)
+    prediction: PredictionConfig = Field(default_factory=PredictionConfig)
+    noise: NoiseConfig = Field(default_factory=NoiseConfig)
+    sim: SimConfig = Field(default_factory=SimConfig)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ScenarioConfig:
+        ids = [a.id for a in self.agents]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"agents: ids must be unique, got {ids}")
+        ratio = self.mpc.dt / self.sim.plant_dt
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"sim.plant_dt ({self.sim.plant_dt}) must divide mpc.dt ({self.mpc.dt}) exactly"
+            )
+        for a in self.agents:
+            for b in self.agents:
+                half = np.asarray(b.shape_size) / 2
+                offset = np.abs(np.asarray(a.start) - np.asarray(b.start))
+                if a is not b and np.all(offset < half):
+                    raise ValueError(
+                        f"agents: start of '{a.id}' {a.start} lies inside the shape of '{b.id}'"
+                    )
+        return self
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override that cannot be used; `messages` lists each problem."""
+
+    def __init__(self, source: str, messages: list[str]) -> None:
+        self.messages = messages
+        super().__init__(f"{source}:\n" + "\n".join(f"  - {m}" for m in messages))
+
+
+def _format_error(err: dict[str, Any]) -> str:
+    path = ".".join(str(p) for p in err["loc"]) or "(top level)"
+    if err["type"] == "extra_forbidden":
+        parent = _model_at(err["loc"][:-1])
+        allowed = ", ".join(parent.model_fields) if parent else "see the documentation"
+        return f"{path}: unknown setting (allowed here: {allowed})"
+    value = err.get("input")
+    shown = "" if isinstance(value, dict | list) else f" (got {value!r})"
+    return f"{path}: {err['msg'].removeprefix('Value error, ')}{shown}"
+
+
+def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    model: Any = ScenarioConfig
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        ann = field.annotation
+        candidates = [ann, *getattr(ann, "__args__", ())]
+        model = next(
+            (c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None
+        )
+        if model is None:
+            return None
+    return model
+
+
+def _validate(data: Any, source: str) -> ScenarioConfig:
+    if not isinstance(data, dict):
+        raise ScenarioError(
+            source, [f"expected a mapping at the top level, got {type(data).__name__}"]
+        )
+    try:
+        return ScenarioConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(source, [_format_error(e) for e in exc.errors()]) from None
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Return a copy of raw scenario data with dotted-path overrides set ("risk.alpha": 0.05)."""
+    out = yaml.safe_load(yaml.safe_dump(data))
+    for dotted, value in overrides.items():
+        node = out
+        *parents, leaf = dotted.split(".")
+        for key in parents:
+            node = node.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise ScenarioError("override", [f"{dotted}: '{key}' is not a section"])
+        node[leaf] = value
+    return out
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> ScenarioConfig:
+    """Load and validate a YAML scenario file, applying dotted-path overrides first.
+
+    Raises:
+        ScenarioError: the file is missing or malformed, or a value is out of range.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(str(path), [f"cannot read the file: {exc.strerror}"]) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(str(path), [f"not valid YAML: {exc}"]) from None
+    if overrides:
+        data = apply_overrides(data if isinstance(data, dict) else {}, overrides)
+    return _validate(data, str(path))
+
+
+def scenario_from_dict(
+    data: dict[str, Any], overrides: dict[str, Any] | None = None
+) -> ScenarioConfig:
+    """Validate raw scenario data (as read from YAML) with optional overrides."""
+    return _validate(apply_overrides(data, overrides or {}), "scenario")

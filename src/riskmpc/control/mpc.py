@@ -1,0 +1,326 @@
+"""One agent's MPC (paper eq. OCP): built once, re-parameterised and warm-started every period."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from riskmpc.config import MPCConfig, SolverConfig
+from riskmpc.constraints.base import CollisionConstraint, NeighbourForecast, NeighbourSymbols
+from riskmpc.dynamics import Dynamics, rk4_step
+from riskmpc.nlp import ProblemBuilder
+from riskmpc.types import FloatArray, SolveStatus
+
+__all__ = ["ControlResult", "MPCController", "SolveRecord"]
+
+
+@dataclass(frozen=True)
+class SolveRecord:
+    """What one solve was given and returned, enough to re-run it bit for bit."""
+
+    params: FloatArray  # the NLP parameter vector p
+    initial_guess: FloatArray  # the warm start x0 handed to IPOPT
+    solution: FloatArray  # the returned primal vector (NaN-free only when status is OK)
+
+
+@dataclass(frozen=True)
+class ControlResult:
+    """The outcome of one control period.
+
+    Attributes:
+        command: Input to apply now, (n_u,).
+        states: The plan x_i(k+l|k), l = 0..T, (T+1, n_x); after a fallback, the plan in force.
+        inputs: Planned inputs u_i(k+l|k), l = 0..T-1, (T, n_u).
+        status: OK, or which fallback produced the command.
+        solver_status: IPOPT's return status text.
+        solve_time_s: Wall time of the solve [s].
+        iterations: IPOPT iterations.
+        max_violation: Largest constraint or bound violation of the returned point.
+        record: Inputs and outputs of the solve, for the audit record and replay.
+    """
+
+    command: FloatArray
+    states: FloatArray
+    inputs: FloatArray
+    status: SolveStatus
+    solver_status: str
+    solve_time_s: float
+    iterations: int
+    max_violation: float
+    record: SolveRecord
+
+
+def _ipopt_options(cfg: SolverConfig) -> dict[str, object]:
+    opts: dict[str, object] = {
+        "print_time": False,
+        "error_on_fail": False,
+        "ipopt.print_level": cfg.print_level,
+        "ipopt.sb": "yes",
+        "ipopt.linear_solver": cfg.linear_solver,
+        "ipopt.max_iter": cfg.max_iter,
+        "ipopt.tol": cfg.tol,
+        "ipopt.constr_viol_tol": cfg.constr_viol_tol,
+    }
+    if cfg.max_wall_time_s is not None:
+        opts["ipopt.max_wall_time"] = cfg.max_wall_time_s
+    opts.update({k if "." in k else f"ipopt.{k}": v for k, v in cfg.extra.items()})
+    return opts
+
+
+class MPCController:
+    """Nonlinear MPC of one agent with collision constraints against a fixed number of neighbours.
+
+    Args:
+        dynamics: The robot model (continuous time; discretised here with RK4).
+        mpc: Horizon T, sampling time and weights.
+        solver: IPOPT settings.
+        constraint: The collision constraint imposed for every (neighbour, step).
+        n_neighbours: Neighbours the NLP has slots for.
+        n_samples: Error-sample slots N_s per step.
+        shape_faces: Rows m of every neighbour's A (6 for boxes).
+    """
+
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        mpc: MPCConfig,
+        solver: SolverConfig,
+        constraint: CollisionConstraint,
+        n_neighbours: int,
+        n_samples: int = 1,
+        shape_faces: int = 6,
+    ) -> None:
+        self.dynamics = dynamics
+        self.config = mpc
+        self.solver_config = solver
+        self.constraint = constraint
+        self.n_neighbours = n_neighbours
+        self.n_samples = n_samples
+        self.shape_faces = shape_faces
+        self._builder = self._build()
+        nlp = self._builder.nlp()
+        self._solver = ca.nlpsol("mpc", "ipopt", nlp, _ipopt_options(solver))
+        self._g_fun = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
+        self._lbx, self._ubx, self._lbg, self._ubg = self._builder.bounds()
+        self._last_ok: ControlResult | None = None
+        self._age = 0  # control periods since the last accepted plan
+        self._warm: FloatArray | None = None
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> ProblemBuilder:
+        dyn, cfg, T = self.dynamics, self.config, self.config.horizon
+        nb = ProblemBuilder()
+        x0 = nb.parameter("x0", (dyn.n_x,))
+        x_ref = nb.parameter("x_ref", (dyn.n_x,))
+        alpha = nb.parameter("alpha", (1,))
+        d_min = nb.parameter("d_min", (1,))
+        step = rk4_step(dyn, cfg.dt)
+        q, r = self._weights()
+        hover = dyn.hover_input()
+        xs = [x0]
+        for l in range(T):
+            u = nb.variable(f"u.{l}", (dyn.n_u,), dyn.u_lb, dyn.u_ub, step=l)
+            x = nb.variable(f"x.{l + 1}", (dyn.n_x,), dyn.x_lb, dyn.x_ub, step=l + 1)
+            nb.constrain(f"dyn.{l + 1}", x - step(xs[-1], u), 0.0, 0.0)
+            err, du = x_ref - x, u - hover
+            nb.add_cost(ca.dot(err, q * err) + ca.dot(du, r * du))
+            xs.append(x)
+        for l in range(T - 1):
+            nb.link_steps(f"u.{l}", f"u.{l + 1}")
+            nb.link_steps(f"x.{l + 1}", f"x.{l + 2}")
+        pos = dyn.position_index
+        for j in range(self.n_neighbours):
+            A = nb.parameter(f"n{j}.A", (self.shape_faces, 3))
+            b = nb.parameter(f"n{j}.b", (self.shape_faces,))
+            for l in range(1, T + 1):
+                data = NeighbourSymbols(
+                    center=nb.parameter(f"n{j}.l{l}.center", (3,)),
+                    A=A,
+                    b=b,
+                    samples=nb.parameter(f"n{j}.l{l}.samples", (self.n_samples, 3)),
+                    weights=nb.parameter(f"n{j}.l{l}.weights", (self.n_samples,)),
+                    theta=nb.parameter(f"n{j}.l{l}.theta", (1,)),
+                    alpha=alpha,
+                    d_min=d_min,
+                )
+                names = self.constraint.add(nb, f"n{j}.l{l}", xs[l][pos], data)
+                if l > 1:
+                    for name in names:
+                        earlier = name.replace(f"n{j}.l{l}.", f"n{j}.l{l - 1}.", 1)
+                        nb.link_steps(earlier, name)
+        return nb
+
+    def _weights(self) -> tuple[FloatArray, FloatArray]:
+        """Diagonals of Q and R; R is scaled by each input's range so units do not matter."""
+        dyn, cfg = self.dynamics, self.config
+        q = np.full(dyn.n_x, cfg.attitude_weight)
+        q[dyn.position_index] = cfg.position_weight
+        q[dyn.velocity_index] = cfg.velocity_weight
+        span = np.where(np.isfinite(dyn.u_ub - dyn.u_lb), dyn.u_ub - dyn.u_lb, 1.0)
+        return q, cfg.input_weight / span**2
+
+    # ------------------------------------------------------------------ solve
+    @property
+    def parameter_layout(self):
+        return self._builder.p_layout
+
+    @property
+    def variable_layout(self):
+        return self._builder.x_layout
+
+    def reset(self) -> None:
+        """Forget the previous plan and warm start."""
+        self._last_ok, self._age, self._warm = None, 0, None
+
+    def parameters(
+        self,
+        x0: FloatArray,
+        goal_state: FloatArray,
+        neighbours: list[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
+    ) -> FloatArray:
+        """The NLP parameter vector for one solve."""
+        if len(neighbours) != self.n_neighbours:
+            raise ValueError(f"expected {self.n_neighbours} neighbours, got {len(neighbours)}")
+        lay = self._builder.p_layout
+        p = np.zeros(lay.size)
+        lay.set(p, "x0", x0)
+        lay.set(p, "x_ref", goal_state)
+        lay.set(p, "alpha", alpha)
+        lay.set(p, "d_min", d_min)
+        for j, nbr in enumerate(neighbours):
+            lay.set(p, f"n{j}.A", nbr.A)
+            lay.set(p, f"n{j}.b", nbr.b)
+            for l in range(1, self.config.horizon + 1):
+                data = nbr.at(l, theta, alpha, d_min)
+                lay.set(p, f"n{j}.l{l}.center", data.center)
+                lay.set(p, f"n{j}.l{l}.samples", data.samples)
+                lay.set(p, f"n{j}.l{l}.weights", data.weights)
+                lay.set(p, f"n{j}.l{l}.theta", data.theta)
+        return p
+
+    def _cold_start(self, x0: FloatArray, neighbours: list[NeighbourForecast], theta, alpha, d_min):
+        lay, dyn = self._builder.x_layout, self.dynamics
+        v = np.zeros(lay.size)
+        for l in range(self.config.horizon):
+            lay.set(v, f"u.{l}", dyn.hover_input())
+            lay.set(v, f"x.{l + 1}", x0)
+        z_i = np.asarray(x0)[dyn.position_index]
+        for j, nbr in enumerate(neighbours):
+            for l in range(1, self.config.horizon + 1):
+                guess = self.constraint.initial_guess(
+                    f"n{j}.l{l}", z_i, nbr.at(l, theta, alpha, d_min)
+                )
+                for name, value in guess.items():
+                    lay.set(v, name, value)
+        return v
+
+    def step(
+        self,
+        x0: FloatArray,
+        goal_state: FloatArray,
+        neighbours: list[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
+    ) -> ControlResult:
+        """Solve once from state x0 and return the command, the plan and the status."""
+        p = self.parameters(x0, goal_state, neighbours, theta, alpha, d_min)
+        guess = (
+            self._warm
+            if self._warm is not None
+            else self._cold_start(x0, neighbours, theta, alpha, d_min)
+        )
+        result = self.solve(p, guess)
+        self._warm = self._builder.x_layout.shifted(
+            result.record.solution if result.status is SolveStatus.OK else guess,
+            self._builder.step_successor,
+        )
+        return result
+
+    def solve(self, params: FloatArray, guess: FloatArray) -> ControlResult:
+        """One IPOPT solve from an explicit parameter vector and initial guess (used by replay)."""
+        t0 = time.perf_counter()
+        sol = self._solver(
+            x0=guess, p=params, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg
+        )
+        elapsed = time.perf_counter() - t0
+        stats = self._solver.stats()
+        x = np.asarray(sol["x"]).ravel()
+        g = np.asarray(self._g_fun(x, params)).ravel()
+        violation = float(
+            max(
+                np.max(np.maximum(self._lbx - x, x - self._ubx), initial=0.0),
+                np.max(np.maximum(self._lbg - g, g - self._ubg), initial=0.0),
+            )
+        )
+        finite = bool(np.all(np.isfinite(x)))
+        ok = (
+            bool(stats.get("success", False))
+            and finite
+            and violation <= self.solver_config.feasibility_tol
+        )
+        record = SolveRecord(params, np.array(guess, copy=True), x)
+        status_text = str(stats.get("return_status", "unknown"))
+        iterations = int(stats.get("iter_count", -1))
+        if ok:
+            states, inputs = self._unpack(x, params)
+            result = ControlResult(
+                inputs[0].copy(),
+                states,
+                inputs,
+                SolveStatus.OK,
+                status_text,
+                elapsed,
+                iterations,
+                violation,
+                record,
+            )
+            self._last_ok, self._age = result, 0
+            return result
+        return self._fallback(params, record, status_text, elapsed, iterations, violation)
+
+    def _unpack(self, x: FloatArray, params: FloatArray) -> tuple[FloatArray, FloatArray]:
+        lay, T = self._builder.x_layout, self.config.horizon
+        x0 = self._builder.p_layout.get(params, "x0")
+        states = np.vstack([x0] + [lay.get(x, f"x.{l}") for l in range(1, T + 1)])
+        inputs = np.vstack([lay.get(x, f"u.{l}") for l in range(T)])
+        return states, inputs
+
+    def _fallback(
+        self, params, record, status_text, elapsed, iterations, violation
+    ) -> ControlResult:
+        """Shifted previous plan while it lasts, then the model's braking input."""
+        self._age += 1
+        T = self.config.horizon
+        x0 = self._builder.p_layout.get(params, "x0")
+        last = self._last_ok
+        if last is not None and self._age < T:
+            inputs = np.vstack(
+                [last.inputs[self._age :], np.repeat(last.inputs[-1:], self._age, 0)]
+            )
+            states = np.vstack(
+                [x0, last.states[self._age + 1 :], np.repeat(last.states[-1:], self._age, 0)]
+            )
+            status = SolveStatus.FALLBACK_SHIFTED
+        else:
+            brake = self.dynamics.brake_input(x0)
+            inputs = np.repeat(brake[None, :], T, 0)
+            states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
+            status = SolveStatus.FALLBACK_BRAKE
+        return ControlResult(
+            inputs[0].copy(),
+            states,
+            inputs,
+            status,
+            status_text,
+            elapsed,
+            iterations,
+            violation,
+            record,
+        )

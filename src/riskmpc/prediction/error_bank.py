@@ -1,0 +1,157 @@
+"""Online record of a neighbour's q-step prediction errors w^(q) (paper Sec. II-A).
+
+At step k agent i observes z_j(k|k) and compares it with what it predicted for step k at the
+previous T steps: w^(q) = z_j(k|k) - z_j(k|k-q), q = 1..T. The most recent N_s samples per q
+form the empirical distribution behind the DR-CVaR constraint for horizon step l = q.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections import deque
+
+import numpy as np
+
+from riskmpc.types import FloatArray
+
+__all__ = ["ErrorBank"]
+
+
+def _positive_int(value: object, name: str, meaning: str) -> int:
+    if isinstance(value, bool):
+        raise ValueError(f"{name} ({meaning}) must be an integer >= 1, got {value!r}")
+    try:
+        number = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name} ({meaning}) must be an integer >= 1, got {value!r}") from None
+    if number < 1:
+        raise ValueError(f"{name} ({meaning}) must be an integer >= 1, got {number}")
+    return number
+
+
+class ErrorBank:
+    """The most recent N_s prediction errors for each q = 1..T, for ONE neighbour.
+
+    Args:
+        horizon: Number of horizon steps T >= 1 (errors are kept for q = 1..T).
+        n_samples: Samples kept per q, N_s >= 1; older ones are evicted first.
+    """
+
+    def __init__(self, horizon: int, n_samples: int) -> None:
+        self._horizon = _positive_int(horizon, "horizon", "horizon steps T")
+        self._n_samples = _positive_int(n_samples, "n_samples", "samples per step N_s")
+        self._buffers: list[deque[FloatArray]] = [
+            deque(maxlen=self._n_samples) for _ in range(self._horizon)
+        ]
+        # Predictions made at the last T steps, keyed by the step they were made at.
+        self._predictions: dict[int, FloatArray] = {}
+        self._last_step: int | None = None
+        self._last_errors = np.full((self._horizon, 3), np.nan)
+
+    @property
+    def horizon(self) -> int:
+        """Number of horizon steps T."""
+        return self._horizon
+
+    @property
+    def n_samples(self) -> int:
+        """Maximum number of samples N_s kept per q."""
+        return self._n_samples
+
+    def update(self, step: int, observed_position: FloatArray, prediction: FloatArray) -> None:
+        """Record the errors observed at `step`, then store the prediction made at `step`.
+
+        For every q = 1..T whose prediction from step k-q is stored, appends
+        observed_position - prediction_{k-q}[q] to the q-th buffer. A skipped step just
+        yields fewer errors later.
+
+        Args:
+            step: Current control step k; must exceed the previous update's step.
+            observed_position: Observed position z_j(k|k), shape (3,), metres.
+            prediction: Prediction made now, rows z_j(k+l|k) for l = 0..T, shape (T+1, 3).
+
+        Raises:
+            ValueError: On a non-increasing step or wrongly shaped / non-finite arrays.
+        """
+        if isinstance(step, bool):
+            raise ValueError(f"step must be an integer control step, got {step!r}")
+        try:
+            k = operator.index(step)
+        except TypeError:
+            raise ValueError(f"step must be an integer control step, got {step!r}") from None
+        if self._last_step is not None and k <= self._last_step:
+            raise ValueError(
+                f"step must increase strictly between updates: got {k} after {self._last_step}"
+            )
+        observed = np.array(observed_position, dtype=np.float64)
+        if observed.shape != (3,) or not np.all(np.isfinite(observed)):
+            raise ValueError(
+                f"observed_position must be a finite array of shape (3,), got shape "
+                f"{observed.shape}"
+            )
+        predicted = np.array(prediction, dtype=np.float64)
+        if predicted.shape != (self._horizon + 1, 3) or not np.all(np.isfinite(predicted)):
+            raise ValueError(
+                f"prediction must be a finite array of shape ({self._horizon + 1}, 3) "
+                f"(rows l = 0..T), got shape {predicted.shape}"
+            )
+
+        self._last_errors = np.full((self._horizon, 3), np.nan)
+        for q in range(1, self._horizon + 1):
+            past = self._predictions.get(k - q)
+            if past is not None:
+                error = observed - past[q]
+                self._buffers[q - 1].append(error)
+                self._last_errors[q - 1] = error
+
+        self._predictions[k] = predicted
+        # A prediction made at k-T or earlier would only serve q > T at the next step.
+        for old in [s for s in self._predictions if s <= k - self._horizon]:
+            del self._predictions[old]
+        self._last_step = k
+
+    def samples(self, q: int) -> FloatArray:
+        """The stored q-step errors w^(q), oldest first.
+
+        Args:
+            q: Prediction distance in steps, 1 <= q <= T.
+
+        Returns:
+            Array of shape (n, 3), metres, with n <= N_s (n = 0 before any exist).
+        """
+        if (
+            isinstance(q, bool)
+            or not isinstance(q, int | np.integer)
+            or not 1 <= q <= self._horizon
+        ):
+            raise ValueError(f"q must be an integer in 1..{self._horizon}, got {q!r}")
+        buffer = self._buffers[q - 1]
+        if not buffer:
+            return np.zeros((0, 3))
+        return np.array(buffer, dtype=np.float64)
+
+    def as_arrays(self) -> tuple[FloatArray, FloatArray]:
+        """All samples as fixed-size arrays, ready to be passed as NLP parameters.
+
+        Row q-1 holds the samples of w^(q), zero-padded after the n available ones, with
+        weight 1/n on each available slot and 0 on padding. Warm-up rule (ours): with
+        fewer than N_s samples the empirical distribution uses the ones there are; a row of
+        zero weights (none yet) tells the controller to impose the deterministic constraint.
+
+        Returns:
+            samples of shape (T, N_s, 3), metres, and weights of shape (T, N_s); each
+            weight row sums to 1, or to 0 when no sample exists for that q.
+        """
+        samples = np.zeros((self._horizon, self._n_samples, 3))
+        weights = np.zeros((self._horizon, self._n_samples))
+        for row, buffer in enumerate(self._buffers):
+            n = len(buffer)
+            if n:
+                samples[row, :n] = np.array(buffer)
+                weights[row, :n] = 1.0 / n
+        return samples, weights
+
+    @property
+    def last_errors(self) -> FloatArray:
+        """Errors recorded in the most recent update, shape (T, 3), NaN where none (copy)."""
+        return self._last_errors.copy()

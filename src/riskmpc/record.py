@@ -1,0 +1,196 @@
+"""Run directories on disk: summary.json, the per-step table and the audit record.
+
+The audit record (one NPZ per agent, `audit_<id>.npz`, no pickle) is public interface; its
+arrays are documented in README.md. Human-readable arrays (predictions, shapes, samples) are
+decoded from the NLP parameter vector each solve was given, so they are exactly what the
+solver saw.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from riskmpc.config import ScenarioConfig
+from riskmpc.control.mpc import MPCController
+from riskmpc.sim.loop import Rollout
+from riskmpc.types import FloatArray
+
+__all__ = ["AUDIT_VERSION", "audit_arrays", "load_audit", "load_summary", "save_run", "versions"]
+
+AUDIT_VERSION = 1
+_PACKAGES = ("riskmpc", "casadi", "numpy", "scipy", "pydantic", "clarabel", "matplotlib", "pandas")
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and the libraries a result depends on, plus the machine."""
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    out["cpu"] = _cpu_name()
+    return out
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write through a temporary file in the same folder, fsync, then rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.close(handle)
+    try:
+        write(Path(tmp))
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def audit_arrays(agent_id: str, rollout: Rollout, controller: MPCController) -> dict[str, Any]:
+    """The audit arrays of one agent (see README, "Audit record")."""
+    steps = rollout.steps[agent_id]
+    play = controller.parameter_layout
+    params = np.array([s.result.record.params for s in steps])
+    T, pos = controller.config.horizon, controller.dynamics.position_index
+    neighbours = list(steps[0].forecasts) if steps else []
+
+    def per_neighbour(field: str) -> FloatArray:
+        return np.array(
+            [[play.get(p, f"n{j}.{field}") for j in range(len(neighbours))] for p in params]
+        )
+
+    def per_step(field: str) -> FloatArray:
+        return np.array(
+            [
+                [
+                    [play.get(p, f"n{j}.l{l}.{field}") for l in range(1, T + 1)]
+                    for j in range(len(neighbours))
+                ]
+                for p in params
+            ]
+        )
+
+    return {
+        "audit_version": np.array(AUDIT_VERSION),
+        "agent_id": np.array(agent_id),
+        "neighbour_ids": np.array(neighbours, dtype=str),
+        "constraint": np.array(controller.constraint.name),
+        "time": np.array(rollout.times[: len(steps)]),
+        "state": np.array([play.get(p, "x0") for p in params]),
+        "goal_state": np.array([play.get(p, "x_ref") for p in params]),
+        "alpha": np.array([play.get(p, "alpha")[0] for p in params]),
+        "d_min": np.array([play.get(p, "d_min")[0] for p in params]),
+        "planned_states": np.array([s.result.states for s in steps]),
+        "planned_positions": np.array([s.result.states[:, pos] for s in steps]),
+        "command": np.array([s.result.command for s in steps]),
+        "predicted_positions": per_step("center"),
+        "A": per_neighbour("A"),
+        "b": per_neighbour("b"),
+        "samples": per_step("samples"),
+        "weights": per_step("weights"),
+        "theta": per_step("theta")[..., 0],
+        "errors": np.array([[s.errors[j] for j in neighbours] for s in steps]),
+        "status": np.array([s.result.status.value for s in steps], dtype=str),
+        "solver_status": np.array([s.result.solver_status for s in steps], dtype=str),
+        "solve_time_s": np.array([s.result.solve_time_s for s in steps]),
+        "iterations": np.array([s.result.iterations for s in steps]),
+        "max_violation": np.array([s.result.max_violation for s in steps]),
+        "params": params,
+        "initial_guess": np.array([s.result.record.initial_guess for s in steps]),
+        "solution": np.array([s.result.record.solution for s in steps]),
+    }
+
+
+def _step_table(rollout: Rollout, controllers: dict[str, MPCController]) -> pd.DataFrame:
+    """One row per agent and control instant; the last row of an agent is the final state."""
+    rows = []
+    for agent_id, steps in rollout.steps.items():
+        dyn = controllers[agent_id].dynamics
+        for k, x in enumerate(rollout.states[agent_id]):
+            s = steps[k] if k < len(steps) else None
+            row = {
+                "agent": agent_id,
+                "step": k,
+                "time_s": rollout.times[k],
+                "px": x[0],
+                "py": x[1],
+                "pz": x[2],
+                "yaw": dyn.yaw(x),
+                "status": s.result.status.value if s else "final",
+                "solver_status": s.result.solver_status if s else "",
+                "solve_time_s": s.result.solve_time_s if s else np.nan,
+                "iterations": s.result.iterations if s else -1,
+                "max_violation": s.result.max_violation if s else np.nan,
+            }
+            row.update({name: v for name, v in zip(dyn.state_names, x, strict=True)})
+            command = s.result.command if s else np.full(dyn.n_u, np.nan)
+            row.update({name: v for name, v in zip(dyn.input_names, command, strict=True)})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def save_run(
+    out_dir: str | os.PathLike[str],
+    scenario: ScenarioConfig,
+    rollout: Rollout,
+    controllers: dict[str, MPCController],
+    summary: dict[str, Any],
+) -> dict[str, Path]:
+    """Write summary.json, steps.parquet and one audit NPZ per agent; returns the paths."""
+    out = Path(out_dir)
+    paths = {"summary": out / "summary.json", "steps": out / "steps.parquet"}
+    full = {**summary, "scenario": scenario.model_dump(mode="json"), "versions": versions()}
+    _atomic_write(paths["summary"], lambda p: p.write_text(json.dumps(full, indent=2)))
+    table = _step_table(rollout, controllers)
+    _atomic_write(paths["steps"], lambda p: table.to_parquet(p, index=False))
+    for agent_id, controller in controllers.items():
+        arrays = audit_arrays(agent_id, rollout, controller)
+        path = out / f"audit_{agent_id}.npz"
+        _atomic_write(path, lambda p, a=arrays: _savez(p, a))
+        paths[f"audit_{agent_id}"] = path
+    return paths
+
+
+def _savez(path: Path, arrays: dict[str, Any]) -> None:
+    with open(path, "wb") as f:
+        np.savez_compressed(f, **arrays)
+
+
+def load_summary(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    """The summary.json of a run directory."""
+    path = Path(run_dir) / "summary.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run_dir} is not a run directory (no summary.json)")
+    return json.loads(path.read_text())
+
+
+def load_audit(run_dir: str | os.PathLike[str], agent_id: str) -> dict[str, FloatArray]:
+    """The audit arrays of one agent; never unpickles."""
+    path = Path(run_dir) / f"audit_{agent_id}.npz"
+    if not path.is_file():
+        available = sorted(p.stem.removeprefix("audit_") for p in Path(run_dir).glob("audit_*.npz"))
+        raise FileNotFoundError(f"no audit record for agent '{agent_id}' (available: {available})")
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}

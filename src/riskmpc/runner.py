@@ -1,0 +1,141 @@
+"""From a validated scenario to a closed-loop run: build models, controllers, agents, simulator."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskmpc.agent import Agent
+from riskmpc.config import ModelConfig, RiskConfig, ScenarioConfig
+from riskmpc.constraints import (
+    CollisionConstraint,
+    DeterministicConstraint,
+    DRCVaRConstraint,
+    PolyhedralDRCVaRConstraint,
+)
+from riskmpc.control.mpc import MPCController
+from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
+from riskmpc.prediction import (
+    ConstantVelocityPredictor,
+    GaussianNoise,
+    NoNoise,
+    Predictor,
+    SharedPlanPredictor,
+)
+from riskmpc.sim.loop import Rollout, run_closed_loop
+from riskmpc.sim.simulator import NumericalSimulator
+from riskmpc.types import Mode, Setting
+
+__all__ = [
+    "RunResult",
+    "build_agents",
+    "make_constraint",
+    "make_controller",
+    "make_dynamics",
+    "make_predictor",
+    "run_scenario",
+]
+
+
+def make_dynamics(model: ModelConfig) -> Dynamics:
+    """The robot model a scenario names."""
+    if model.kind == "quadrotor":
+        return Quadrotor(dataclasses.replace(FIREFLY, max_speed_mps=model.max_speed))
+    return DoubleIntegrator(dim=3, max_accel=model.max_accel, max_speed=model.max_speed)
+
+
+def make_constraint(risk: RiskConfig) -> CollisionConstraint:
+    """The collision constraint for a risk setting (deterministic, DR-CVaR R^3 or polyhedral)."""
+    if risk.mode is Mode.DETERMINISTIC:
+        return DeterministicConstraint()
+    if risk.support is not None:
+        return PolyhedralDRCVaRConstraint(risk.n_samples, risk.support, risk.lambda_sharing)
+    return DRCVaRConstraint(risk.n_samples, risk.lambda_sharing)
+
+
+def make_predictor(setting: Setting) -> Predictor:
+    """Shared plans (distributed) or constant velocity (decentralized)."""
+    if setting is Setting.DISTRIBUTED:
+        return SharedPlanPredictor()
+    return ConstantVelocityPredictor()
+
+
+def make_controller(scenario: ScenarioConfig, dynamics: Dynamics) -> MPCController:
+    """One agent's MPC for this scenario (every agent's is alike)."""
+    samples = scenario.risk.n_samples if scenario.risk.mode is Mode.DRCVAR else 1
+    return MPCController(
+        dynamics,
+        scenario.mpc,
+        scenario.solver,
+        make_constraint(scenario.risk),
+        n_neighbours=len(scenario.agents) - 1,
+        n_samples=samples,
+    )
+
+
+def build_agents(
+    scenario: ScenarioConfig, dynamics: Dynamics
+) -> tuple[dict[str, Agent], dict[str, object]]:
+    """Agents and their observation-noise objects, with independent seeded streams."""
+    streams = np.random.SeedSequence(scenario.seed).spawn(2 * len(scenario.agents))
+    agents, observation_noise = {}, {}
+    ids = [a.id for a in scenario.agents]
+    for n, spec in enumerate(scenario.agents):
+        obs_rng = np.random.default_rng(streams[2 * n])
+        pred_rng = np.random.default_rng(streams[2 * n + 1])
+        noise = scenario.noise
+        observation_noise[spec.id] = (
+            GaussianNoise(noise.observation_std, obs_rng)
+            if noise.observation_std > 0
+            else NoNoise()
+        )
+        prediction_noise = (
+            GaussianNoise(noise.prediction_std, pred_rng) if noise.prediction_std > 0 else NoNoise()
+        )
+        agents[spec.id] = Agent(
+            spec.id,
+            make_controller(scenario, dynamics),
+            dynamics.hover_state(np.asarray(spec.goal, float), spec.start_yaw),
+            [j for j in ids if j != spec.id],
+            make_predictor(scenario.prediction.setting),
+            scenario.risk,
+            prediction_noise,
+        )
+    return agents, observation_noise
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished run: its scenario, the rollout, the agents (with their controllers), timing."""
+
+    scenario: ScenarioConfig
+    rollout: Rollout
+    agents: dict[str, Agent]
+    wall_time_s: float
+
+    @property
+    def controllers(self) -> dict[str, MPCController]:
+        return {a: agent.controller for a, agent in self.agents.items()}
+
+
+def run_scenario(
+    scenario: ScenarioConfig, on_step: Callable[[int, float], None] | None = None
+) -> RunResult:
+    """Build everything a scenario describes and run it in closed loop."""
+    start = time.perf_counter()
+    dynamics = make_dynamics(scenario.model)
+    agents, observation_noise = build_agents(scenario, dynamics)
+    sim = NumericalSimulator(dynamics, scenario.agents, scenario.sim, scenario.mpc.dt)
+    rollout = run_closed_loop(
+        sim,
+        agents,
+        scenario.prediction.setting,
+        observation_noise,
+        seed=scenario.seed,
+        on_step=on_step,
+    )
+    return RunResult(scenario, rollout, agents, time.perf_counter() - start)

@@ -1,0 +1,127 @@
+"""The closed loop: observe (with noise) -> agents step -> simulator steps -> record."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from riskmpc.agent import Agent, AgentStep, NeighbourObservation, Observation
+from riskmpc.prediction import NoNoise, SharedPlan
+from riskmpc.sim.simulator import NumericalSimulator, PairMetrics
+from riskmpc.types import ExitStatus, FloatArray, Setting
+
+__all__ = ["Rollout", "run_closed_loop"]
+
+
+@dataclass
+class Rollout:
+    """Everything a closed-loop run produced, in memory.
+
+    Attributes:
+        times: Control instants [s], (n_steps+1,).
+        states: Per agent, true states at the control instants, (n_steps+1, n_x).
+        steps: Per agent, the AgentStep of every control period (n_steps entries).
+        exit_status: Why the run ended.
+        pairs: Closest approach per unordered pair (1 ms resolution).
+        goal_times: Per agent, time the goal was reached [s] (None if never).
+        path_length: Per agent, travelled distance [m].
+    """
+
+    times: list[float] = field(default_factory=list)
+    states: dict[str, list[FloatArray]] = field(default_factory=dict)
+    steps: dict[str, list[AgentStep]] = field(default_factory=dict)
+    exit_status: ExitStatus = ExitStatus.RUNNING
+    pairs: dict[tuple[str, str], PairMetrics] = field(default_factory=dict)
+    goal_times: dict[str, float | None] = field(default_factory=dict)
+    path_length: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def collided(self) -> bool:
+        return self.exit_status is ExitStatus.COLLISION
+
+    def min_pairwise_distance(self) -> float:
+        """Smallest point-to-shape distance over all pairs [m]."""
+        return min(p.point_to_shape for p in self.pairs.values())
+
+    def state_array(self, agent_id: str) -> FloatArray:
+        return np.asarray(self.states[agent_id])
+
+
+def _observe(
+    k: int,
+    me: str,
+    states: Mapping[str, FloatArray],
+    sim: NumericalSimulator,
+    plans: Mapping[str, SharedPlan],
+    setting: Setting,
+    noise,
+) -> Observation:
+    dyn = sim.dynamics
+    neighbours = []
+    for a in sim.agents:
+        if a.id == me:
+            continue
+        x = states[a.id]
+        neighbours.append(
+            NeighbourObservation(
+                id=a.id,
+                position=noise.perturb(x[dyn.position_index]),
+                velocity=noise.perturb(x[dyn.velocity_index]),
+                yaw=dyn.yaw(x),
+                shape_size=np.asarray(a.shape_size, float),
+                plan=plans.get(a.id) if setting is Setting.DISTRIBUTED else None,
+            )
+        )
+    return Observation(k, states[me].copy(), tuple(neighbours))
+
+
+def run_closed_loop(
+    sim: NumericalSimulator,
+    agents: Mapping[str, Agent],
+    setting: Setting,
+    observation_noise: Mapping[str, object] | None = None,
+    seed: int = 0,
+    on_step: Callable[[int, float], None] | None = None,
+) -> Rollout:
+    """Run until every agent is at its goal, a collision, or the time limit.
+
+    All agents solve synchronously: at step k each receives the plans its neighbours broadcast
+    at step k-1 (distributed setting), as in the paper's ROS setup.
+
+    Args:
+        sim: The simulator (reset here).
+        agents: One Agent per simulated robot id.
+        setting: Distributed (plans are shared) or decentralized (no communication).
+        observation_noise: Per agent, noise on what it perceives of the others (NoNoise default).
+        seed: Passed to `sim.reset`.
+        on_step: Called with (step, time) after every period (progress bars).
+    """
+    noise = {a: (observation_noise or {}).get(a, NoNoise()) for a in agents}
+    states = sim.reset(seed=seed)
+    rollout = Rollout(times=[sim.time], states={a: [states[a].copy()] for a in agents})
+    rollout.steps = {a: [] for a in agents}
+    plans: dict[str, SharedPlan] = {}
+    k = 0
+    while True:
+        outputs = {
+            a: agent.step(_observe(k, a, states, sim, plans, setting, noise[a]))
+            for a, agent in agents.items()
+        }
+        states, status, info = sim.step({a: out.result.command for a, out in outputs.items()})
+        plans = {a: out.plan for a, out in outputs.items()}
+        for a, out in outputs.items():
+            rollout.steps[a].append(out)
+            rollout.states[a].append(states[a].copy())
+        rollout.times.append(info.time)
+        k += 1
+        if on_step is not None:
+            on_step(k, info.time)
+        if status.is_terminal:
+            break
+    rollout.exit_status = status
+    rollout.pairs = dict(sim.pairs)
+    rollout.goal_times = dict(sim.goal_times)
+    rollout.path_length = dict(sim.path_length)
+    return rollout

@@ -1,0 +1,56 @@
+"""Array aliases and the enums shared by several layers."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class Mode(StrEnum):
+    """Which collision constraint the MPC imposes."""
+
+    DRCVAR = "drcvar"
+    DETERMINISTIC = "deterministic"
+
+
+class Setting(StrEnum):
+    """How an agent learns the neighbours' future positions (paper Sec. II-A)."""
+
+    DISTRIBUTED = "distributed"  # neighbours share their last MPC plan
+    DECENTRALIZED = "decentralized"  # constant-velocity extrapolation of observations
+
+
+class LambdaSharing(StrEnum):
+    """Whether the DR-CVaR constraint uses one dual vector for all samples or one per sample."""
+
+    SHARED = "shared"
+    PER_SAMPLE = "per_sample"
+
+
+class SolveStatus(StrEnum):
+    """Outcome of one MPC solve, after our own feasibility check of the returned point."""
+
+    OK = "ok"  # solver converged and the point satisfies every constraint to tolerance
+    FALLBACK_SHIFTED = "fallback_shifted"  # solve failed; previous plan shifted by one step
+    FALLBACK_BRAKE = "fallback_brake"  # solve failed and no previous plan left; braking input
+
+    @property
+    def is_fallback(self) -> bool:
+        return self is not SolveStatus.OK
+
+
+class ExitStatus(StrEnum):
+    """Why a closed-loop run ended."""
+
+    RUNNING = "running"
+    GOAL_REACHED = "goal_reached"
+    COLLISION = "collision"
+    TIME_LIMIT = "time_limit"
+
+    @property
+    def is_terminal(self) -> bool:
+        return self is not ExitStatus.RUNNING
