@@ -65,6 +65,9 @@ class Agent:
         predictor: Predicts each neighbour's positions over the horizon.
         risk: alpha, theta, N_s, d_min (theta is ignored in deterministic mode).
         prediction_noise: Perturbs the predicted positions (paper Sec. III-C); NoNoise by default.
+        learn_without_plan: Whether predictions made without a shared plan enter the error
+            banks. False in the distributed setting: before the first plan arrives the
+            predictor's constant-velocity stand-in says nothing about plan-following errors.
     """
 
     def __init__(
@@ -76,6 +79,7 @@ class Agent:
         predictor: Predictor,
         risk: RiskConfig,
         prediction_noise=None,
+        learn_without_plan: bool = True,
     ) -> None:
         self.id = agent_id
         self.controller = controller
@@ -84,6 +88,7 @@ class Agent:
         self.predictor = predictor
         self.risk = risk
         self.prediction_noise = prediction_noise if prediction_noise is not None else NoNoise()
+        self.learn_without_plan = learn_without_plan
         T = controller.config.horizon
         self._banks = {j: ErrorBank(T, risk.n_samples) for j in self.neighbour_ids}
 
@@ -99,7 +104,8 @@ class Agent:
         predicted = np.array(self.predictor.predict(track, T, dt), dtype=float)
         predicted[1:] = self.prediction_noise.perturb(predicted[1:])
         bank = self._banks[nbr.id]
-        bank.update(step, nbr.position, predicted)
+        learn = nbr.plan is not None or self.learn_without_plan
+        bank.update(step, nbr.position, predicted if learn else None)
         shape = box(nbr.shape_size, yaw=nbr.yaw)
         samples, weights = bank.as_arrays()
         forecast = NeighbourForecast(predicted[1:], shape.A, shape.b, samples, weights)

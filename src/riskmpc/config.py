@@ -47,6 +47,9 @@ class SolverConfig(_Settings):
     linear_solver: Literal["mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "spral"] = Field(
         "mumps", description="IPOPT linear solver."
     )
+    mu_strategy: Literal["adaptive", "monotone"] = Field(
+        "adaptive", description="IPOPT barrier update; adaptive needs 3x fewer iterations here."
+    )
     max_iter: int = Field(300, ge=1, le=100_000, description="IPOPT iteration limit.")
     tol: float = Field(1e-8, gt=0, lt=1, description="IPOPT convergence tolerance.")
     constr_viol_tol: float = Field(1e-7, gt=0, lt=1, description="IPOPT constraint tolerance.")
@@ -70,7 +73,13 @@ class MPCConfig(_Settings):
     position_weight: float = Field(10.0, gt=0, description="Q entries on position error.")
     velocity_weight: float = Field(1.0, ge=0, description="Q entries on velocity error.")
     attitude_weight: float = Field(1.0, ge=0, description="Q entries on angles and body rates.")
-    input_weight: float = Field(0.1, gt=0, description="R entries on input deviation from hover.")
+    input_weight: float = Field(1.0, gt=0, description="R entries on input deviation from hover.")
+    state_bound_penalty: float = Field(
+        1e3, ge=0, description="L1 penalty of softened state bounds; 0 keeps them hard."
+    )
+    aux_regularization: float = Field(
+        1e-4, ge=0, description="Weight of a tiny quadratic cost on the constraints' duals."
+    )
 
 
 class SupportConfig(_Settings):

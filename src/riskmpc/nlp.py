@@ -88,6 +88,7 @@ class ProblemBuilder:
         self.p_layout = Layout()
         self.g_layout = Layout()
         self._x: list[ca.SX] = []
+        self._x_by_name: dict[str, ca.SX] = {}
         self._lbx: list[FloatArray] = []
         self._ubx: list[FloatArray] = []
         self._p: list[ca.SX] = []
@@ -109,9 +110,14 @@ class ProblemBuilder:
         self.x_layout.add(name, shape, step)
         flat, sym = _symbol(name, shape)
         self._x.append(flat)
+        self._x_by_name[name] = flat
         self._lbx.append(np.broadcast_to(np.asarray(lb, float), shape).ravel())
         self._ubx.append(np.broadcast_to(np.asarray(ub, float), shape).ravel())
         return sym
+
+    def flat_variable(self, name: str) -> ca.SX:
+        """The flat symbol of a declared variable block."""
+        return self._x_by_name[name]
 
     def link_steps(self, name: str, later: str) -> None:
         """Record that block `later` is block `name` one horizon step on (for warm starts)."""

@@ -104,6 +104,7 @@ def build_agents(
             make_predictor(scenario.prediction.setting),
             scenario.risk,
             prediction_noise,
+            learn_without_plan=scenario.prediction.setting is not Setting.DISTRIBUTED,
         )
     return agents, observation_noise
 

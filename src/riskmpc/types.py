@@ -35,12 +35,13 @@ class SolveStatus(StrEnum):
     """Outcome of one MPC solve, after our own feasibility check of the returned point."""
 
     OK = "ok"  # solver converged and the point satisfies every constraint to tolerance
+    FAILED = "failed"  # a raw solve that was rejected (before any fallback is chosen)
     FALLBACK_SHIFTED = "fallback_shifted"  # solve failed; previous plan shifted by one step
     FALLBACK_BRAKE = "fallback_brake"  # solve failed and no previous plan left; braking input
 
     @property
     def is_fallback(self) -> bool:
-        return self is not SolveStatus.OK
+        return self in (SolveStatus.FALLBACK_SHIFTED, SolveStatus.FALLBACK_BRAKE)
 
 
 class ExitStatus(StrEnum):

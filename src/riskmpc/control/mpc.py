@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -61,6 +63,7 @@ def _ipopt_options(cfg: SolverConfig) -> dict[str, object]:
         "ipopt.sb": "yes",
         "ipopt.linear_solver": cfg.linear_solver,
         "ipopt.max_iter": cfg.max_iter,
+        "ipopt.mu_strategy": cfg.mu_strategy,
         "ipopt.tol": cfg.tol,
         "ipopt.constr_viol_tol": cfg.constr_viol_tol,
     }
@@ -68,6 +71,26 @@ def _ipopt_options(cfg: SolverConfig) -> dict[str, object]:
         opts["ipopt.max_wall_time"] = cfg.max_wall_time_s
     opts.update({k if "." in k else f"ipopt.{k}": v for k, v in cfg.extra.items()})
     return opts
+
+
+@functools.cache
+def _linear_solver_loads(name: str) -> bool:
+    """Whether IPOPT can load this linear solver (HSL's ma27 needs a licensed library)."""
+    x = ca.SX.sym("x")
+    probe = ca.nlpsol(
+        "probe",
+        "ipopt",
+        {"x": x, "f": x**2},
+        {
+            "print_time": False,
+            "error_on_fail": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.linear_solver": name,
+        },
+    )
+    probe(x0=1.0)
+    return probe.stats()["return_status"] != "Invalid_Option"
 
 
 class MPCController:
@@ -100,6 +123,12 @@ class MPCController:
         self.n_neighbours = n_neighbours
         self.n_samples = n_samples
         self.shape_faces = shape_faces
+        if not _linear_solver_loads(solver.linear_solver):
+            raise ValueError(
+                f"solver.linear_solver: IPOPT cannot load '{solver.linear_solver}' on this "
+                "machine (HSL solvers need the licensed libhsl on the library path); "
+                "use 'mumps', which ships with CasADi"
+            )
         self._builder = self._build()
         nlp = self._builder.nlp()
         self._solver = ca.nlpsol("mpc", "ipopt", nlp, _ipopt_options(solver))
@@ -120,10 +149,16 @@ class MPCController:
         step = rk4_step(dyn, cfg.dt)
         q, r = self._weights()
         hover = dyn.hover_input()
+        bounded = np.flatnonzero(np.isfinite(dyn.x_lb) | np.isfinite(dyn.x_ub))
+        soft = cfg.state_bound_penalty > 0 and bounded.size > 0
         xs = [x0]
         for l in range(T):
             u = nb.variable(f"u.{l}", (dyn.n_u,), dyn.u_lb, dyn.u_ub, step=l)
-            x = nb.variable(f"x.{l + 1}", (dyn.n_x,), dyn.x_lb, dyn.x_ub, step=l + 1)
+            if soft:
+                x = nb.variable(f"x.{l + 1}", (dyn.n_x,), step=l + 1)
+                self._soften_bounds(nb, x, l + 1, bounded)
+            else:
+                x = nb.variable(f"x.{l + 1}", (dyn.n_x,), dyn.x_lb, dyn.x_ub, step=l + 1)
             nb.constrain(f"dyn.{l + 1}", x - step(xs[-1], u), 0.0, 0.0)
             err, du = x_ref - x, u - hover
             nb.add_cost(ca.dot(err, q * err) + ca.dot(du, r * du))
@@ -131,6 +166,8 @@ class MPCController:
         for l in range(T - 1):
             nb.link_steps(f"u.{l}", f"u.{l + 1}")
             nb.link_steps(f"x.{l + 1}", f"x.{l + 2}")
+            if soft:
+                nb.link_steps(f"slack.{l + 1}", f"slack.{l + 2}")
         pos = dyn.position_index
         for j in range(self.n_neighbours):
             A = nb.parameter(f"n{j}.A", (self.shape_faces, 3))
@@ -147,11 +184,37 @@ class MPCController:
                     d_min=d_min,
                 )
                 names = self.constraint.add(nb, f"n{j}.l{l}", xs[l][pos], data)
+                for name in names:
+                    # The duals lambda, t, s have flat directions where the constraint is
+                    # slack; a tiny convex cost removes them. Feasibility (and so safety) is
+                    # untouched: only the objective changes.
+                    nb.add_cost(cfg.aux_regularization * ca.sumsqr(nb.flat_variable(name)))
                 if l > 1:
                     for name in names:
                         earlier = name.replace(f"n{j}.l{l}.", f"n{j}.l{l - 1}.", 1)
                         nb.link_steps(earlier, name)
         return nb
+
+    def _soften_bounds(self, nb: ProblemBuilder, x: ca.SX, l: int, bounded: np.ndarray) -> None:
+        """State bounds with one slack per step and an exact L1 penalty.
+
+        Velocity and attitude bounds cannot always be met one step ahead (the attitude
+        dynamics need time to turn the thrust), and a hard bound then makes the whole problem
+        infeasible. The slack is in units of each bound's magnitude; collision constraints stay
+        hard, so safety is not traded for it.
+        """
+        dyn = self.dynamics
+        slack = nb.variable(f"slack.{l}", (1,), lb=0.0, step=l)
+        lo, hi = dyn.x_lb[bounded], dyn.x_ub[bounded]
+        scale = np.maximum(np.where(np.isfinite(hi), np.abs(hi), np.abs(lo)), 1e-3)
+        xb = x[bounded.tolist()]
+        if np.isfinite(hi).any():
+            keep = np.flatnonzero(np.isfinite(hi)).tolist()
+            nb.constrain(f"xub.{l}", xb[keep] - hi[keep] - slack * scale[keep], -np.inf, 0.0)
+        if np.isfinite(lo).any():
+            keep = np.flatnonzero(np.isfinite(lo)).tolist()
+            nb.constrain(f"xlb.{l}", lo[keep] - xb[keep] - slack * scale[keep], -np.inf, 0.0)
+        nb.add_cost(self.config.state_bound_penalty * slack)
 
     def _weights(self) -> tuple[FloatArray, FloatArray]:
         """Diagonals of Q and R; R is scaled by each input's range so units do not matter."""
@@ -231,25 +294,39 @@ class MPCController:
     ) -> ControlResult:
         """Solve once from state x0 and return the command, the plan and the status."""
         p = self.parameters(x0, goal_state, neighbours, theta, alpha, d_min)
-        guess = (
-            self._warm
-            if self._warm is not None
-            else self._cold_start(x0, neighbours, theta, alpha, d_min)
-        )
-        result = self.solve(p, guess)
+        if self._warm is None:
+            guess = self._cold_start(x0, neighbours, theta, alpha, d_min)
+            result = self.solve(p, guess)
+        else:
+            guess = self._warm
+            result = self.solve(p, guess)
+            if result.status is not SolveStatus.OK:
+                # The bilinear dual terms make the NLP nonconvex: IPOPT can stall in a local
+                # infeasibility from a stale warm start. One cold retry before falling back.
+                guess = self._cold_start(x0, neighbours, theta, alpha, d_min)
+                result = self.solve(p, guess, previous_time_s=result.solve_time_s)
+        if result.status is SolveStatus.OK:
+            self._last_ok, self._age = result, 0
+        else:
+            result = self._fallback(result)
         self._warm = self._builder.x_layout.shifted(
             result.record.solution if result.status is SolveStatus.OK else guess,
             self._builder.step_successor,
         )
         return result
 
-    def solve(self, params: FloatArray, guess: FloatArray) -> ControlResult:
-        """One IPOPT solve from an explicit parameter vector and initial guess (used by replay)."""
+    def solve(
+        self, params: FloatArray, guess: FloatArray, previous_time_s: float = 0.0
+    ) -> ControlResult:
+        """One IPOPT solve from an explicit parameter vector and initial guess (used by replay).
+
+        `previous_time_s` is added to the reported solve time (time spent on a failed try).
+        """
         t0 = time.perf_counter()
         sol = self._solver(
             x0=guess, p=params, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg
         )
-        elapsed = time.perf_counter() - t0
+        elapsed = time.perf_counter() - t0 + previous_time_s
         stats = self._solver.stats()
         x = np.asarray(sol["x"]).ravel()
         g = np.asarray(self._g_fun(x, params)).ravel()
@@ -270,20 +347,14 @@ class MPCController:
         iterations = int(stats.get("iter_count", -1))
         if ok:
             states, inputs = self._unpack(x, params)
-            result = ControlResult(
-                inputs[0].copy(),
-                states,
-                inputs,
-                SolveStatus.OK,
-                status_text,
-                elapsed,
-                iterations,
-                violation,
-                record,
-            )
-            self._last_ok, self._age = result, 0
-            return result
-        return self._fallback(params, record, status_text, elapsed, iterations, violation)
+            status = SolveStatus.OK
+        else:
+            states = inputs = np.full((0, 0), np.nan)
+            status = SolveStatus.FAILED
+        command = inputs[0].copy() if ok else np.full(self.dynamics.n_u, np.nan)
+        return ControlResult(
+            command, states, inputs, status, status_text, elapsed, iterations, violation, record
+        )
 
     def _unpack(self, x: FloatArray, params: FloatArray) -> tuple[FloatArray, FloatArray]:
         lay, T = self._builder.x_layout, self.config.horizon
@@ -292,35 +363,21 @@ class MPCController:
         inputs = np.vstack([lay.get(x, f"u.{l}") for l in range(T)])
         return states, inputs
 
-    def _fallback(
-        self, params, record, status_text, elapsed, iterations, violation
-    ) -> ControlResult:
+    def _fallback(self, failed: ControlResult) -> ControlResult:
         """Shifted previous plan while it lasts, then the model's braking input."""
         self._age += 1
         T = self.config.horizon
-        x0 = self._builder.p_layout.get(params, "x0")
+        x0 = self._builder.p_layout.get(failed.record.params, "x0")
         last = self._last_ok
         if last is not None and self._age < T:
-            inputs = np.vstack(
-                [last.inputs[self._age :], np.repeat(last.inputs[-1:], self._age, 0)]
-            )
-            states = np.vstack(
-                [x0, last.states[self._age + 1 :], np.repeat(last.states[-1:], self._age, 0)]
-            )
+            age = self._age
+            inputs = np.vstack([last.inputs[age:], np.repeat(last.inputs[-1:], age, 0)])
+            states = np.vstack([x0, last.states[age + 1 :], np.repeat(last.states[-1:], age, 0)])
             status = SolveStatus.FALLBACK_SHIFTED
         else:
-            brake = self.dynamics.brake_input(x0)
-            inputs = np.repeat(brake[None, :], T, 0)
+            inputs = np.repeat(self.dynamics.brake_input(x0)[None, :], T, 0)
             states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
             status = SolveStatus.FALLBACK_BRAKE
-        return ControlResult(
-            inputs[0].copy(),
-            states,
-            inputs,
-            status,
-            status_text,
-            elapsed,
-            iterations,
-            violation,
-            record,
+        return dataclasses.replace(
+            failed, command=inputs[0].copy(), states=states, inputs=inputs, status=status
         )

@@ -58,7 +58,9 @@ class ErrorBank:
         """Maximum number of samples N_s kept per q."""
         return self._n_samples
 
-    def update(self, step: int, observed_position: FloatArray, prediction: FloatArray) -> None:
+    def update(
+        self, step: int, observed_position: FloatArray, prediction: FloatArray | None
+    ) -> None:
         """Record the errors observed at `step`, then store the prediction made at `step`.
 
         For every q = 1..T whose prediction from step k-q is stored, appends
@@ -68,7 +70,9 @@ class ErrorBank:
         Args:
             step: Current control step k; must exceed the previous update's step.
             observed_position: Observed position z_j(k|k), shape (3,), metres.
-            prediction: Prediction made now, rows z_j(k+l|k) for l = 0..T, shape (T+1, 3).
+            prediction: Prediction made now, rows z_j(k+l|k) for l = 0..T, shape (T+1, 3);
+                None stores nothing (a stand-in prediction that should not teach the bank,
+                e.g. the distributed setting's guess before the first plan arrives).
 
         Raises:
             ValueError: On a non-increasing step or wrongly shaped / non-finite arrays.
@@ -89,8 +93,10 @@ class ErrorBank:
                 f"observed_position must be a finite array of shape (3,), got shape "
                 f"{observed.shape}"
             )
-        predicted = np.array(prediction, dtype=np.float64)
-        if predicted.shape != (self._horizon + 1, 3) or not np.all(np.isfinite(predicted)):
+        predicted = None if prediction is None else np.array(prediction, dtype=np.float64)
+        if predicted is not None and (
+            predicted.shape != (self._horizon + 1, 3) or not np.all(np.isfinite(predicted))
+        ):
             raise ValueError(
                 f"prediction must be a finite array of shape ({self._horizon + 1}, 3) "
                 f"(rows l = 0..T), got shape {predicted.shape}"
@@ -104,7 +110,8 @@ class ErrorBank:
                 self._buffers[q - 1].append(error)
                 self._last_errors[q - 1] = error
 
-        self._predictions[k] = predicted
+        if predicted is not None:
+            self._predictions[k] = predicted
         # A prediction made at k-T or earlier would only serve q > T at the next step.
         for old in [s for s in self._predictions if s <= k - self._horizon]:
             del self._predictions[old]
