@@ -97,6 +97,9 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: MPCController) -> 
         "agent_id": np.array(agent_id),
         "neighbour_ids": np.array(neighbours, dtype=str),
         "constraint": np.array(controller.constraint.name),
+        "lambda_sharing": np.array(
+            getattr(getattr(controller.constraint, "lambda_sharing", None), "value", "")
+        ),
         "time": np.array(rollout.times[: len(steps)]),
         "state": np.array([play.get(p, "x0") for p in params]),
         "goal_state": np.array([play.get(p, "x_ref") for p in params]),

@@ -106,7 +106,7 @@ def test_the_nlp_is_built_once_and_only_re_solved(monkeypatch):
     calls = []
     monkeypatch.setattr(ca, "nlpsol", lambda *a, **k: calls.append(a))
     x = _start()
-    for k in range(3):
+    for _ in range(3):
         forecast = _forecast(np.array([2.0, 0.6, 0.0]))
         result = controller.step(x, _goal(), [forecast], THETA, ALPHA, DMIN)
         assert result.status is SolveStatus.OK
