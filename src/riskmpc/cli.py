@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
 import shlex
 import sys
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -24,6 +26,12 @@ app = typer.Typer(
 )
 console = Console()
 err_console = Console(stderr=True)
+_EXPONENT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def _number(value: Any) -> Any:
+    """YAML 1.1 reads 1e-3 as a string; settings and sweeps need it as a number."""
+    return float(value) if isinstance(value, str) and _EXPONENT.fullmatch(value) else value
 
 
 def _parse_set(items: list[str]) -> dict[str, Any]:
@@ -32,7 +40,7 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
         if "=" not in item:
             raise ScenarioError("--set", [f"'{item}' is not of the form section.field=value"])
         key, raw = item.split("=", 1)
-        out[key.strip()] = yaml.safe_load(raw)
+        out[key.strip()] = _number(yaml.safe_load(raw))
     return out
 
 
@@ -159,6 +167,225 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A run directory.")]) -> N
         raise _fail(exc) from None
     for files in figures.values():
         console.print(f"figure: {files[0]}")
+
+
+class SweepBackend(StrEnum):
+    """Where `riskmpc sweep` runs."""
+
+    LOCAL = "local"
+    RAY = "ray"
+
+
+def _parse_grid(items: list[str]) -> dict[str, list[Any]]:
+    out: dict[str, list[Any]] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not raw.strip():
+            raise ScenarioError("--grid", [f"'{item}' is not of the form section.field=v1,v2,..."])
+        if key in out:
+            raise ScenarioError("--grid", [f"'{key}' is given twice; list all its values once"])
+        try:
+            values = yaml.safe_load(f"[{raw}]")
+        except yaml.YAMLError as exc:
+            raise ScenarioError(
+                "--grid", [f"'{item}': not a comma-separated list ({exc})"]
+            ) from None
+        out[key] = [_number(v) for v in values]
+    return out
+
+
+@app.command()
+def sweep(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    grid: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--grid", help="section.field=v1,v2,... (repeatable); runs = product x seeds."
+        ),
+    ] = None,
+    seeds: Annotated[int, typer.Option(min=1, help="Seeds 0 .. N-1 at every grid point.")] = 1,
+    out: Annotated[Path, typer.Option("--out", help="Sweep folder (results.parquet).")] = Path(
+        "runs/sweep"
+    ),
+    backend: Annotated[SweepBackend, typer.Option(help="Where the runs execute.")] = (
+        SweepBackend.LOCAL
+    ),
+    address: Annotated[
+        str | None, typer.Option(help="Ray cluster address; default: a new local instance.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(min=1, help="Local worker processes; default: one per core.")
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Setting for every run, section.field=value (repeatable)."),
+    ] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+) -> None:
+    """Run every grid point with every seed in parallel; re-running resumes an interrupted sweep."""
+    from riskmpc.experiments import LocalBackend, RayBackend, expand_grid, run_sweep
+
+    try:
+        if backend is SweepBackend.LOCAL and address is not None:
+            raise ValueError("--address: only with --backend ray")
+        if backend is SweepBackend.RAY and workers is not None:
+            raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
+        axes = _parse_grid(grid or [])
+        specs = expand_grid(scenario, axes, seeds, _parse_set(set_ or []))
+        runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
+        frame = run_sweep(specs, out / "results.parquet", runner, progress=progress)
+    except (ValueError, ImportError) as exc:  # ScenarioError is a ValueError
+        raise _fail(exc) from None
+    _print_sweep(scenario.stem, frame, list(axes))
+    console.print(f"wrote {out / 'results.parquet'} ({len(frame)} runs)")
+
+
+def _print_sweep(name: str, frame: Any, axes: list[str]) -> None:
+    failed = int(frame["error"].notna().sum())
+    table = Table(title=f"{name}: {len(frame)} runs, {failed} failed")
+    for column in (
+        *axes,
+        "runs",
+        "failed",
+        "collisions",
+        "min point-to-shape [m]",
+        "solve p95 [ms]",
+    ):
+        table.add_column(column)
+    groups = frame.groupby(axes, sort=False, dropna=False) if axes else [((), frame)]
+    for values, g in groups:
+        values = values if isinstance(values, tuple) else (values,)
+        table.add_row(
+            *(str(v) for v in values),
+            str(len(g)),
+            str(int(g["error"].notna().sum())),
+            str(int((g["collision"] == True).sum())),  # noqa: E712  (None on failed runs)
+            f"{g['min_point_to_shape_m'].min():.3f}",
+            f"{g['solve_time_p95_ms'].median():.1f}",
+        )
+    console.print(table)
+
+
+def _ints(text: str, name: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ScenarioError(name, [f"'{text}' is not a comma-separated list of integers"]) from None
+    if not values or min(values) < 1:
+        raise ScenarioError(name, [f"'{text}': every value must be an integer >= 1"])
+    return values
+
+
+@app.command()
+def bench(
+    scenario: Annotated[Path, typer.Option(help="Two-agent scenario.")] = Path(
+        "scenarios/crossing.yaml"
+    ),
+    horizons: Annotated[str, typer.Option(help="Horizons T, comma-separated.")] = "5,10,20",
+    samples: Annotated[str, typer.Option(help="Sample sizes N_s, comma-separated.")] = "10,20,30",
+    vs_paper_stack: Annotated[
+        bool, typer.Option("--vs-paper-stack", help="Also solve with do-mpc as the paper did.")
+    ] = False,
+    fatrop: Annotated[bool, typer.Option("--fatrop", help="Also re-solve with FATROP.")] = False,
+    neighbours: Annotated[
+        str, typer.Option(help="Neighbour counts for the scaling run ('' to skip).")
+    ] = "1,3,7,15",
+    out: Annotated[Path, typer.Option("--out", help="JSON file to write.")] = Path(
+        "runs/bench.json"
+    ),
+) -> None:
+    """Time the paper's Table II grid (and neighbour scaling); table on stdout, JSON to --out."""
+    from riskmpc.bench import bench_grid, bench_neighbours
+
+    try:
+        config = load_scenario(scenario)
+        grid_h, grid_s = _ints(horizons, "--horizons"), _ints(samples, "--samples")
+        counts = _ints(neighbours, "--neighbours") if neighbours.strip() else []
+    except ScenarioError as exc:
+        raise _fail(exc) from None
+    paths = (
+        ["riskmpc"] + (["paper-stack"] if vs_paper_stack else []) + (["fatrop"] if fatrop else [])
+    )
+    if vs_paper_stack:
+        try:
+            import do_mpc  # noqa: F401
+        except ImportError:
+            raise _fail(
+                ImportError("--vs-paper-stack needs do-mpc: pip install 'riskmpc[paper-stack]'")
+            ) from None
+    console.print(
+        f"Table II grid on {scenario} (closed loop, both agents), paths: {', '.join(paths)}"
+    )
+    grid = bench_grid(
+        config,
+        grid_h,
+        grid_s,
+        paths,
+        on_cell=lambda c: console.print(
+            f"  T={c['horizon']:>2} N_s={c['n_samples']:>2}: riskmpc median "
+            f"{c['paths']['riskmpc']['median_ms']:.1f} ms ({c['wall_time_s']:.0f} s)"
+        ),
+    )
+    _print_grid(grid, paths)
+    result = {"grid": grid}
+    if counts:
+        scaling = bench_neighbours(config, counts)
+        table = Table(title="Solve time per agent vs neighbours (T, N_s of the scenario)")
+        for column in ("neighbours", "median [ms]", "p95 [ms]", "iterations", "solved"):
+            table.add_column(column)
+        for row in scaling["rows"]:
+            table.add_row(
+                str(row["neighbours"]),
+                f"{row['median_ms']:.1f}",
+                f"{row['p95_ms']:.1f}",
+                f"{row['median_iterations']:.0f}",
+                f"{row['success_share']:.0%}",
+            )
+        console.print(table)
+        result["neighbour_scaling"] = scaling
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    console.print(f"wrote {out}  (CPU: {grid['versions']['cpu']})")
+
+
+def _print_grid(grid: dict[str, Any], paths: list[str]) -> None:
+    table = Table(title="Solve time per MPC step [ms]")
+    for column in (
+        "T",
+        "N_s",
+        "path",
+        "median",
+        "p95",
+        "mean ± std",
+        "iter",
+        "solved",
+        "x riskmpc",
+        "paper",
+    ):
+        table.add_column(column)
+    for cell in grid["cells"]:
+        paper = cell.get("paper_table_ii_ms")
+        for name in paths:
+            st = cell["paths"][name]
+            ratio = cell["speedup_vs"].get(name)
+            table.add_row(
+                str(cell["horizon"]),
+                str(cell["n_samples"]),
+                name,
+                f"{st['median_ms']:.1f}",
+                f"{st['p95_ms']:.1f}",
+                f"{st['mean_ms']:.0f}±{st['std_ms']:.0f}",
+                f"{st['median_iterations']:.0f}",
+                f"{st['success_share']:.0%}",
+                "-" if ratio is None else f"{ratio:.2f}",
+                f"{paper['mean']}±{paper['std']}" if paper and name == "riskmpc" else "",
+            )
+    console.print(table)
+    console.print(
+        "x riskmpc: that path's median over riskmpc's (> 1: riskmpc is faster). "
+        "paper: Table II, IPOPT+MA27 via do-mpc on a Ryzen 5800H (mean ± std)."
+    )
 
 
 if __name__ == "__main__":

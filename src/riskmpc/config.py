@@ -42,8 +42,11 @@ class _Settings(BaseModel):
 
 
 class SolverConfig(_Settings):
-    """IPOPT settings. MA27 (the paper's) needs an HSL licence; MUMPS ships with CasADi."""
+    """NLP solver settings. MA27 (the paper's) needs an HSL licence; MUMPS ships with CasADi."""
 
+    nlp_solver: Literal["ipopt", "fatrop"] = Field(
+        "ipopt", description="ipopt (general sparse) or fatrop (exploits the stage structure)."
+    )
     linear_solver: Literal["mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "spral"] = Field(
         "mumps", description="IPOPT linear solver."
     )

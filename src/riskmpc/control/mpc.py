@@ -73,6 +73,24 @@ def _ipopt_options(cfg: SolverConfig) -> dict[str, object]:
     return opts
 
 
+def _fatrop_options(cfg: SolverConfig, structure: dict[str, object]) -> dict[str, object]:
+    fatrop: dict[str, object] = {
+        "print_level": cfg.print_level,
+        "max_iter": cfg.max_iter,
+        "tol": cfg.tol,
+        "constr_viol_tol": cfg.constr_viol_tol,
+        "mu_init": 1e-1,
+    }
+    fatrop.update(cfg.extra)
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        "structure_detection": "manual",
+        **structure,
+        "fatrop": fatrop,
+    }
+
+
 @functools.cache
 def _linear_solver_loads(name: str) -> bool:
     """Whether IPOPT can load this linear solver (HSL's ma27 needs a licensed library)."""
@@ -131,7 +149,12 @@ class MPCController:
             )
         self._builder = self._build()
         nlp = self._builder.nlp()
-        self._solver = ca.nlpsol("mpc", "ipopt", nlp, _ipopt_options(solver))
+        if solver.nlp_solver == "fatrop":
+            self._solver = ca.nlpsol(
+                "mpc", "fatrop", nlp, _fatrop_options(solver, self._builder.structure())
+            )
+        else:
+            self._solver = ca.nlpsol("mpc", "ipopt", nlp, _ipopt_options(solver))
         self._g_fun = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
         self._lbx, self._ubx, self._lbg, self._ubg = self._builder.bounds()
         self._last_ok: ControlResult | None = None
@@ -140,60 +163,78 @@ class MPCController:
 
     # ------------------------------------------------------------------ build
     def _build(self) -> ProblemBuilder:
+        """The NLP in optimal-control stage order (FATROP-ready; IPOPT is indifferent).
+
+        Stage l holds the state x_l (l >= 1) and, as "controls", the input u_l (l < T), the
+        state-bound slack and every collision constraint's variables for step l.
+        """
         dyn, cfg, T = self.dynamics, self.config, self.config.horizon
         nb = ProblemBuilder()
         x0 = nb.parameter("x0", (dyn.n_x,))
         x_ref = nb.parameter("x_ref", (dyn.n_x,))
         alpha = nb.parameter("alpha", (1,))
         d_min = nb.parameter("d_min", (1,))
+        shapes = [
+            (
+                nb.parameter(f"n{j}.A", (self.shape_faces, 3)),
+                nb.parameter(f"n{j}.b", (self.shape_faces,)),
+            )
+            for j in range(self.n_neighbours)
+        ]
         step = rk4_step(dyn, cfg.dt)
         q, r = self._weights()
         hover = dyn.hover_input()
         bounded = np.flatnonzero(np.isfinite(dyn.x_lb) | np.isfinite(dyn.x_ub))
         soft = cfg.state_bound_penalty > 0 and bounded.size > 0
-        xs = [x0]
-        for l in range(T):
-            u = nb.variable(f"u.{l}", (dyn.n_u,), dyn.u_lb, dyn.u_ub, step=l)
-            if soft:
-                x = nb.variable(f"x.{l + 1}", (dyn.n_x,), step=l + 1)
-                self._soften_bounds(nb, x, l + 1, bounded)
-            else:
-                x = nb.variable(f"x.{l + 1}", (dyn.n_x,), dyn.x_lb, dyn.x_ub, step=l + 1)
-            nb.constrain(f"dyn.{l + 1}", x - step(xs[-1], u), 0.0, 0.0)
-            err, du = x_ref - x, u - hover
-            nb.add_cost(ca.dot(err, q * err) + ca.dot(du, r * du))
-            xs.append(x)
+        x_prev, u_prev = x0, None
+        for l in range(T + 1):
+            with nb.stage(l):
+                if l >= 1:
+                    x = self._state(nb, l, soft)
+                    with nb.stage(l - 1):
+                        nb.constrain(f"dyn.{l}", x - step(x_prev, u_prev), 0.0, 0.0, gap=True)
+                    if soft:
+                        self._soften_bounds(nb, x, l, bounded)
+                    err = x_ref - x
+                    nb.add_cost(ca.dot(err, q * err))
+                    for j, (A, b) in enumerate(shapes):
+                        self._collision(nb, j, l, x[dyn.position_index], A, b, alpha, d_min)
+                    x_prev = x
+                if l < T:
+                    u_prev = nb.variable(f"u.{l}", (dyn.n_u,), dyn.u_lb, dyn.u_ub, step=l)
+                    du = u_prev - hover
+                    nb.add_cost(ca.dot(du, r * du))
         for l in range(T - 1):
             nb.link_steps(f"u.{l}", f"u.{l + 1}")
             nb.link_steps(f"x.{l + 1}", f"x.{l + 2}")
             if soft:
                 nb.link_steps(f"slack.{l + 1}", f"slack.{l + 2}")
-        pos = dyn.position_index
-        for j in range(self.n_neighbours):
-            A = nb.parameter(f"n{j}.A", (self.shape_faces, 3))
-            b = nb.parameter(f"n{j}.b", (self.shape_faces,))
-            for l in range(1, T + 1):
-                data = NeighbourSymbols(
-                    center=nb.parameter(f"n{j}.l{l}.center", (3,)),
-                    A=A,
-                    b=b,
-                    samples=nb.parameter(f"n{j}.l{l}.samples", (self.n_samples, 3)),
-                    weights=nb.parameter(f"n{j}.l{l}.weights", (self.n_samples,)),
-                    theta=nb.parameter(f"n{j}.l{l}.theta", (1,)),
-                    alpha=alpha,
-                    d_min=d_min,
-                )
-                names = self.constraint.add(nb, f"n{j}.l{l}", xs[l][pos], data)
-                for name in names:
-                    # The duals lambda, t, s have flat directions where the constraint is
-                    # slack; a tiny convex cost removes them. Feasibility (and so safety) is
-                    # untouched: only the objective changes.
-                    nb.add_cost(cfg.aux_regularization * ca.sumsqr(nb.flat_variable(name)))
-                if l > 1:
-                    for name in names:
-                        earlier = name.replace(f"n{j}.l{l}.", f"n{j}.l{l - 1}.", 1)
-                        nb.link_steps(earlier, name)
         return nb
+
+    def _state(self, nb: ProblemBuilder, l: int, soft: bool) -> ca.SX:
+        dyn = self.dynamics
+        if soft:
+            return nb.variable(f"x.{l}", (dyn.n_x,), step=l, state=True)
+        return nb.variable(f"x.{l}", (dyn.n_x,), dyn.x_lb, dyn.x_ub, step=l, state=True)
+
+    def _collision(self, nb, j, l, z_i, A, b, alpha, d_min) -> None:
+        """Neighbour j's constraint at step l, its data as parameters, warm-start links."""
+        data = NeighbourSymbols(
+            center=nb.parameter(f"n{j}.l{l}.center", (3,)),
+            A=A,
+            b=b,
+            samples=nb.parameter(f"n{j}.l{l}.samples", (self.n_samples, 3)),
+            weights=nb.parameter(f"n{j}.l{l}.weights", (self.n_samples,)),
+            theta=nb.parameter(f"n{j}.l{l}.theta", (1,)),
+            alpha=alpha,
+            d_min=d_min,
+        )
+        for name in self.constraint.add(nb, f"n{j}.l{l}", z_i, data):
+            # The duals lambda, t, s have flat directions where the constraint is slack; a tiny
+            # convex cost removes them. Feasibility (and so safety) is untouched.
+            nb.add_cost(self.config.aux_regularization * ca.sumsqr(nb.flat_variable(name)))
+            if l > 1:
+                nb.link_steps(name.replace(f"n{j}.l{l}.", f"n{j}.l{l - 1}.", 1), name)
 
     def _soften_bounds(self, nb: ProblemBuilder, x: ca.SX, l: int, bounded: np.ndarray) -> None:
         """State bounds with one slack per step and an exact L1 penalty.
@@ -316,11 +357,17 @@ class MPCController:
         return result
 
     def solve(
-        self, params: FloatArray, guess: FloatArray, previous_time_s: float = 0.0
+        self,
+        params: FloatArray,
+        guess: FloatArray,
+        previous_time_s: float = 0.0,
     ) -> ControlResult:
-        """One IPOPT solve from an explicit parameter vector and initial guess (used by replay).
+        """One solve from an explicit parameter vector and initial guess (used by replay).
 
-        `previous_time_s` is added to the reported solve time (time spent on a failed try).
+        Args:
+            params: The NLP parameter vector.
+            guess: Primal starting point.
+            previous_time_s: Added to the reported solve time (time spent on a failed try).
         """
         t0 = time.perf_counter()
         sol = self._solver(
