@@ -158,9 +158,9 @@ def bench_neighbours(
 ) -> dict:
     """Solve time of one agent against n neighbours (synthetic, no pruning yet).
 
-    The agent flies +x from the origin; neighbours sit on a ring of radius 6 m around
-    (6, 0, z) with random error samples. Each count runs `solves` warm-started solves as the
-    agent advances along its own plan.
+    The agent flies 12 m along +x; the neighbours line both sides of its path, 3 m off its
+    axis (2 m clear of their boxes), with random error samples. Each count runs `solves`
+    warm-started solves as the agent advances along its own plan.
     """
     rng = np.random.default_rng(seed)
     dyn = make_dynamics(scenario.model)
@@ -173,16 +173,16 @@ def bench_neighbours(
         controller = make_controller(sc, dyn)
         size = np.asarray(sc.agents[1].shape_size)
         shape = box(size)
-        angles = np.linspace(0.0, 2 * np.pi, n, endpoint=False) + 0.3
+        xs = np.linspace(1.5, 12.0, n)
         forecasts = [
             NeighbourForecast(
-                np.tile([6.0 + 6.0 * np.cos(a), 6.0 * np.sin(a), 1.0], (T, 1)),
+                np.tile([x, 3.0 if k % 2 == 0 else -3.0, 1.0], (T, 1)),
                 shape.A,
                 shape.b,
                 rng.normal(0.0, 0.1, (T, ns, 3)),
                 np.full((T, ns), 1.0 / ns),
             )
-            for a in angles
+            for k, x in enumerate(xs)
         ]
         x, times, iters, ok = start, [], [], []
         for _ in range(solves):

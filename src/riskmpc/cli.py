@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
 import shlex
@@ -24,7 +25,8 @@ app = typer.Typer(
     no_args_is_help=True,
     help="Data-driven distributionally robust CVaR MPC for multi-robot navigation.",
 )
-console = Console()
+# Tables stay readable in logs and CI, where rich would otherwise assume 80 columns.
+console = Console(width=None if sys.stdout.isatty() else 140)
 err_console = Console(stderr=True)
 _EXPONENT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
@@ -102,19 +104,21 @@ def run(
         disable=not progress or not err_console.is_terminal,
         transient=True,
     )
-    with bar:
-        task = bar.add_task(config.name, total=config.sim.t_final)
-        result = run_scenario(config, on_step=lambda k, t: bar.update(task, completed=t))
+    try:
+        with bar:
+            task = bar.add_task(config.name, total=config.sim.t_final)
+            result = run_scenario(config, on_step=lambda k, t: bar.update(task, completed=t))
+    except ValueError as exc:  # e.g. a linear solver IPOPT cannot load on this machine
+        raise _fail(exc) from None
     summary = summarize(result.rollout)
     summary["wall_time_s"] = result.wall_time_s
     summary["command"] = shlex.join(["riskmpc", *sys.argv[1:]])
-    paths = save_run(out, config, result.rollout, result.controllers, summary)
+    save_run(out, config, result.rollout, result.controllers, summary)
     figures = plot_run(out)
     _print_summary(config.name, summary)
     console.print(f"wrote {out}/: summary.json, steps.parquet, audit_<agent>.npz")
     for files in figures.values():
         console.print(f"figure: {files[0]}")
-    del paths
 
 
 def _print_summary(name: str, summary: dict[str, Any]) -> None:
@@ -307,13 +311,10 @@ def bench(
     paths = (
         ["riskmpc"] + (["paper-stack"] if vs_paper_stack else []) + (["fatrop"] if fatrop else [])
     )
-    if vs_paper_stack:
-        try:
-            import do_mpc  # noqa: F401
-        except ImportError:
-            raise _fail(
-                ImportError("--vs-paper-stack needs do-mpc: pip install 'riskmpc[paper-stack]'")
-            ) from None
+    if vs_paper_stack and importlib.util.find_spec("do_mpc") is None:
+        raise _fail(
+            ImportError("--vs-paper-stack needs do-mpc: pip install 'riskmpc[paper-stack]'")
+        ) from None
     console.print(
         f"Table II grid on {scenario} (closed loop, both agents), paths: {', '.join(paths)}"
     )

@@ -12,7 +12,6 @@ import json
 import os
 import platform
 import sys
-import tempfile
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
 from riskmpc.control.mpc import MPCController
 from riskmpc.sim.loop import Rollout
@@ -51,21 +51,6 @@ def _cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown"
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Write through a temporary file in the same folder, fsync, then rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(handle)
-    try:
-        write(Path(tmp))
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def audit_arrays(agent_id: str, rollout: Rollout, controller: MPCController) -> dict[str, Any]:
@@ -165,13 +150,13 @@ def save_run(
     out = Path(out_dir)
     paths = {"summary": out / "summary.json", "steps": out / "steps.parquet"}
     full = {**summary, "scenario": scenario.model_dump(mode="json"), "versions": versions()}
-    _atomic_write(paths["summary"], lambda p: p.write_text(json.dumps(full, indent=2)))
+    atomic_write(paths["summary"], lambda p: p.write_text(json.dumps(full, indent=2)))
     table = _step_table(rollout, controllers)
-    _atomic_write(paths["steps"], lambda p: table.to_parquet(p, index=False))
+    atomic_write(paths["steps"], lambda p: table.to_parquet(p, index=False))
     for agent_id, controller in controllers.items():
         arrays = audit_arrays(agent_id, rollout, controller)
         path = out / f"audit_{agent_id}.npz"
-        _atomic_write(path, lambda p, a=arrays: _savez(p, a))
+        atomic_write(path, lambda p, a=arrays: _savez(p, a))
         paths[f"audit_{agent_id}"] = path
     return paths
 

@@ -15,8 +15,6 @@ may write to a results path.
 
 from __future__ import annotations
 
-import os
-import uuid
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -25,6 +23,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
+
+from riskmpc.atomic import atomic_write
 
 __all__ = ["finished_ids", "parts_dir", "read_results", "write_consolidated", "write_row"]
 
@@ -51,7 +51,7 @@ def write_row(results_path: str | Path, row: Mapping[str, Any]) -> Path:
     if not isinstance(run_id, str) or not run_id or "/" in run_id or run_id.startswith("."):
         raise ValueError(f"row: run_id must be a non-empty file-name-safe string, got {run_id!r}")
     path = parts_dir(results_path) / f"{run_id}{_PART_SUFFIX}"
-    _atomic_write_table(pa.Table.from_pylist([dict(row)]), path)
+    atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pylist([dict(row)]), tmp))
     return path
 
 
@@ -90,7 +90,10 @@ def read_results(results_path: str | Path) -> pd.DataFrame:
 def write_consolidated(results_path: str | Path) -> pd.DataFrame:
     """Rewrite the consolidated results file from the parts, atomically; return the table."""
     frame = read_results(results_path)
-    _atomic_write_table(pa.Table.from_pandas(frame, preserve_index=False), Path(results_path))
+    atomic_write(
+        results_path,
+        lambda tmp: pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp),
+    )
     return frame
 
 
@@ -98,23 +101,3 @@ def _part_files(results_path: str | Path) -> list[Path]:
     # Temporary files end in ".tmp", so an interrupted write is never read as a part.
     folder = parts_dir(results_path)
     return sorted(folder.glob(f"*{_PART_SUFFIX}")) if folder.is_dir() else []
-
-
-def _atomic_write_table(table: pa.Table, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # A unique name per writer; unlike mkstemp's 0600, the file gets the umask's permissions.
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex}.tmp")
-    try:
-        pq.write_table(table, tmp)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    # The rename itself survives a power cut only once the folder's entry is on disk.
-    folder = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(folder)
-    finally:
-        os.close(folder)
