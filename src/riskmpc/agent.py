@@ -10,7 +10,14 @@ from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.mpc import ControlResult, MPCController
 from riskmpc.geometry import box
-from riskmpc.prediction import ErrorBank, NeighbourTrack, NoNoise, Predictor, SharedPlan
+from riskmpc.prediction import (
+    ErrorBank,
+    NeighbourTrack,
+    Noise,
+    NoNoise,
+    Predictor,
+    SharedPlan,
+)
 from riskmpc.types import FloatArray, Mode
 
 __all__ = ["Agent", "AgentStep", "NeighbourObservation", "Observation"]
@@ -78,7 +85,7 @@ class Agent:
         neighbour_ids: list[str],
         predictor: Predictor,
         risk: RiskConfig,
-        prediction_noise=None,
+        prediction_noise: Noise | None = None,
         learn_without_plan: bool = True,
     ) -> None:
         self.id = agent_id

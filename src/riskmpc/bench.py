@@ -169,7 +169,7 @@ def bench_neighbours(
     goal = dyn.hover_state(np.array([12.0, 0.0, 1.0]))
     rows = []
     for n in counts:
-        sc = _with(scenario, {"agents": _ring_agents(n + 1)})
+        sc = _with(scenario, {"agents": _placeholder_agents(n + 1)})
         controller = make_controller(sc, dyn)
         size = np.asarray(sc.agents[1].shape_size)
         shape = box(size)
@@ -198,7 +198,7 @@ def bench_neighbours(
     return {"benchmark": "neighbour_scaling", "rows": rows, "versions": versions()}
 
 
-def _ring_agents(n: int) -> list[dict]:
+def _placeholder_agents(n: int) -> list[dict]:
     """n agents far apart (only the count matters to the controller's NLP)."""
     return [
         {"id": f"a{k}", "start": [100.0 * k, 0.0, 1.0], "goal": [100.0 * k, 5.0, 1.0]}

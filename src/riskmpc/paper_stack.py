@@ -35,7 +35,7 @@ import numpy as np
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import NeighbourData, NeighbourForecast
 from riskmpc.constraints.dr_cvar import DRCVaRConstraint
-from riskmpc.control.mpc import _ipopt_options
+from riskmpc.control.mpc import ipopt_options, stage_weights
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.types import FloatArray
 
@@ -76,15 +76,6 @@ def _quiet_do_mpc():
             "ignore", message=r"\s*casadi: a numpy function", category=FutureWarning
         )
         yield
-
-
-def _weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:
-    """Diagonals of Q and R, as `MPCController._weights` (R scaled by each input's range)."""
-    q = np.full(dynamics.n_x, mpc.attitude_weight)
-    q[dynamics.position_index] = mpc.position_weight
-    q[dynamics.velocity_index] = mpc.velocity_weight
-    span = np.where(np.isfinite(dynamics.u_ub - dynamics.u_lb), dynamics.u_ub - dynamics.u_lb, 1.0)
-    return q, mpc.input_weight / span**2
 
 
 class PaperStackController:
@@ -177,9 +168,9 @@ class PaperStackController:
             t_step=cfg.dt,
             state_discretization="discrete",
             store_full_solution=True,
-            nlpsol_opts=_ipopt_options(self.solver_config),
+            nlpsol_opts=ipopt_options(self.solver_config),
         )
-        q, r = _weights(dyn, cfg)
+        q, r = stage_weights(dyn, cfg)
         du = u - dyn.hover_input()
         err = x_ref - x
         mpc.set_objective(

@@ -16,7 +16,7 @@ from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.nlp import ProblemBuilder
 from riskmpc.types import FloatArray, SolveStatus
 
-__all__ = ["ControlResult", "MPCController", "SolveRecord"]
+__all__ = ["ControlResult", "MPCController", "SolveRecord", "ipopt_options", "stage_weights"]
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,20 @@ class ControlResult:
     record: SolveRecord
 
 
-def _ipopt_options(cfg: SolverConfig) -> dict[str, object]:
+def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:
+    """Diagonals of Q and R of the stage cost (paper eq. stagecost).
+
+    R is scaled by each input's range so that its units do not matter.
+    """
+    q = np.full(dynamics.n_x, mpc.attitude_weight)
+    q[dynamics.position_index] = mpc.position_weight
+    q[dynamics.velocity_index] = mpc.velocity_weight
+    span = dynamics.u_ub - dynamics.u_lb
+    span = np.where(np.isfinite(span), span, 1.0)
+    return q, mpc.input_weight / span**2
+
+
+def ipopt_options(cfg: SolverConfig) -> dict[str, object]:
     opts: dict[str, object] = {
         "print_time": False,
         "error_on_fail": False,
@@ -154,7 +167,7 @@ class MPCController:
                 "mpc", "fatrop", nlp, _fatrop_options(solver, self._builder.structure())
             )
         else:
-            self._solver = ca.nlpsol("mpc", "ipopt", nlp, _ipopt_options(solver))
+            self._solver = ca.nlpsol("mpc", "ipopt", nlp, ipopt_options(solver))
         self._g_fun = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
         self._lbx, self._ubx, self._lbg, self._ubg = self._builder.bounds()
         self._last_ok: ControlResult | None = None
@@ -182,7 +195,7 @@ class MPCController:
             for j in range(self.n_neighbours)
         ]
         step = rk4_step(dyn, cfg.dt)
-        q, r = self._weights()
+        q, r = stage_weights(dyn, cfg)
         hover = dyn.hover_input()
         bounded = np.flatnonzero(np.isfinite(dyn.x_lb) | np.isfinite(dyn.x_ub))
         soft = cfg.state_bound_penalty > 0 and bounded.size > 0
@@ -256,15 +269,6 @@ class MPCController:
             keep = np.flatnonzero(np.isfinite(lo)).tolist()
             nb.constrain(f"xlb.{l}", lo[keep] - xb[keep] - slack * scale[keep], -np.inf, 0.0)
         nb.add_cost(self.config.state_bound_penalty * slack)
-
-    def _weights(self) -> tuple[FloatArray, FloatArray]:
-        """Diagonals of Q and R; R is scaled by each input's range so units do not matter."""
-        dyn, cfg = self.dynamics, self.config
-        q = np.full(dyn.n_x, cfg.attitude_weight)
-        q[dyn.position_index] = cfg.position_weight
-        q[dyn.velocity_index] = cfg.velocity_weight
-        span = np.where(np.isfinite(dyn.u_ub - dyn.u_lb), dyn.u_ub - dyn.u_lb, 1.0)
-        return q, cfg.input_weight / span**2
 
     # ------------------------------------------------------------------ solve
     @property
