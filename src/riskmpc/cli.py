@@ -389,5 +389,117 @@ def _print_grid(grid: dict[str, Any], paths: list[str]) -> None:
     )
 
 
+class ExperimentName(StrEnum):
+    """The paper's experiments, as `riskmpc experiment NAME` names them."""
+
+    PREDICTION_ERRORS = "prediction-errors"
+    ALPHA_THETA = "alpha-theta"
+    FORMATION6 = "formation6"
+    NOISE = "noise"
+    TIMING = "timing"
+
+
+def _experiment_command(
+    name: str,
+    quick: bool,
+    out: Path,
+    backend: SweepBackend,
+    address: str | None,
+    workers: int | None,
+    scenarios: Path | None,
+) -> str:
+    """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
+    args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
+    if backend is not SweepBackend.LOCAL:
+        args += ["--backend", backend.value]
+    if address is not None:
+        args += ["--address", address]
+    if workers is not None:
+        args += ["--workers", str(workers)]
+    if scenarios is not None:
+        args += ["--scenarios", str(scenarios)]
+    return shlex.join(args)
+
+
+@app.command()
+def experiment(
+    name: Annotated[ExperimentName, typer.Argument(help="Which of the paper's experiments.")],
+    quick: Annotated[
+        bool, typer.Option("--quick", help="Small version (double integrator, 2 seeds).")
+    ] = False,
+    out: Annotated[Path, typer.Option("--out", help="Parent folder; writes OUT/NAME/.")] = Path(
+        "runs/experiments"
+    ),
+    backend: Annotated[SweepBackend, typer.Option(help="Where sweep runs execute.")] = (
+        SweepBackend.LOCAL
+    ),
+    address: Annotated[
+        str | None, typer.Option(help="Ray cluster address; default: a new local instance.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(min=1, help="Local worker processes; default: one per core.")
+    ] = None,
+    scenarios: Annotated[
+        Path | None,
+        typer.Option(help="Folder with crossing.yaml and formation6.yaml; default ./scenarios."),
+    ] = None,
+    progress: Annotated[bool, typer.Option(help="Show progress bars.")] = True,
+) -> None:
+    """Run one of the paper's experiments; writes figures, tables and experiment.json.
+
+    Re-running a sweep experiment (alpha-theta, noise) into the same folder resumes it.
+    """
+    from riskmpc.experiments import LocalBackend, RayBackend
+    from riskmpc.experiments.paper import EXPERIMENTS
+
+    command = _experiment_command(name.value, quick, out, backend, address, workers, scenarios)
+    try:
+        if backend is SweepBackend.LOCAL and address is not None:
+            raise ValueError("--address: only with --backend ray")
+        if backend is SweepBackend.RAY and workers is not None:
+            raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
+        runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
+        meta = EXPERIMENTS[name.value](
+            out,
+            quick,
+            runner,
+            scenarios_dir=scenarios,
+            command=command,
+            progress=progress,
+        )
+    except (ValueError, ImportError, FileNotFoundError) as exc:
+        raise _fail(exc) from None
+    folder = Path(meta["out_dir"])
+    console.print(f"{meta['title']}: {meta['wall_time_s']:.1f} s wall time")
+    for key, value in meta["results"].items():
+        if not isinstance(value, list | dict):
+            console.print(f"  {key}: {value}")
+    for files in meta["figures"].values():
+        console.print(f"figure: {folder / files[0]}")
+    for file in meta["tables"].values():
+        console.print(f"table: {folder / file}")
+    console.print(f"wrote {folder / 'experiment.json'}")
+
+
+@app.command()
+def report(
+    results: Annotated[
+        list[Path],
+        typer.Argument(help="Experiment folders, or folders holding them (e.g. the --out DIR)."),
+    ],
+    out: Annotated[Path, typer.Option("--out", help="Folder for report.html and report.md.")] = (
+        Path("runs/report")
+    ),
+) -> None:
+    """Build one self-contained HTML report (and a Markdown twin) of finished experiments."""
+    from riskmpc.experiments.report import build_report
+
+    try:
+        written = build_report(results, out)
+    except (FileNotFoundError, ValueError) as exc:
+        raise _fail(exc) from None
+    console.print(f"wrote {written['html']} and {written['markdown']}")
+
+
 if __name__ == "__main__":
     app()

@@ -66,7 +66,9 @@ def make_predictor(setting: Setting) -> Predictor:
 
 def make_controller(scenario: ScenarioConfig, dynamics: Dynamics) -> MPCController:
     """One agent's MPC for this scenario (every agent's is alike)."""
-    samples = scenario.risk.n_samples if scenario.risk.mode is Mode.DRCVAR else 1
+    # The deterministic constraint reads no samples, but the slots keep the error bank's
+    # arrays one shape in both modes (the audit record stores them either way).
+    samples = scenario.risk.n_samples
     return MPCController(
         dynamics,
         scenario.mpc,

@@ -51,6 +51,14 @@ def test_double_integrator_crossing_decentralized_is_safe():
     _assert_safe_crossing(run_scenario(scenario))
 
 
+def test_deterministic_baseline_runs_with_the_scenarios_sample_size():
+    scenario = load_scenario(CROSSING, {**FAST, "risk.mode": "deterministic"})
+    assert scenario.risk.n_samples == 5
+    result = run_scenario(scenario)
+    assert result.rollout.exit_status is not ExitStatus.RUNNING
+    assert result.controllers["a1"].constraint.name == "deterministic"
+
+
 def test_quadrotor_crossing_at_a_short_horizon_is_safe():
     scenario = load_scenario(CROSSING, {"mpc.horizon": 12, "risk.n_samples": 5})
     _assert_safe_crossing(run_scenario(scenario))

@@ -1,0 +1,104 @@
+"""Tables behind the paper's figures, computed from audit records, sweep rows and bench grids."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["aggregate_runs", "error_statistics", "timing_table"]
+
+
+def error_statistics(errors: np.ndarray, dt: float) -> pd.DataFrame:
+    """Per horizon step l, the mean and population std of each error component and of the norm.
+
+    Args:
+        errors: q-step prediction errors, shape (n_records, T, 3) [m], NaN where none exists
+            (the audit's `errors` arrays of every agent and neighbour, stacked).
+        dt: Sampling time [s], for the look-ahead column.
+
+    Returns:
+        T rows: l, lookahead_s, n (records with an error at l), mean/std of x, y, z and norm [m]
+        (NaN where n is 0).
+    """
+    values = np.asarray(errors, dtype=float)
+    if values.ndim != 3 or values.shape[2] != 3:
+        raise ValueError(f"errors: expected shape (n_records, T, 3), got {values.shape}")
+    norm = np.linalg.norm(values, axis=2)
+    table: dict[str, Any] = {"l": np.arange(1, values.shape[1] + 1)}
+    table["lookahead_s"] = table["l"] * dt
+    table["n"] = np.isfinite(norm).sum(axis=0)
+    for name, column in (("x", values[..., 0]), ("y", values[..., 1]), ("z", values[..., 2])):
+        table[f"mean_{name}_m"], table[f"std_{name}_m"] = _column_stats(column)
+    table["mean_norm_m"], table["std_norm_m"] = _column_stats(norm)
+    return pd.DataFrame(table)
+
+
+def _column_stats(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # Written out so that steps without any error give NaN rather than a warning.
+    finite = np.isfinite(values)
+    count = finite.sum(axis=0)
+    safe = np.maximum(count, 1)
+    mean = np.where(finite, values, 0.0).sum(axis=0) / safe
+    var = np.where(finite, (values - mean) ** 2, 0.0).sum(axis=0) / safe
+    return np.where(count > 0, mean, np.nan), np.where(count > 0, np.sqrt(var), np.nan)
+
+
+def aggregate_runs(frame: pd.DataFrame, by: Mapping[str, str]) -> pd.DataFrame:
+    """One row per grid point of a sweep's results: counts, collision share, mean distances.
+
+    Args:
+        frame: Sweep rows (see `riskmpc.experiments.execute`).
+        by: Result column -> name in the output, e.g. {"risk.alpha": "alpha"}.
+
+    Returns:
+        Columns: the `by` names, runs, failed (rows with an error), collisions, collision_pct
+        (of the finished runs, in [0, 100]), mean_/std_min_point_to_shape_m and
+        mean_/std_min_center_distance_m over the finished runs (a collision counts with its
+        distance, 0 point-to-shape), mean_fallbacks. Sorted by the `by` columns.
+    """
+    missing = [c for c in by if c not in frame.columns]
+    if missing:
+        raise ValueError(f"frame: missing columns {missing}")
+    rows = []
+    for values, group in frame.groupby(list(by), sort=True, dropna=False):
+        done = group[group["error"].isna()]
+        n = len(done)
+        collisions = int(done["collision"].astype(bool).sum())
+        row = dict(zip(by.values(), values, strict=True))
+        row.update(runs=len(group), failed=len(group) - n, collisions=collisions)
+        row["collision_pct"] = 100.0 * collisions / n if n else np.nan
+        for metric in ("min_point_to_shape_m", "min_center_distance_m"):
+            row[f"mean_{metric}"] = done[metric].mean() if n else np.nan
+            row[f"std_{metric}"] = done[metric].std(ddof=0) if n else np.nan
+        row["mean_fallbacks"] = done["fallbacks"].mean() if n else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def timing_table(grid: Mapping[str, Any]) -> pd.DataFrame:
+    """One row per (T, N_s) cell of a `riskmpc.bench.bench_grid` result, beside paper Table II.
+
+    Returns:
+        Columns horizon, n_samples, median_ms, p95_ms, mean_ms, std_ms (our closed-loop
+        solves, both agents), median_iterations, solved_share (in [0, 1]), n_solves,
+        paper_mean_ms and paper_std_ms (NaN where Table II has no such cell).
+    """
+    rows = []
+    for cell in grid["cells"]:
+        ours, paper = cell["paths"]["riskmpc"], cell.get("paper_table_ii_ms") or {}
+        rows.append(
+            {
+                "horizon": cell["horizon"],
+                "n_samples": cell["n_samples"],
+                **{k: ours[k] for k in ("median_ms", "p95_ms", "mean_ms", "std_ms")},
+                "median_iterations": ours["median_iterations"],
+                "solved_share": ours["success_share"],
+                "n_solves": ours["n_solves"],
+                "paper_mean_ms": float(paper.get("mean", np.nan)),
+                "paper_std_ms": float(paper.get("std", np.nan)),
+            }
+        )
+    return pd.DataFrame(rows)

@@ -1,0 +1,192 @@
+"""Figures of the paper's sweeps (Figs. 5, 7, 8) and of the timing grid (Table II), from tables.
+
+Each function takes an aggregated table (one row per grid point, as written by
+`riskmpc.experiments.paper`) and only draws it: no statistics are computed here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+__all__ = [
+    "alpha_theta_figure",
+    "noise_collision_figure",
+    "noise_distance_figure",
+    "timing_figure",
+]
+
+_DISTANCES = (
+    ("mean_min_point_to_shape_m", "std_min_point_to_shape_m", "min point-to-shape [m]"),
+    ("mean_min_center_distance_m", "std_min_center_distance_m", "min centre-to-centre [m]"),
+)
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+
+
+def _require(table: pd.DataFrame, columns: Iterable[str], name: str) -> None:
+    if not isinstance(table, pd.DataFrame):
+        raise ValueError(f"{name}: expected a pandas DataFrame, got {type(table).__name__}")
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise ValueError(f"{name}: missing columns {missing}; has {list(table.columns)}")
+    if table.empty:
+        raise ValueError(f"{name}: the table has no rows")
+
+
+def _lines(
+    ax: Axes, table: pd.DataFrame, x: str, y: str, group: str, label: str, err: str | None
+) -> None:
+    """One line per value of `group`, points sorted by `x`, optional +-err bars."""
+    for n, (value, rows) in enumerate(table.groupby(group, sort=True)):
+        rows = rows.sort_values(x)
+        yerr = rows[err].to_numpy(float) if err and err in rows else None
+        ax.errorbar(
+            rows[x].to_numpy(float),
+            rows[y].to_numpy(float),
+            yerr=yerr,
+            marker=_MARKERS[n % len(_MARKERS)],
+            capsize=3 if yerr is not None else 0,
+            elinewidth=0.8,
+            label=label.format(value),
+        )
+
+
+def alpha_theta_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """Average minimum distance versus alpha, one line per theta (paper Fig. 5).
+
+    Args:
+        table: One row per (alpha, theta) with columns `alpha`, `theta`,
+            `mean_min_point_to_shape_m` and `mean_min_center_distance_m` [m]; optional
+            `std_*` columns of the same names are drawn as +-1 std bars over seeds.
+        title: Figure title.
+
+    Returns:
+        The figure: left axes point-to-shape, right axes centre-to-centre distance; line
+        labels "θ = <theta>".
+    """
+    _require(table, ["alpha", "theta", *(m for m, _, _ in _DISTANCES)], "table")
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True)
+    for ax, (mean, std, ylabel) in zip(axes, _DISTANCES, strict=True):
+        _lines(ax, table, "alpha", mean, "theta", "θ = {:g}", std)
+        ax.set_xlabel("CVaR level α")
+        ax.set_ylabel(f"average {ylabel}")
+        ax.grid(True, alpha=0.4)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def noise_collision_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """Percentage of runs with a collision versus noise std, one line per method (Fig. 7).
+
+    Args:
+        table: One row per (method, sigma) with columns `method` (label), `sigma` [m] and
+            `collision_pct` in [0, 100].
+        title: Axes title.
+
+    Returns:
+        The figure (one axes, lines labelled by method).
+    """
+    _require(table, ["method", "sigma", "collision_pct"], "table")
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    _lines(ax, table, "sigma", "collision_pct", "method", "{}", None)
+    ax.set_xlabel("noise std σ [m]")
+    ax.set_ylabel("runs with a collision [%]")
+    # Lines at 0 % would sit on the frame; a margin keeps them visible.
+    ax.set_ylim(-4.0, 104.0)
+    ax.grid(True, alpha=0.4)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def noise_distance_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """Average minimum distance versus noise std, one line per method (paper Fig. 8).
+
+    Args:
+        table: One row per (method, sigma) with columns `method`, `sigma` [m],
+            `mean_min_point_to_shape_m` and `mean_min_center_distance_m` [m] (optional
+            `std_*` columns as +-1 std bars).
+        title: Figure title.
+
+    Returns:
+        The figure: left point-to-shape, right centre-to-centre.
+    """
+    _require(table, ["method", "sigma", *(m for m, _, _ in _DISTANCES)], "table")
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True)
+    for ax, (mean, std, ylabel) in zip(axes, _DISTANCES, strict=True):
+        _lines(ax, table, "sigma", mean, "method", "{}", std)
+        ax.set_xlabel("noise std σ [m]")
+        ax.set_ylabel(f"average {ylabel}")
+        ax.grid(True, alpha=0.4)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def timing_figure(table: pd.DataFrame, step_ms: float | None = 100.0, title: str = "") -> Figure:
+    """Median solve time per (T, N_s) cell beside the paper's Table II (mean +- std).
+
+    Args:
+        table: One row per cell with columns `horizon`, `n_samples`, `median_ms`, `p95_ms`,
+            `paper_mean_ms` and `paper_std_ms` (NaN where the paper has no such cell) [ms].
+        step_ms: MPC sampling period drawn as a dashed line [ms]; None for none.
+        title: Axes title.
+
+    Returns:
+        The figure: per cell, a point "riskmpc median" with a whisker up to the p95, and a
+        point "paper Table II mean" with +-std whiskers where the paper reports the cell.
+    """
+    columns = ["horizon", "n_samples", "median_ms", "p95_ms", "paper_mean_ms", "paper_std_ms"]
+    _require(table, columns, "table")
+    rows = table.sort_values(["horizon", "n_samples"]).reset_index(drop=True)
+    x = np.arange(len(rows), dtype=float)
+    median = rows["median_ms"].to_numpy(float)
+    above = np.clip(rows["p95_ms"].to_numpy(float) - median, 0.0, None)
+    fig = Figure(figsize=(max(5.0, 1.0 * len(rows) + 2.5), 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.errorbar(
+        x - 0.12,
+        median,
+        yerr=np.vstack([np.zeros_like(above), above]),
+        fmt="o",
+        capsize=3,
+        label="riskmpc median (whisker: p95)",
+    )
+    paper = rows["paper_mean_ms"].to_numpy(float)
+    has = np.isfinite(paper)
+    if has.any():
+        std = rows["paper_std_ms"].to_numpy(float)[has]
+        # On a log axis a whisker must stay above zero.
+        below = np.minimum(std, 0.95 * paper[has])
+        ax.errorbar(
+            x[has] + 0.12,
+            paper[has],
+            yerr=np.vstack([below, std]),
+            fmt="s",
+            capsize=3,
+            label="paper Table II mean ± std (MA27, Ryzen 5800H)",
+        )
+    if step_ms is not None:
+        ax.axhline(step_ms, color="black", linestyle="--", linewidth=0.8, label="MPC step")
+    ax.set_xticks(
+        x, [f"T={h}\nN_s={n}" for h, n in zip(rows["horizon"], rows["n_samples"], strict=True)]
+    )
+    # Medians and p95s span two orders of magnitude across the grid.
+    ax.set_yscale("log")
+    ax.set_ylabel("solve time per MPC step [ms]")
+    ax.grid(True, axis="y", alpha=0.4, which="both")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    return fig

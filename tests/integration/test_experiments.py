@@ -1,0 +1,284 @@
+"""`riskmpc experiment NAME --quick` for each of the paper's experiments, and `riskmpc report`.
+
+The five quick experiments run once per session (about 100 s on 2 cores) and the tests read
+what they wrote.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from riskmpc.cli import ExperimentName, app
+from riskmpc.experiments.paper import EXPERIMENTS
+from riskmpc.experiments.report import build_report
+from riskmpc.experiments.tables import timing_table
+from riskmpc.experiments.workspace import find_scenarios_dir
+from riskmpc.plotting import save_figure
+from riskmpc.plotting.sweeps import alpha_theta_figure, noise_collision_figure, timing_figure
+from riskmpc.record import load_audit
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+class _QuickRuns:
+    """Runs each quick experiment at most once into one folder; returns its experiment.json."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self._done: dict[str, dict] = {}
+
+    def __call__(self, name: str) -> dict:
+        if name not in self._done:
+            # A fresh process per experiment, as from a shell. Runs sharing a process are not
+            # independent yet: quick formation6 after a crossing run in the same process ends
+            # differently (state not yet identified), and takes three times as long.
+            args = ["experiment", name, "--quick", "--out", str(self.root), "--workers", "2"]
+            command = [sys.executable, "-m", "riskmpc.cli", *args, "--scenarios", str(SCENARIOS)]
+            result = subprocess.run(command, capture_output=True, text=True, timeout=600)
+            assert result.returncode == 0, result.stdout + result.stderr
+            self._done[name] = json.loads((self.root / name / "experiment.json").read_text())
+        return self._done[name]
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory) -> _QuickRuns:
+    return _QuickRuns(tmp_path_factory.mktemp("experiments"))
+
+
+def _folder(quick, name: str) -> Path:
+    return quick.root / name
+
+
+def _table(quick, name: str, table: str) -> pd.DataFrame:
+    meta = quick(name)
+    return pd.read_csv(_folder(quick, name) / meta["tables"][table])
+
+
+@pytest.mark.parametrize("name", list(EXPERIMENTS))
+def test_quick_experiment_writes_its_figures_and_a_complete_experiment_json(quick, name):
+    meta = quick(name)
+    folder = _folder(quick, name)
+    assert meta["name"] == name and meta["quick"] is True
+    assert meta["command"].startswith(f"riskmpc experiment {name} --quick --out ")
+    assert meta["wall_time_s"] > 0
+    assert meta["versions"]["casadi"] != "not installed"
+    assert meta["figures"] and meta["tables"]
+    for files in meta["figures"].values():
+        assert sorted(Path(f).suffix for f in files) == [".png", ".svg"]
+        png = next(folder / f for f in files if f.endswith(".png"))
+        assert png.read_bytes()[:8] == PNG_MAGIC
+        svg = next(folder / f for f in files if f.endswith(".svg"))
+        assert "<svg" in svg.read_text()[:2000]
+    for file in meta["tables"].values():
+        assert len(pd.read_csv(folder / file)) > 0
+
+
+def test_prediction_error_table_matches_the_audit_records(quick):
+    meta = quick("prediction-errors")
+    assert {"trajectory", "prediction_errors"} <= set(meta["figures"])
+    stats = _table(quick, "prediction-errors", "prediction_errors")
+    run = _folder(quick, "prediction-errors") / "run"
+    errors = np.concatenate([load_audit(run, a)["errors"].reshape(-1, 10, 3) for a in ("a1", "a2")])
+    assert stats["l"].tolist() == list(range(1, 11))  # quick horizon T = 10
+    norms = np.linalg.norm(errors, axis=2)
+    np.testing.assert_array_equal(stats["n"], np.isfinite(norms).sum(axis=0))
+    np.testing.assert_allclose(stats["mean_norm_m"], np.nanmean(norms, axis=0))
+    np.testing.assert_allclose(stats["std_y_m"], np.nanstd(errors[..., 1], axis=0))
+    # The paper's observation, on this run: the error grows with the look-ahead.
+    assert stats["mean_norm_m"].iloc[-1] > stats["mean_norm_m"].iloc[0]
+
+
+def test_alpha_theta_table_has_one_row_per_grid_point_and_the_sweep_resumes(quick):
+    table = _table(quick, "alpha-theta", "alpha_theta")
+    assert sorted(zip(table["alpha"], table["theta"], strict=True)) == [
+        (0.05, 0.001),
+        (0.05, 0.01),
+        (0.3, 0.001),
+        (0.3, 0.01),
+    ]
+    assert (table["runs"] == 2).all()
+    assert table["collision_pct"].between(0, 100).all()
+    rows = pd.read_parquet(_folder(quick, "alpha-theta") / "results.parquet")
+    assert len(rows) == 8 and set(rows["seed"]) == {0, 1}
+    assert (rows["noise.observation_std"] == 0.05).all()
+    first = rows.groupby(["risk.alpha", "risk.theta"])["min_point_to_shape_m"].mean()
+    np.testing.assert_allclose(table["mean_min_point_to_shape_m"], first.to_numpy())
+
+    parts = _folder(quick, "alpha-theta") / "results.parquet.parts"
+    stamps = {p.name: p.stat().st_mtime_ns for p in parts.iterdir()}
+    command = quick("alpha-theta")["command"]
+    again = EXPERIMENTS["alpha-theta"](
+        quick.root, quick=True, scenarios_dir=SCENARIOS, command=command, progress=False
+    )
+    assert again["results"]["runs"] == 8 and again["command"] == command
+    assert {p.name: p.stat().st_mtime_ns for p in parts.iterdir()} == stamps  # nothing re-ran
+
+
+def test_formation6_writes_the_3d_figure_and_one_row_per_agent(quick):
+    meta = quick("formation6")
+    assert "trajectory_3d" in meta["figures"]
+    agents = _table(quick, "formation6", "agents")
+    assert agents["agent"].tolist() == [f"a{i}" for i in range(1, 7)]
+    assert (agents["path_length_m"] > 0).all()
+
+
+def test_noise_table_has_one_row_per_method_and_sigma_with_collision_percentages(quick):
+    table = _table(quick, "noise", "noise")
+    methods = {
+        "deterministic distributed",
+        "deterministic decentralized",
+        "DR-CVaR distributed",
+        "DR-CVaR decentralized",
+    }
+    assert set(table["method"]) == methods
+    assert len(table) == 8
+    assert sorted(set(table["sigma"])) == [0.0, 0.3]
+    assert table.groupby("method").size().eq(2).all()
+    assert table["collision_pct"].between(0, 100).all()
+    rows = pd.read_parquet(_folder(quick, "noise") / "results.parquet")
+    assert (rows["noise.observation_std"] == rows["noise.prediction_std"]).all()
+    counted = rows.groupby(["risk.mode", "prediction.setting", "noise.observation_std"])[
+        "collision"
+    ].sum()
+    for _, row in table.iterrows():
+        key = (row["mode"], row["setting"], row["sigma"])
+        assert row["collisions"] == counted[key]
+        assert row["collision_pct"] == pytest.approx(100 * row["collisions"] / row["runs"])
+
+
+def test_timing_table_has_one_row_per_cell(quick):
+    table = _table(quick, "timing", "timing")
+    assert list(zip(table["horizon"], table["n_samples"], strict=True)) == [(5, 3), (5, 5)]
+    assert (table["p95_ms"] >= table["median_ms"]).all() and (table["median_ms"] > 0).all()
+    assert table["paper_mean_ms"].isna().all()  # Table II has no N_s = 3 or 5
+    bench = json.loads((_folder(quick, "timing") / "bench.json").read_text())
+    assert [c["n_samples"] for c in bench["cells"]] == [3, 5]
+
+
+def test_report_embeds_every_figure_and_every_command_line(quick, tmp_path):
+    for name in EXPERIMENTS:
+        quick(name)
+    metas = [json.loads((quick.root / n / "experiment.json").read_text()) for n in EXPERIMENTS]
+    result = CliRunner().invoke(app, ["report", str(quick.root), "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    page = (tmp_path / "report.html").read_text()
+    markdown = (tmp_path / "report.md").read_text()
+    figure = r'data-figure="([^"]+)"[^>]*src="data:image/png;base64,([^"]+)"'
+    embedded = dict(re.findall(figure, page))
+    for meta in metas:
+        for name in meta["figures"]:
+            key = f"{meta['name']}/{name}"
+            assert base64.b64decode(embedded.pop(key))[:8] == PNG_MAGIC, key
+        assert html.escape(meta["command"]) in page
+        assert meta["command"] in markdown
+    assert not embedded  # nothing embedded that no experiment declared
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", markdown)
+    assert len(images) == sum(len(m["figures"]) for m in metas)
+    assert all((tmp_path / image).read_bytes()[:8] == PNG_MAGIC for image in images)
+    for claim in ("Fig. 5", "Figs. 7-8", "Table II"):
+        assert claim in page and claim in markdown
+
+
+def test_report_puts_table_ii_numbers_beside_ours(tmp_path):
+    cells = []
+    for (horizon, n_samples), paper in (((20, 10), {"mean": 41, "std": 12}), ((5, 3), None)):
+        stats = {"median_ms": 60.0, "p95_ms": 90.0, "mean_ms": 65.0, "std_ms": 9.0}
+        stats |= {"median_iterations": 18.0, "success_share": 1.0, "n_solves": 120}
+        cell = {"horizon": horizon, "n_samples": n_samples, "paths": {"riskmpc": stats}}
+        if paper:
+            cell["paper_table_ii_ms"] = paper
+        cells.append(cell)
+    table = timing_table({"cells": cells})
+    assert table["paper_mean_ms"].tolist()[0] == 41 and np.isnan(table["paper_mean_ms"][1])
+    folder = tmp_path / "timing"
+    folder.mkdir()
+    table.to_csv(folder / "timing.csv", index=False)
+    save_figure(timing_figure(table), folder / "timing")
+    meta = {
+        "name": "timing",
+        "command": "riskmpc experiment timing --out x",
+        "figures": {"timing": ["timing.png", "timing.svg"]},
+        "tables": {"timing": "timing.csv"},
+        "results": {"cpu": "test"},
+    }
+    (folder / "experiment.json").write_text(json.dumps(meta))
+    written = build_report([folder], tmp_path / "report")
+    page = written["html"].read_text()
+    assert "<td>41 ± 12</td>" in page and "<td>65 ± 9</td>" in page
+    assert "| 41 ± 12 |" in written["markdown"].read_text()
+    assert "Not in these results: prediction-errors, alpha-theta, formation6, noise." in page
+
+
+def test_unknown_experiment_exits_2_and_lists_the_names():
+    result = CliRunner().invoke(app, ["experiment", "fig9", "--quick"])
+    assert result.exit_code == 2
+    for name in EXPERIMENTS:
+        assert name in result.output
+    assert {e.value for e in ExperimentName} == set(EXPERIMENTS)
+
+
+def test_report_without_experiments_exits_2_naming_the_argument(tmp_path):
+    result = CliRunner().invoke(app, ["report", str(tmp_path), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2
+    assert "RESULTS" in result.output and "experiment.json" in result.output
+
+
+def test_scenarios_dir_must_be_a_folder(tmp_path):
+    with pytest.raises(FileNotFoundError, match="scenarios_dir"):
+        find_scenarios_dir(tmp_path / "missing")
+    assert (find_scenarios_dir() / "crossing.yaml").is_file()
+
+
+def _series(ax) -> dict:
+    """Label -> data line of each errorbar series (the label sits on the container)."""
+    return {c.get_label(): c.lines[0] for c in ax.containers}
+
+
+def test_sweep_figures_draw_one_line_per_group_with_the_table_values(quick):
+    table = _table(quick, "alpha-theta", "alpha_theta")
+    left, right = alpha_theta_figure(table).axes[:2]
+    lines = _series(left)
+    assert set(lines) == {"θ = 0.001", "θ = 0.01"} == set(_series(right))
+    for theta, rows in table.groupby("theta"):
+        rows = rows.sort_values("alpha")
+        np.testing.assert_allclose(lines[f"θ = {theta:g}"].get_xdata(), rows["alpha"])
+        np.testing.assert_allclose(
+            lines[f"θ = {theta:g}"].get_ydata(), rows["mean_min_point_to_shape_m"]
+        )
+
+    noise = _table(quick, "noise", "noise")
+    (ax,) = noise_collision_figure(noise).axes
+    lines = _series(ax)
+    assert set(lines) == set(noise["method"])
+    for method, rows in noise.groupby("method"):
+        np.testing.assert_allclose(
+            lines[method].get_ydata(), rows.sort_values("sigma")["collision_pct"]
+        )
+
+
+def test_sweep_figures_name_the_missing_column():
+    with pytest.raises(ValueError, match=r"missing columns \['collision_pct'\]"):
+        noise_collision_figure(pd.DataFrame({"method": ["a"], "sigma": [0.0]}))
+    with pytest.raises(ValueError, match="no rows"):
+        alpha_theta_figure(
+            pd.DataFrame(
+                columns=[
+                    "alpha",
+                    "theta",
+                    "mean_min_point_to_shape_m",
+                    "mean_min_center_distance_m",
+                ]
+            )
+        )
