@@ -180,6 +180,16 @@ class SweepBackend(StrEnum):
     RAY = "ray"
 
 
+# Options shared by `sweep` and `experiment`.
+_BackendOption = Annotated[SweepBackend, typer.Option(help="Where the runs execute.")]
+_AddressOption = Annotated[
+    str | None, typer.Option(help="Ray cluster address; default: a new local instance.")
+]
+_WorkersOption = Annotated[
+    int | None, typer.Option(min=1, help="Local worker processes; default: one per core.")
+]
+
+
 def _parse_grid(items: list[str]) -> dict[str, list[Any]]:
     out: dict[str, list[Any]] = {}
     for item in items:
@@ -212,15 +222,9 @@ def sweep(
     out: Annotated[Path, typer.Option("--out", help="Sweep folder (results.parquet).")] = Path(
         "runs/sweep"
     ),
-    backend: Annotated[SweepBackend, typer.Option(help="Where the runs execute.")] = (
-        SweepBackend.LOCAL
-    ),
-    address: Annotated[
-        str | None, typer.Option(help="Ray cluster address; default: a new local instance.")
-    ] = None,
-    workers: Annotated[
-        int | None, typer.Option(min=1, help="Local worker processes; default: one per core.")
-    ] = None,
+    backend: _BackendOption = SweepBackend.LOCAL,
+    address: _AddressOption = None,
+    workers: _WorkersOption = None,
     set_: Annotated[
         list[str] | None,
         typer.Option("--set", help="Setting for every run, section.field=value (repeatable)."),
@@ -430,15 +434,9 @@ def experiment(
     out: Annotated[Path, typer.Option("--out", help="Parent folder; writes OUT/NAME/.")] = Path(
         "runs/experiments"
     ),
-    backend: Annotated[SweepBackend, typer.Option(help="Where sweep runs execute.")] = (
-        SweepBackend.LOCAL
-    ),
-    address: Annotated[
-        str | None, typer.Option(help="Ray cluster address; default: a new local instance.")
-    ] = None,
-    workers: Annotated[
-        int | None, typer.Option(min=1, help="Local worker processes; default: one per core.")
-    ] = None,
+    backend: _BackendOption = SweepBackend.LOCAL,
+    address: _AddressOption = None,
+    workers: _WorkersOption = None,
     scenarios: Annotated[
         Path | None,
         typer.Option(help="Folder with crossing.yaml and formation6.yaml; default ./scenarios."),
