@@ -55,6 +55,24 @@ def _lines(
         )
 
 
+def _distance_panels(
+    table: pd.DataFrame, x: str, group: str, label: str, xlabel: str, title: str
+) -> Figure:
+    """Point-to-shape (left) and centre-to-centre (right) mean distance vs x, a line per group."""
+    _require(table, [x, group, *(m for m, _, _ in _DISTANCES)], "table")
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True)
+    for ax, (mean, std, ylabel) in zip(axes, _DISTANCES, strict=True):
+        _lines(ax, table, x, mean, group, label, std)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(f"average {ylabel}")
+        ax.grid(True, alpha=0.4)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
 def alpha_theta_figure(table: pd.DataFrame, title: str = "") -> Figure:
     """Average minimum distance versus alpha, one line per theta (paper Fig. 5).
 
@@ -68,18 +86,7 @@ def alpha_theta_figure(table: pd.DataFrame, title: str = "") -> Figure:
         The figure: left axes point-to-shape, right axes centre-to-centre distance; line
         labels "θ = <theta>".
     """
-    _require(table, ["alpha", "theta", *(m for m, _, _ in _DISTANCES)], "table")
-    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
-    axes = fig.subplots(1, 2, sharex=True)
-    for ax, (mean, std, ylabel) in zip(axes, _DISTANCES, strict=True):
-        _lines(ax, table, "alpha", mean, "theta", "θ = {:g}", std)
-        ax.set_xlabel("CVaR level α")
-        ax.set_ylabel(f"average {ylabel}")
-        ax.grid(True, alpha=0.4)
-        ax.legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
-    return fig
+    return _distance_panels(table, "alpha", "theta", "θ = {:g}", "CVaR level α", title)
 
 
 def noise_collision_figure(table: pd.DataFrame, title: str = "") -> Figure:
@@ -120,18 +127,7 @@ def noise_distance_figure(table: pd.DataFrame, title: str = "") -> Figure:
     Returns:
         The figure: left point-to-shape, right centre-to-centre.
     """
-    _require(table, ["method", "sigma", *(m for m, _, _ in _DISTANCES)], "table")
-    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
-    axes = fig.subplots(1, 2, sharex=True)
-    for ax, (mean, std, ylabel) in zip(axes, _DISTANCES, strict=True):
-        _lines(ax, table, "sigma", mean, "method", "{}", std)
-        ax.set_xlabel("noise std σ [m]")
-        ax.set_ylabel(f"average {ylabel}")
-        ax.grid(True, alpha=0.4)
-        ax.legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
-    return fig
+    return _distance_panels(table, "sigma", "method", "{}", "noise std σ [m]", title)
 
 
 def timing_figure(table: pd.DataFrame, step_ms: float | None = 100.0, title: str = "") -> Figure:
