@@ -411,6 +411,7 @@ def _experiment_command(
     address: str | None,
     workers: int | None,
     scenarios: Path | None,
+    seeds: int | None = None,
 ) -> str:
     """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
     args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
@@ -422,6 +423,8 @@ def _experiment_command(
         args += ["--workers", str(workers)]
     if scenarios is not None:
         args += ["--scenarios", str(scenarios)]
+    if seeds is not None:
+        args += ["--seeds", str(seeds)]
     return shlex.join(args)
 
 
@@ -442,6 +445,14 @@ def experiment(
         typer.Option(help="Folder with crossing.yaml and formation6.yaml; default ./scenarios."),
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show progress bars.")] = True,
+    seeds: Annotated[
+        int | None,
+        typer.Option(
+            min=1,
+            help="Seeds per point for alpha-theta and noise (default 50, --quick 2); "
+            "a smaller count is a prefix of the full sweep.",
+        ),
+    ] = None,
 ) -> None:
     """Run one of the paper's experiments; writes figures, tables and experiment.json.
 
@@ -450,8 +461,12 @@ def experiment(
     from riskmpc.experiments import LocalBackend, RayBackend
     from riskmpc.experiments.paper import EXPERIMENTS
 
-    command = _experiment_command(name.value, quick, out, backend, address, workers, scenarios)
+    command = _experiment_command(
+        name.value, quick, out, backend, address, workers, scenarios, seeds
+    )
     try:
+        if seeds is not None and name not in (ExperimentName.ALPHA_THETA, ExperimentName.NOISE):
+            raise ValueError("--seeds: only for the sweeps, alpha-theta and noise")
         if backend is SweepBackend.LOCAL and address is not None:
             raise ValueError("--address: only with --backend ray")
         if backend is SweepBackend.RAY and workers is not None:
@@ -464,6 +479,7 @@ def experiment(
             scenarios_dir=scenarios,
             command=command,
             progress=progress,
+            **({} if seeds is None else {"seeds": seeds}),
         )
     except (ValueError, ImportError, FileNotFoundError) as exc:
         raise _fail(exc) from None

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -176,6 +178,38 @@ def _brute_polytope_distance(va: np.ndarray, vb: np.ndarray) -> float:
     diffs = (va[:, None, :] - vb[None, :, :]).reshape(-1, 3)
     diff_poly, diff_verts = _hull_polytope(diffs)
     return _brute_distance(np.zeros(3), diff_poly.A, diff_poly.b, diff_verts)
+
+
+_FRESH_PROCESS_DUALS = """
+import sys, numpy as np
+from riskmpc.geometry import box, project_point
+points = np.array(eval(sys.stdin.read()))
+target = box(np.array([2.0, 2.0, 100.0]))
+print([[float(v).hex() for v in project_point(p, target).dual] for p in points])
+"""
+
+
+def test_results_do_not_depend_on_earlier_solves() -> None:
+    """Bitwise the same duals after unrelated solves as in a fresh interpreter.
+
+    A reused conic solver once gave answers that differed (by ~1e-8) depending on whether it
+    had solved a problem of the same size before, and the nonconvex MPC turned that into runs
+    whose outcome depended on the earlier runs in the same process.
+    """
+    rng = np.random.default_rng(7)
+    target = box(np.array([2.0, 2.0, 100.0]))
+    points = rng.normal(scale=4.0, size=(10, 3)) + np.array([3.0, 0.0, 0.0])
+    for _ in range(5):
+        project_point(rng.normal(scale=4.0, size=3), box(rng.uniform(0.5, 3.0, 3)))
+    here = [[float(v).hex() for v in project_point(p, target).dual] for p in points]
+    fresh = subprocess.run(
+        [sys.executable, "-c", _FRESH_PROCESS_DUALS],
+        input=repr(points.tolist()),
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert fresh.stdout.strip() == str(here)
 
 
 def test_polytope_distance_matches_minkowski_brute_force() -> None:

@@ -133,6 +133,7 @@ def alpha_theta(
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
     progress: bool = True,
+    seeds: int | None = None,
 ) -> dict[str, Any]:
     """Experiment 2: average minimum distance versus alpha for several theta (Fig. 5).
 
@@ -144,6 +145,8 @@ def alpha_theta(
     Args:
         out_dir, quick, scenarios_dir, command, progress: As in `prediction_errors`.
         backend: Runs the sweep; default a local process pool with one worker per core.
+        seeds: Seeds per point (0 .. seeds-1); default 50, or 2 when quick. A smaller count
+            is a prefix of the full sweep: re-running with more seeds only adds runs.
 
     Returns:
         The content of experiment.json plus `out_dir`.
@@ -159,7 +162,7 @@ def alpha_theta(
     )
     alphas = [0.05, 0.3] if quick else [0.05, 0.1, 0.2, 0.3, 0.5]
     thetas = [0.001, 0.01] if quick else [0.001, 0.01, 0.05]
-    seeds = 2 if quick else 50
+    seeds = _seed_count(seeds, quick)
     base = {"noise.observation_std": _ALPHA_THETA_NOISE_STD, "prediction.setting": "distributed"}
     base.update(QUICK_CROSSING if quick else {})
     grid = {"risk.alpha": alphas, "risk.theta": thetas}
@@ -237,6 +240,7 @@ def noise(
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
     progress: bool = True,
+    seeds: int | None = None,
 ) -> dict[str, Any]:
     """Experiment 4: collisions and minimum distance versus noise std, four methods (Figs. 7-8).
 
@@ -249,6 +253,8 @@ def noise(
     Args:
         out_dir, quick, scenarios_dir, command, progress: As in `prediction_errors`.
         backend: Runs the sweep; default a local process pool with one worker per core.
+        seeds: Seeds per point (0 .. seeds-1); default 50, or 2 when quick. A smaller count
+            is a prefix of the full sweep: re-running with more seeds only adds runs.
 
     Returns:
         The content of experiment.json plus `out_dir`.
@@ -263,7 +269,7 @@ def noise(
         progress,
     )
     sigmas = [0.0, 0.3] if quick else [0.0, 0.05, 0.1, 0.2, 0.3]
-    seeds = 2 if quick else 50
+    seeds = _seed_count(seeds, quick)
     common = {"risk.alpha": 0.05, "risk.theta": 0.001, **(QUICK_CROSSING if quick else {})}
     path, specs = ws.scenario("crossing"), []
     for mode, setting in _METHODS:
@@ -350,6 +356,14 @@ def timing(
         "overrides": overrides,
     }
     return ws.finish(parameters, figures, tables, {"cpu": grid["versions"]["cpu"]})
+
+
+def _seed_count(seeds: int | None, quick: bool) -> int:
+    if seeds is None:
+        return 2 if quick else 50
+    if seeds < 1:
+        raise ValueError(f"seeds: must be >= 1, got {seeds}")
+    return seeds
 
 
 def _sweep(ws: Workspace, specs: list[RunSpec], backend: Backend | None) -> pd.DataFrame:

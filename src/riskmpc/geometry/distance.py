@@ -6,7 +6,6 @@ loss F (eq. fdef) and to audit plans; the simulator uses the closed-form `box_po
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,16 +41,6 @@ class Projection:
     dual: FloatArray
 
 
-class _Cache(threading.local):
-    """Per-thread Clarabel solvers keyed by problem structure, reused through `update`."""
-
-    def __init__(self) -> None:
-        self.solvers: dict[tuple[str, int, int], Any] = {}
-
-
-_cache = _Cache()
-
-
 def _settings() -> Any:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
@@ -59,48 +48,27 @@ def _settings() -> Any:
     settings.tol_gap_rel = _TOLERANCE
     settings.tol_feas = _TOLERANCE
     settings.tol_ktratio = 1e-9
-    # Data updates need the sparsity pattern kept as given, explicit zeros included.
-    settings.presolve_enable = False
-    settings.input_sparse_dropzeros = False
     return settings
 
 
-def _dense_csc(matrix: FloatArray) -> sp.csc_matrix:
-    """CSC matrix with every entry stored, so the pattern depends on the shape only."""
-    rows, cols = matrix.shape
-    return sp.csc_matrix(
-        (
-            np.ascontiguousarray(matrix.T).ravel(),
-            np.tile(np.arange(rows), cols),
-            np.arange(0, rows * cols + 1, rows),
-        ),
-        shape=(rows, cols),
-    )
-
-
 def _solve(
-    key: tuple[str, int, int],
     P: sp.csc_matrix,
     q: FloatArray,
     A: FloatArray,
     b: FloatArray,
     cones: list[Any],
 ) -> Any:
-    """Solve min 1/2 x^T P x + q^T x s.t. A x + s = b, s in cones; P and cones fixed per key.
+    """Solve min 1/2 x^T P x + q^T x s.t. A x + s = b, s in cones, with a fresh Clarabel solver.
 
-    A is dense; after the first call for a key only its values are passed to Clarabel, column
-    by column, which skips the scipy.sparse overhead that otherwise dominates these tiny solves.
+    A solver is never reused through `update`: a reused solver's answer depends, at round-off
+    level, on the problems it solved before, and the nonconvex MPC amplifies that into runs
+    whose outcome depended on the earlier runs in the same process.
 
     Raises:
         ValueError: If the problem is infeasible (an empty polytope).
         RuntimeError: If Clarabel fails for any other reason.
     """
-    solver = _cache.solvers.get(key)
-    if solver is None:
-        solver = clarabel.DefaultSolver(P, q, _dense_csc(A), b, cones, _settings())
-        _cache.solvers[key] = solver
-    else:
-        solver.update(q=q, A=np.ascontiguousarray(A.T).ravel(), b=b)
+    solver = clarabel.DefaultSolver(P, q, sp.csc_matrix(A), b, cones, _settings())
     solution = solver.solve()
     status = str(solution.status)
     if status.endswith("Infeasible"):
@@ -132,7 +100,6 @@ def project_point(point: Any, poly: Polytope) -> Projection:
     if np.all(poly.A @ p <= poly.b):
         return Projection(closest=p.copy(), distance=0.0, dual=np.zeros(m))
     solution = _solve(
-        ("project", m, 0),
         _IDENTITY_3,
         -p,
         poly.A,
@@ -183,7 +150,6 @@ def polytope_distance(P: Polytope, Q: Polytope) -> float:
     cost = np.zeros(7)
     cost[6] = 1.0
     solution = _solve(
-        ("polytopes", m, k),
         _ZERO_7,
         cost,
         A,
