@@ -368,7 +368,10 @@ def _seed_count(seeds: int | None, quick: bool) -> int:
 
 def _sweep(ws: Workspace, specs: list[RunSpec], backend: Backend | None) -> pd.DataFrame:
     results = ws.folder / "results.parquet"
-    return run_sweep(specs, results, backend or LocalBackend(), progress=ws.progress)
+    # Seed-major order: a sweep stopped at any time has covered all points about equally, and
+    # `seeds=K` then builds the tables from the K complete rounds without running them again.
+    ordered = sorted(specs, key=lambda s: s.seed)
+    return run_sweep(ordered, results, backend or LocalBackend(), progress=ws.progress)
 
 
 def _sweep_results(frame: pd.DataFrame) -> dict[str, Any]:
