@@ -9,6 +9,7 @@ import numpy as np
 from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.mpc import ControlResult, MPCController
+from riskmpc.control.pruning import PrunedController
 from riskmpc.geometry import box
 from riskmpc.prediction import (
     ErrorBank,
@@ -53,12 +54,20 @@ class AgentStep:
         plan: The plan to broadcast, positions at steps k..k+T.
         forecasts: Per neighbour, the data the constraints were given.
         errors: Per neighbour, the q-step errors recorded this step, (T, 3), NaN where none.
+        theta: The Wasserstein radius given to the controller [m] (0 in deterministic mode).
     """
 
     result: ControlResult
     plan: SharedPlan
     forecasts: dict[str, NeighbourForecast]
     errors: dict[str, FloatArray]
+    theta: float
+
+    @property
+    def constrained_neighbours(self) -> int:
+        """Neighbours with constraints in this step's NLP (all of them unless pruned)."""
+        active = self.result.active_neighbours
+        return len(self.forecasts) if active is None else len(active)
 
 
 class Agent:
@@ -66,7 +75,7 @@ class Agent:
 
     Args:
         agent_id: Name.
-        controller: The agent's MPC, with slots for `len(neighbour_ids)` neighbours.
+        controller: The agent's MPC for `len(neighbour_ids)` neighbours (pruned or not).
         goal_state: Reference state x_ref [SI], (n_x,).
         neighbour_ids: The neighbours, in the controller's slot order.
         predictor: Predicts each neighbour's positions over the horizon.
@@ -80,7 +89,7 @@ class Agent:
     def __init__(
         self,
         agent_id: str,
-        controller: MPCController,
+        controller: MPCController | PrunedController,
         goal_state: FloatArray,
         neighbour_ids: list[str],
         predictor: Predictor,
@@ -134,4 +143,6 @@ class Agent:
             d_min=self.risk.d_min,
         )
         positions = result.states[:, self.controller.dynamics.position_index]
-        return AgentStep(result, SharedPlan(obs.step, positions.copy()), forecasts, errors)
+        return AgentStep(
+            result, SharedPlan(obs.step, positions.copy()), forecasts, errors, float(theta)
+        )

@@ -17,7 +17,7 @@ from riskmpc.config import ScenarioConfig, scenario_from_dict
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.geometry import box
 from riskmpc.record import versions
-from riskmpc.runner import make_controller, make_dynamics, run_scenario
+from riskmpc.runner import make_agent_controller, make_controller, make_dynamics, run_scenario
 from riskmpc.sim.metrics import solve_time_stats
 from riskmpc.types import SolveStatus
 
@@ -68,7 +68,7 @@ def _resolve_paper_stack(scenario: ScenarioConfig, agent, steps) -> dict:
         n_neighbours=len(agent.neighbour_ids),
         n_samples=scenario.risk.n_samples,
     )
-    layout = agent.controller.parameter_layout
+    layout = agent.controller.controller_for(len(agent.neighbour_ids)).parameter_layout
     times, iters, ok = [], [], []
     for s in steps:
         x0 = layout.get(s.result.record.params, "x0")
@@ -109,7 +109,10 @@ def bench_grid(
     cells = []
     for T in horizons:
         for ns in sample_sizes:
-            sc = _with(scenario, {"mpc.horizon": T, "risk.n_samples": ns})
+            # Table II times the full problem: every neighbour constrained at every step.
+            sc = _with(
+                scenario, {"mpc.horizon": T, "risk.n_samples": ns, "mpc.prune_neighbours": False}
+            )
             start = time.perf_counter()
             result = run_scenario(sc)
             steps = {a: result.rollout.steps[a] for a in result.agents}
@@ -156,45 +159,50 @@ def bench_neighbours(
     seed: int = 0,
     on_count: Callable[[dict], None] | None = None,
 ) -> dict:
-    """Solve time of one agent against n neighbours (synthetic, no pruning yet).
+    """Solve time of one agent against n neighbours, without and with pruning (synthetic).
 
-    The agent flies 12 m along +x; the neighbours line both sides of its path, 3 m off its
-    axis (2 m clear of their boxes), with random error samples. Each count runs `solves`
-    warm-started solves as the agent advances along its own plan.
+    The agent flies along +x; the neighbours stand in pairs on both sides of its path, 3 m off
+    its axis (2 m clear of their boxes) and 4 m apart along it, with random error samples.
+    Each count runs `solves` warm-started solves as the agent advances along its own plan.
     """
-    rng = np.random.default_rng(seed)
     dyn = make_dynamics(scenario.model)
     T, ns = scenario.mpc.horizon, scenario.risk.n_samples
     start = dyn.hover_state(np.array([0.0, 0.0, 1.0]))
     goal = dyn.hover_state(np.array([12.0, 0.0, 1.0]))
     rows = []
     for n in counts:
+        rng = np.random.default_rng(seed)
         sc = _with(scenario, {"agents": _placeholder_agents(n + 1)})
-        controller = make_controller(sc, dyn)
-        size = np.asarray(sc.agents[1].shape_size)
-        shape = box(size)
-        xs = np.linspace(1.5, 12.0, n)
+        shape = box(np.asarray(sc.agents[1].shape_size))
         forecasts = [
             NeighbourForecast(
-                np.tile([x, 3.0 if k % 2 == 0 else -3.0, 1.0], (T, 1)),
+                np.tile([1.5 + 4.0 * (k // 2), 3.0 if k % 2 == 0 else -3.0, 1.0], (T, 1)),
                 shape.A,
                 shape.b,
                 rng.normal(0.0, 0.1, (T, ns, 3)),
                 np.full((T, ns), 1.0 / ns),
             )
-            for k, x in enumerate(xs)
+            for k in range(n)
         ]
-        x, times, iters, ok = start, [], [], []
-        for _ in range(solves):
-            r = controller.step(x, goal, forecasts, sc.risk.theta, sc.risk.alpha, sc.risk.d_min)
-            times.append(r.solve_time_s)
-            iters.append(r.iterations)
-            ok.append(r.status is SolveStatus.OK)
-            x = r.states[1]
-        row = {"neighbours": n, "pruning": False, **_summary(times, iters, ok)}
-        rows.append(row)
-        if on_count is not None:
-            on_count(row)
+        for pruning in (False, True):
+            controller = make_agent_controller(_with(sc, {"mpc.prune_neighbours": pruning}), dyn)
+            x, times, iters, ok, active = start, [], [], [], []
+            for _ in range(solves):
+                r = controller.step(x, goal, forecasts, sc.risk.theta, sc.risk.alpha, sc.risk.d_min)
+                times.append(r.solve_time_s)
+                iters.append(r.iterations)
+                ok.append(r.status is SolveStatus.OK)
+                active.append(n if r.active_neighbours is None else len(r.active_neighbours))
+                x = r.states[1]
+            row = {
+                "neighbours": n,
+                "pruning": pruning,
+                "mean_constrained": float(np.mean(active)),
+                **_summary(times, iters, ok),
+            }
+            rows.append(row)
+            if on_count is not None:
+                on_count(row)
     return {"benchmark": "neighbour_scaling", "rows": rows, "versions": versions()}
 
 

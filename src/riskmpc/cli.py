@@ -337,11 +337,14 @@ def bench(
     if counts:
         scaling = bench_neighbours(config, counts)
         table = Table(title="Solve time per agent vs neighbours (T, N_s of the scenario)")
-        for column in ("neighbours", "median [ms]", "p95 [ms]", "iterations", "solved"):
+        columns = ("neighbours", "pruning", "constrained", "median [ms]", "p95 [ms]")
+        for column in (*columns, "iterations", "solved"):
             table.add_column(column)
         for row in scaling["rows"]:
             table.add_row(
                 str(row["neighbours"]),
+                "on" if row["pruning"] else "off",
+                f"{row['mean_constrained']:.1f}",
                 f"{row['median_ms']:.1f}",
                 f"{row['p95_ms']:.1f}",
                 f"{row['median_iterations']:.0f}",

@@ -83,6 +83,12 @@ class MPCConfig(_Settings):
     aux_regularization: float = Field(
         1e-4, ge=0, description="Weight of a tiny quadratic cost on the constraints' duals."
     )
+    prune_neighbours: bool = Field(
+        False,
+        description="Constrain only the neighbours within reach of the horizon; every plan is "
+        "still checked against all of them (riskmpc.control.pruning). Off by default: safe "
+        "plan by plan, but it changes closed-loop outcomes of the nonconvex problem.",
+    )
 
 
 class SupportConfig(_Settings):

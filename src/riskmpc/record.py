@@ -1,9 +1,9 @@
 """Run directories on disk: summary.json, the per-step table and the audit record.
 
 The audit record (one NPZ per agent, `audit_<id>.npz`, no pickle) is public interface; its
-arrays are documented in README.md. Human-readable arrays (predictions, shapes, samples) are
-decoded from the NLP parameter vector each solve was given, so they are exactly what the
-solver saw.
+arrays are documented in README.md. The human-readable neighbour arrays (predictions, shapes,
+samples) come from the same `NeighbourForecast.at` calls that fill the NLP parameters, for the
+pruned neighbours too; `params` is the exact vector each solve was given.
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ import pandas as pd
 
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
-from riskmpc.control.mpc import MPCController
+from riskmpc.control.pruning import PrunedController
 from riskmpc.sim.loop import Rollout
 from riskmpc.types import FloatArray
 
 __all__ = ["AUDIT_VERSION", "audit_arrays", "load_audit", "load_summary", "save_run", "versions"]
 
-AUDIT_VERSION = 1
+AUDIT_VERSION = 2
 _PACKAGES = ("riskmpc", "casadi", "numpy", "scipy", "pydantic", "clarabel", "matplotlib", "pandas")
 
 
@@ -53,30 +53,41 @@ def _cpu_name() -> str:
     return platform.processor() or "unknown"
 
 
-def audit_arrays(agent_id: str, rollout: Rollout, controller: MPCController) -> dict[str, Any]:
+def _padded(rows: list[FloatArray]) -> FloatArray:
+    """Stack vectors of different lengths (pruned NLPs differ in size), NaN after each end."""
+    out = np.full((len(rows), max((len(r) for r in rows), default=0)), np.nan)
+    for k, row in enumerate(rows):
+        out[k, : len(row)] = row
+    return out
+
+
+def audit_arrays(agent_id: str, rollout: Rollout, controller: PrunedController) -> dict[str, Any]:
     """The audit arrays of one agent (see README, "Audit record")."""
     steps = rollout.steps[agent_id]
-    play = controller.parameter_layout
-    params = np.array([s.result.record.params for s in steps])
+    # x0, x_ref, alpha and d_min lead the parameter vector of every slot count.
+    play = controller.controller_for(controller.n_neighbours).parameter_layout
+    params = [s.result.record.params for s in steps]
     T, pos = controller.config.horizon, controller.dynamics.position_index
     neighbours = list(steps[0].forecasts) if steps else []
+    alpha = np.array([play.get(p, "alpha")[0] for p in params])
+    d_min = np.array([play.get(p, "d_min")[0] for p in params])
+    # Per step, neighbour and horizon step: the data the constraint got, or (pruned) was
+    # checked against; `NeighbourForecast.at` also fills the NLP parameters.
+    data = [
+        [
+            [s.forecasts[j].at(l, s.theta, alpha[k], d_min[k]) for l in range(1, T + 1)]
+            for j in neighbours
+        ]
+        for k, s in enumerate(steps)
+    ]
 
-    def per_neighbour(field: str) -> FloatArray:
-        return np.array(
-            [[play.get(p, f"n{j}.{field}") for j in range(len(neighbours))] for p in params]
-        )
+    def field(name: str) -> FloatArray:
+        return np.array([[[getattr(d, name) for d in per_l] for per_l in per_j] for per_j in data])
 
-    def per_step(field: str) -> FloatArray:
-        return np.array(
-            [
-                [
-                    [play.get(p, f"n{j}.l{l}.{field}") for l in range(1, T + 1)]
-                    for j in range(len(neighbours))
-                ]
-                for p in params
-            ]
-        )
-
+    active = np.zeros((len(steps), len(neighbours)), dtype=bool)
+    for k, s in enumerate(steps):
+        chosen = s.result.active_neighbours
+        active[k, list(range(len(neighbours)) if chosen is None else chosen)] = True
     return {
         "audit_version": np.array(AUDIT_VERSION),
         "agent_id": np.array(agent_id),
@@ -88,30 +99,31 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: MPCController) -> 
         "time": np.array(rollout.times[: len(steps)]),
         "state": np.array([play.get(p, "x0") for p in params]),
         "goal_state": np.array([play.get(p, "x_ref") for p in params]),
-        "alpha": np.array([play.get(p, "alpha")[0] for p in params]),
-        "d_min": np.array([play.get(p, "d_min")[0] for p in params]),
+        "alpha": alpha,
+        "d_min": d_min,
         "planned_states": np.array([s.result.states for s in steps]),
         "planned_positions": np.array([s.result.states[:, pos] for s in steps]),
         "command": np.array([s.result.command for s in steps]),
-        "predicted_positions": per_step("center"),
-        "A": per_neighbour("A"),
-        "b": per_neighbour("b"),
-        "samples": per_step("samples"),
-        "weights": per_step("weights"),
-        "theta": per_step("theta")[..., 0],
+        "active": active,
+        "predicted_positions": field("center"),
+        "A": np.array([[s.forecasts[j].A for j in neighbours] for s in steps]),
+        "b": np.array([[s.forecasts[j].b for j in neighbours] for s in steps]),
+        "samples": field("samples"),
+        "weights": field("weights"),
+        "theta": field("theta"),
         "errors": np.array([[s.errors[j] for j in neighbours] for s in steps]),
         "status": np.array([s.result.status.value for s in steps], dtype=str),
         "solver_status": np.array([s.result.solver_status for s in steps], dtype=str),
         "solve_time_s": np.array([s.result.solve_time_s for s in steps]),
         "iterations": np.array([s.result.iterations for s in steps]),
         "max_violation": np.array([s.result.max_violation for s in steps]),
-        "params": params,
-        "initial_guess": np.array([s.result.record.initial_guess for s in steps]),
-        "solution": np.array([s.result.record.solution for s in steps]),
+        "params": _padded(params),
+        "initial_guess": _padded([s.result.record.initial_guess for s in steps]),
+        "solution": _padded([s.result.record.solution for s in steps]),
     }
 
 
-def _step_table(rollout: Rollout, controllers: dict[str, MPCController]) -> pd.DataFrame:
+def _step_table(rollout: Rollout, controllers: dict[str, PrunedController]) -> pd.DataFrame:
     """One row per agent and control instant; the last row of an agent is the final state."""
     rows = []
     for agent_id, steps in rollout.steps.items():
@@ -131,6 +143,7 @@ def _step_table(rollout: Rollout, controllers: dict[str, MPCController]) -> pd.D
                 "solve_time_s": s.result.solve_time_s if s else np.nan,
                 "iterations": s.result.iterations if s else -1,
                 "max_violation": s.result.max_violation if s else np.nan,
+                "constrained_neighbours": s.constrained_neighbours if s else -1,
             }
             row.update({name: v for name, v in zip(dyn.state_names, x, strict=True)})
             command = s.result.command if s else np.full(dyn.n_u, np.nan)
@@ -143,7 +156,7 @@ def save_run(
     out_dir: str | os.PathLike[str],
     scenario: ScenarioConfig,
     rollout: Rollout,
-    controllers: dict[str, MPCController],
+    controllers: dict[str, PrunedController],
     summary: dict[str, Any],
 ) -> dict[str, Path]:
     """Write summary.json, steps.parquet and one audit NPZ per agent; returns the paths."""

@@ -43,9 +43,13 @@ def replay_step(run_dir: str | os.PathLike[str], agent_id: str, step: int) -> Re
     n_steps = audit["params"].shape[0]
     if not 0 <= step < n_steps:
         raise ValueError(f"step must be in [0, {n_steps - 1}] for agent '{agent_id}', got {step}")
-    controller = make_controller(scenario, make_dynamics(scenario.model))
-    result = controller.solve(audit["params"][step], audit["initial_guess"][step])
-    solution_diff = float(np.max(np.abs(result.record.solution - audit["solution"][step])))
+    # The NLP had slots for the neighbours that were not pruned at this step.
+    n_active = int(audit["active"][step].sum())
+    controller = make_controller(scenario, make_dynamics(scenario.model), n_active)
+    n_p, n_x = controller.parameter_layout.size, controller.variable_layout.size
+    result = controller.solve(audit["params"][step, :n_p], audit["initial_guess"][step, :n_x])
+    recorded_solution = audit["solution"][step, :n_x]
+    solution_diff = float(np.max(np.abs(result.record.solution - recorded_solution)))
     recorded = str(audit["status"][step])
     both_ok = recorded == "ok" and result.status.value == "ok"
     pos = controller.dynamics.position_index

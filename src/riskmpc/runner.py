@@ -18,6 +18,7 @@ from riskmpc.constraints import (
     PolyhedralDRCVaRConstraint,
 )
 from riskmpc.control.mpc import MPCController
+from riskmpc.control.pruning import PrunedController
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
 from riskmpc.prediction import (
     ConstantVelocityPredictor,
@@ -34,6 +35,7 @@ __all__ = [
     "RunResult",
     "build_agents",
     "make_constraint",
+    "make_agent_controller",
     "make_controller",
     "make_dynamics",
     "make_predictor",
@@ -64,18 +66,33 @@ def make_predictor(setting: Setting) -> Predictor:
     return ConstantVelocityPredictor()
 
 
-def make_controller(scenario: ScenarioConfig, dynamics: Dynamics) -> MPCController:
-    """One agent's MPC for this scenario (every agent's is alike)."""
+def make_controller(
+    scenario: ScenarioConfig, dynamics: Dynamics, n_neighbours: int | None = None
+) -> MPCController:
+    """One agent's MPC with slots for n_neighbours (default: all the others)."""
     # The deterministic constraint reads no samples, but the slots keep the error bank's
     # arrays one shape in both modes (the audit record stores them either way).
-    samples = scenario.risk.n_samples
     return MPCController(
         dynamics,
         scenario.mpc,
         scenario.solver,
         make_constraint(scenario.risk),
-        n_neighbours=len(scenario.agents) - 1,
-        n_samples=samples,
+        n_neighbours=len(scenario.agents) - 1 if n_neighbours is None else n_neighbours,
+        n_samples=scenario.risk.n_samples,
+    )
+
+
+def make_agent_controller(scenario: ScenarioConfig, dynamics: Dynamics) -> PrunedController:
+    """The controller an agent runs: pruned to the neighbours within reach unless disabled.
+
+    The reach is how far the agent can fly within the horizon at its speed bound per axis.
+    """
+    mpc = scenario.mpc
+    reach = np.sqrt(3.0) * scenario.model.max_speed * mpc.horizon * mpc.dt
+    return PrunedController(
+        lambda k: make_controller(scenario, dynamics, k),
+        len(scenario.agents) - 1,
+        reach if mpc.prune_neighbours else None,
     )
 
 
@@ -100,7 +117,7 @@ def build_agents(
         )
         agents[spec.id] = Agent(
             spec.id,
-            make_controller(scenario, dynamics),
+            make_agent_controller(scenario, dynamics),
             dynamics.hover_state(np.asarray(spec.goal, float), spec.start_yaw),
             [j for j in ids if j != spec.id],
             make_predictor(scenario.prediction.setting),
@@ -121,7 +138,7 @@ class RunResult:
     wall_time_s: float
 
     @property
-    def controllers(self) -> dict[str, MPCController]:
+    def controllers(self) -> dict[str, PrunedController]:
         return {a: agent.controller for a, agent in self.agents.items()}
 
 

@@ -52,14 +52,24 @@ def test_bench_cli_writes_json(tmp_path):
             "--samples",
             "2",
             "--neighbours",
-            "1,2",
+            "1,6",
             "--out",
             str(out),
         ],
     )
     assert result.exit_code == 0, result.output
     data = json.loads(out.read_text())
-    assert [r["neighbours"] for r in data["neighbour_scaling"]["rows"]] == [1, 2]
+    rows = data["neighbour_scaling"]["rows"]
+    assert [(r["neighbours"], r["pruning"]) for r in rows] == [
+        (1, False),
+        (1, True),
+        (6, False),
+        (6, True),
+    ]
+    # Without pruning every neighbour is constrained; with it, the pair 9.5 m down the path
+    # starts beyond the reach of the 2 s horizon.
+    constrained = [r["mean_constrained"] for r in rows]
+    assert constrained[:3] == [1.0, 1.0, 6.0] and 4.0 <= constrained[3] < 6.0
     assert data["grid"]["cells"][0]["horizon"] == 4
 
 

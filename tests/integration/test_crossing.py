@@ -64,9 +64,25 @@ def test_quadrotor_crossing_at_a_short_horizon_is_safe():
     _assert_safe_crossing(run_scenario(scenario))
 
 
-def test_every_solved_plan_in_the_audit_record_meets_the_worst_case_cvar_bound(distributed_run):
-    scenario, _, out = distributed_run
+@pytest.fixture(scope="module")
+def pruned_run(tmp_path_factory):
+    scenario = load_scenario(CROSSING, {**FAST, "mpc.prune_neighbours": True})
+    result = run_scenario(scenario)
+    out = tmp_path_factory.mktemp("pruned")
+    save_run(out, scenario, result.rollout, result.controllers, summarize(result.rollout))
+    return scenario, result, out
+
+
+@pytest.mark.parametrize("run", ["distributed_run", "pruned_run"])
+def test_every_solved_plan_in_the_audit_record_meets_the_worst_case_cvar_bound(run, request):
+    """With pruning too, where a pruned neighbour's plan was only checked, not constrained."""
+    scenario, _, out = request.getfixturevalue(run)
     checked = 0
+    pruned = [~load_audit(out, agent)["active"][:, 0] for agent in ("a1", "a2")]
+    if scenario.mpc.prune_neighbours:
+        assert all(p.any() and not p.all() for p in pruned)  # both paths are exercised
+    else:
+        assert not any(p.any() for p in pruned)
     for agent in ("a1", "a2"):
         audit = load_audit(out, agent)
         for k in np.flatnonzero(audit["status"] == "ok"):
@@ -90,13 +106,21 @@ def test_every_solved_plan_in_the_audit_record_meets_the_worst_case_cvar_bound(d
     assert audit["theta"].max() == pytest.approx(scenario.risk.theta)
 
 
-def test_replay_reproduces_a_recorded_solve(distributed_run):
-    _, result, out = distributed_run
-    k = len(result.rollout.steps["a1"]) // 2
-    replay = replay_step(out, "a1", k)
-    assert replay.recorded_status == replay.replayed_status == "ok"
-    assert replay.max_solution_difference <= 1e-9
-    assert replay.max_position_difference_m <= 1e-9
+@pytest.mark.parametrize("run", ["distributed_run", "pruned_run"])
+def test_replay_reproduces_a_recorded_solve(run, request):
+    _, result, out = request.getfixturevalue(run)
+    steps = result.rollout.steps["a1"]
+    # In the pruned run: one step without and one with the neighbour's constraint.
+    picks = {
+        not s.result.active_neighbours: k
+        for k, s in enumerate(steps)
+        if s.result.status.value == "ok"
+    }
+    for k in picks.values():
+        replay = replay_step(out, "a1", k)
+        assert replay.recorded_status == replay.replayed_status == "ok"
+        assert replay.max_solution_difference <= 1e-9
+        assert replay.max_position_difference_m <= 1e-9
 
 
 def test_replay_rejects_unknown_agents_and_steps(distributed_run):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import re
 import time
 from dataclasses import dataclass
 
@@ -17,6 +18,9 @@ from riskmpc.nlp import ProblemBuilder
 from riskmpc.types import FloatArray, SolveStatus
 
 __all__ = ["ControlResult", "MPCController", "SolveRecord", "ipopt_options", "stage_weights"]
+
+# Variable blocks of neighbour slot j are named "n<j>.<rest>".
+_NEIGHBOUR_BLOCK = re.compile(r"n(\d+)\.")
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,10 @@ class ControlResult:
         iterations: IPOPT iterations.
         max_violation: Largest constraint or bound violation of the returned point.
         record: Inputs and outputs of the solve, for the audit record and replay.
+        active_neighbours: Which of the agent's neighbours had constraints in the NLP (the
+            others were pruned and checked); None when the controller had no choice.
+        pruning_resolves: Solves repeated this period because a plan came too close to a
+            pruned neighbour (which was then constrained).
     """
 
     command: FloatArray
@@ -53,6 +61,8 @@ class ControlResult:
     iterations: int
     max_violation: float
     record: SolveRecord
+    active_neighbours: tuple[int, ...] | None = None
+    pruning_resolves: int = 0
 
 
 def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:
@@ -312,21 +322,68 @@ class MPCController:
                 lay.set(p, f"n{j}.l{l}.theta", data.theta)
         return p
 
-    def _cold_start(self, x0: FloatArray, neighbours: list[NeighbourForecast], theta, alpha, d_min):
-        lay, dyn = self._builder.x_layout, self.dynamics
+    def _initial_guess(
+        self,
+        x0: FloatArray,
+        neighbours: list[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
+        base: FloatArray | None = None,
+    ) -> FloatArray:
+        """A starting point: `base` where it is known (not NaN), otherwise a cold guess.
+
+        The cold guess hovers at x0; each constraint's variables come from its dual certificate
+        at the planned position of its step (from `base` when that has states, else x0).
+        """
+        lay, dyn, T = self._builder.x_layout, self.dynamics, self.config.horizon
         v = np.zeros(lay.size)
-        for l in range(self.config.horizon):
+        for l in range(T):
             lay.set(v, f"u.{l}", dyn.hover_input())
             lay.set(v, f"x.{l + 1}", x0)
-        z_i = np.asarray(x0)[dyn.position_index]
+        if base is not None:
+            known = ~np.isnan(base)
+            v[known] = base[known]
         for j, nbr in enumerate(neighbours):
-            for l in range(1, self.config.horizon + 1):
+            for l in range(1, T + 1):
+                z_i = lay.get(v, f"x.{l}")[dyn.position_index]
                 guess = self.constraint.initial_guess(
                     f"n{j}.l{l}", z_i, nbr.at(l, theta, alpha, d_min)
                 )
                 for name, value in guess.items():
-                    lay.set(v, name, value)
+                    if base is None or np.isnan(lay.get(base, name)).any():
+                        lay.set(v, name, value)
         return v
+
+    def snapshot(self) -> tuple[ControlResult | None, int, FloatArray | None]:
+        """The state that `step` changes (last accepted plan, its age, the warm start)."""
+        return self._last_ok, self._age, self._warm
+
+    def restore(self, state: tuple[ControlResult | None, int, FloatArray | None]) -> None:
+        """Undo the steps taken since `snapshot`."""
+        self._last_ok, self._age, self._warm = state
+
+    def adopt(self, other: MPCController, slots: dict[int, int]) -> None:
+        """Continue from another controller's plan after the set of neighbours changed.
+
+        Takes over its warm start and fallback state; the variables of neighbour slot j come
+        from `other`'s slot `slots[j]`, and those of new neighbours are guessed at the next step.
+        Both controllers must share the model, horizon and constraint type.
+        """
+        self._last_ok, self._age = other._last_ok, other._age
+        if other._warm is None:
+            self._warm = None
+            return
+        mine, theirs = self._builder.x_layout, other._builder.x_layout
+        warm = np.full(mine.size, np.nan)
+        for name in mine.blocks:
+            slot = _NEIGHBOUR_BLOCK.match(name)
+            if slot is None:
+                mine.set(warm, name, theirs.get(other._warm, name))
+            elif int(slot[1]) in slots:
+                key = f"n{slots[int(slot[1])]}.{name[slot.end() :]}"
+                mine.set(warm, name, theirs.get(other._warm, key))
+        self._warm = warm
 
     def step(
         self,
@@ -340,15 +397,17 @@ class MPCController:
         """Solve once from state x0 and return the command, the plan and the status."""
         p = self.parameters(x0, goal_state, neighbours, theta, alpha, d_min)
         if self._warm is None:
-            guess = self._cold_start(x0, neighbours, theta, alpha, d_min)
+            guess = self._initial_guess(x0, neighbours, theta, alpha, d_min)
             result = self.solve(p, guess)
         else:
             guess = self._warm
+            if np.isnan(guess).any():
+                guess = self._initial_guess(x0, neighbours, theta, alpha, d_min, base=guess)
             result = self.solve(p, guess)
             if result.status is not SolveStatus.OK:
                 # The bilinear dual terms make the NLP nonconvex: IPOPT can stall in a local
                 # infeasibility from a stale warm start. One cold retry before falling back.
-                guess = self._cold_start(x0, neighbours, theta, alpha, d_min)
+                guess = self._initial_guess(x0, neighbours, theta, alpha, d_min)
                 result = self.solve(p, guess, previous_time_s=result.solve_time_s)
         if result.status is SolveStatus.OK:
             self._last_ok, self._age = result, 0

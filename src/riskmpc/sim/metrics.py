@@ -53,6 +53,10 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
                 for text in sorted({s.result.solver_status for s in steps})
             },
             "solve_time": solve_time_stats(np.array([s.result.solve_time_s for s in steps])),
+            "mean_constrained_neighbours": float(np.mean([s.constrained_neighbours for s in steps]))
+            if steps
+            else 0.0,
+            "pruning_resolves": sum(s.result.pruning_resolves for s in steps),
             "median_iterations": float(np.median([s.result.iterations for s in steps]))
             if steps
             else 0,
