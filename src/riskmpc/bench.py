@@ -186,18 +186,20 @@ def bench_neighbours(
         ]
         for pruning in (False, True):
             controller = make_agent_controller(_with(sc, {"mpc.prune_neighbours": pruning}), dyn)
-            x, times, iters, ok, active = start, [], [], [], []
+            x, times, iters, ok, active, resolves = start, [], [], [], [], 0
             for _ in range(solves):
                 r = controller.step(x, goal, forecasts, sc.risk.theta, sc.risk.alpha, sc.risk.d_min)
                 times.append(r.solve_time_s)
                 iters.append(r.iterations)
                 ok.append(r.status is SolveStatus.OK)
                 active.append(n if r.active_neighbours is None else len(r.active_neighbours))
+                resolves += r.pruning_resolves
                 x = r.states[1]
             row = {
                 "neighbours": n,
                 "pruning": pruning,
                 "mean_constrained": float(np.mean(active)),
+                "pruning_resolves": resolves,
                 **_summary(times, iters, ok),
             }
             rows.append(row)
