@@ -1,5 +1,6 @@
-"""The MPC controller: NLP built once, warm-started each period, solve status and fallbacks."""
+"""The MPC controller (NLP built once, warm-started, fallbacks) and its neighbour pruning."""
 
 from riskmpc.control.mpc import ControlResult, MPCController, SolveRecord
+from riskmpc.control.pruning import PrunedController
 
-__all__ = ["ControlResult", "MPCController", "SolveRecord"]
+__all__ = ["ControlResult", "MPCController", "PrunedController", "SolveRecord"]

@@ -1,7 +1,7 @@
 """Neighbour pruning: constraints only for the neighbours that can come within reach.
 
 A neighbour whose predicted shapes stay far from the agent cannot constrain the plan, yet its
-DR-CVaR constraint costs N_s + 9 variables and N_s + 3 rows per step. `PrunedController` solves
+DR-CVaR constraint costs N_s + 8 variables and N_s + 3 rows per step (boxes). `PrunedController` solves
 with the neighbours that pass a reach test and then *verifies* the plan against every pruned
 one with a sufficient condition of the paper's constraint; a neighbour that fails is added and
 the problem solved again. The reach test only decides what is cheap; safety rests on the check.
@@ -52,16 +52,18 @@ def clearance(
         w in {0} and the samples with positive weight; all >= 0 means the constraint holds.
     """
     positions = np.asarray(positions, dtype=float)
-    T = positions.shape[0]
     norms = np.linalg.norm(forecast.A, axis=1)
-    out = np.empty(T)
-    for l in range(1, T + 1):
-        data = forecast.at(l, theta, alpha, d_min)
-        offsets = np.vstack([np.zeros(3), data.samples[data.weights > 0]])
-        rel = positions[l - 1] - data.center - offsets  # (n_w, 3)
-        face = (rel @ data.A.T - data.b) / norms  # signed face distances, (n_w, m)
-        out[l - 1] = face.max(axis=1).min() - data.d_min - data.theta / data.alpha
-    return out
+
+    def face_bound(rel: FloatArray) -> FloatArray:
+        """Largest signed distance to a face plane, (..., 3) -> (...)."""
+        return ((rel @ forecast.A.T - forecast.b) / norms).max(axis=-1)
+
+    nominal = face_bound(positions - forecast.centers)  # (T,)
+    shifted = face_bound((positions - forecast.centers)[:, None, :] - forecast.samples)  # (T, N_s)
+    worst = np.minimum(nominal, np.where(forecast.weights > 0, shifted, np.inf).min(axis=1))
+    # The warm-up rule of `effective_samples`: a step without samples gets theta = 0.
+    theta_l = np.where(forecast.weights.sum(axis=1) > 0, theta, 0.0)
+    return worst - d_min - theta_l / alpha
 
 
 class PrunedController:
