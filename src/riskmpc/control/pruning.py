@@ -1,10 +1,11 @@
 """Neighbour pruning: constraints only for the neighbours that can come within reach.
 
 A neighbour whose predicted shapes stay far from the agent cannot constrain the plan, yet its
-DR-CVaR constraint costs N_s + 8 variables and N_s + 3 rows per step (boxes). `PrunedController` solves
-with the neighbours that pass a reach test and then *verifies* the plan against every pruned
-one with a sufficient condition of the paper's constraint; a neighbour that fails is added and
-the problem solved again. The reach test only decides what is cheap; safety rests on the check.
+DR-CVaR constraint costs N_s + 8 variables and N_s + 3 rows per step (for boxes).
+`PrunedController` solves with the neighbours that pass a reach test and then *verifies* the plan
+against every pruned one with a sufficient condition of the paper's constraint; a neighbour that
+fails is added and the problem solved again. The reach test only decides what is cheap; safety
+rests on the check.
 
 The check: the loss l(w) = d_min - dist(z_i, O_j + z_j + w) is 1-Lipschitz in the error w, so
 over the type-1 Wasserstein ball of radius theta around the samples (Euclidean ground metric)
