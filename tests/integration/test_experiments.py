@@ -10,6 +10,7 @@ import base64
 import html
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -124,6 +125,33 @@ def test_alpha_theta_table_has_one_row_per_grid_point_and_the_sweep_resumes(quic
     )
     assert again["results"]["runs"] == 8 and again["command"] == command
     assert {p.name: p.stat().st_mtime_ns for p in parts.iterdir()} == stamps  # nothing re-ran
+
+
+def test_fewer_seeds_are_a_prefix_of_the_sweep_and_run_nothing_new(quick, tmp_path):
+    quick("alpha-theta")
+    shutil.copytree(_folder(quick, "alpha-theta"), tmp_path / "alpha-theta")
+    parts = tmp_path / "alpha-theta" / "results.parquet.parts"
+    before = sorted(p.name for p in parts.iterdir())
+    meta = EXPERIMENTS["alpha-theta"](
+        tmp_path, quick=True, scenarios_dir=SCENARIOS, progress=False, seeds=1
+    )
+    assert meta["results"]["runs"] == 4 and meta["parameters"]["seeds"] == 1
+    assert sorted(p.name for p in parts.iterdir()) == before
+    table = pd.read_csv(tmp_path / "alpha-theta" / "alpha_theta.csv")
+    rows = pd.read_parquet(_folder(quick, "alpha-theta") / "results.parquet")
+    seed0 = rows[rows["seed"] == 0].sort_values(["risk.alpha", "risk.theta"])
+    assert (table["runs"] == 1).all()
+    np.testing.assert_array_equal(
+        table["mean_min_point_to_shape_m"], seed0["min_point_to_shape_m"].to_numpy()
+    )
+
+
+def test_seeds_option_is_only_for_the_sweeps(tmp_path):
+    result = CliRunner().invoke(
+        app, ["experiment", "timing", "--seeds", "3", "--out", str(tmp_path)]
+    )
+    assert result.exit_code == 2
+    assert "--seeds: only for the sweeps" in result.output
 
 
 def test_formation6_writes_the_3d_figure_and_one_row_per_agent(quick):
