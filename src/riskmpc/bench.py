@@ -192,7 +192,7 @@ def bench_neighbours(
                 times.append(r.solve_time_s)
                 iters.append(r.iterations)
                 ok.append(r.status is SolveStatus.OK)
-                active.append(n if r.active_neighbours is None else len(r.active_neighbours))
+                active.append(len(r.active_neighbours))  # PrunedController always names them
                 resolves += r.pruning_resolves
                 x = r.states[1]
             row = {
