@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -25,7 +26,15 @@ from riskmpc.control.pruning import PrunedController
 from riskmpc.sim.loop import Rollout
 from riskmpc.types import FloatArray
 
-__all__ = ["AUDIT_VERSION", "audit_arrays", "load_audit", "load_summary", "save_run", "versions"]
+__all__ = [
+    "AUDIT_VERSION",
+    "audit_arrays",
+    "load_audit",
+    "load_summary",
+    "save_run",
+    "source_revision",
+    "versions",
+]
 
 AUDIT_VERSION = 2
 _PACKAGES = ("riskmpc", "casadi", "numpy", "scipy", "pydantic", "clarabel", "matplotlib", "pandas")
@@ -40,7 +49,30 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     out["cpu"] = _cpu_name()
+    out["riskmpc_source"] = source_revision()
     return out
+
+
+def source_revision() -> str:
+    """The git commit of the riskmpc source tree, "+dirty" when tracked files differ from it.
+
+    "unknown" when the package is not run from a git checkout (an installed wheel) or git is
+    missing; the package version then identifies the code.
+    """
+    here = Path(__file__).resolve().parent
+
+    def git(*args: str) -> str:
+        done = subprocess.run(
+            ["git", "-C", str(here), *args], capture_output=True, text=True, timeout=10, check=True
+        )
+        return done.stdout.strip()
+
+    try:
+        commit = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", str(here))
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return f"{commit}+dirty" if dirty else commit
 
 
 def _cpu_name() -> str:
