@@ -83,6 +83,12 @@ class MPCConfig(_Settings):
     aux_regularization: float = Field(
         1e-4, ge=0, description="Weight of a tiny quadratic cost on the constraints' duals."
     )
+    fallback: Literal["shifted", "checked"] = Field(
+        "shifted",
+        description="After a failed solve: follow the last accepted plan, shifted, for up to T "
+        "periods, then brake (shifted); or brake as soon as that plan fails a sufficient check "
+        "of the constraints against the current predictions (checked, riskmpc.control.clearance).",
+    )
     prune_neighbours: bool = Field(
         False,
         description="Constrain only the neighbours within reach of the horizon; every plan is "

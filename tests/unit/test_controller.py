@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -163,3 +165,43 @@ def test_wrong_neighbour_count_is_rejected():
     controller = _controller(DRCVaRConstraint(NS))
     with pytest.raises(ValueError, match="expected 1 neighbours, got 0"):
         controller.step(_start(), _goal(), [], THETA, ALPHA, DMIN)
+
+
+def _failing(controller, monkeypatch):
+    """Make every later solve of `controller` report failure (its point is the real one)."""
+    solve = controller.solve
+
+    def failed(params, guess, previous_time_s=0.0):
+        return dataclasses.replace(solve(params, guess, previous_time_s), status=SolveStatus.FAILED)
+
+    monkeypatch.setattr(controller, "solve", failed)
+
+
+@pytest.mark.parametrize("mode", ["shifted", "checked"])
+def test_checked_fallback_brakes_once_the_shifted_plan_meets_a_predicted_shape(mode, monkeypatch):
+    controller = _controller(DRCVaRConstraint(NS), fallback=mode)
+    far = _forecast(np.array([30.0, 30.0, 0.0]))
+    ok = controller.step(_start(), _goal(), [far], THETA, ALPHA, DMIN)
+    assert ok.status is SolveStatus.OK
+    _failing(controller, monkeypatch)
+
+    # Nothing near the plan: both modes follow it.
+    first = controller.step(ok.states[1], _goal(), [far], THETA, ALPHA, DMIN)
+    assert first.status is SolveStatus.FALLBACK_SHIFTED
+    np.testing.assert_allclose(first.command, ok.inputs[1])
+
+    # A shape now predicted on the rest of that plan (the check may see more than the NLP).
+    on_path = _forecast(ok.states[5, :3], size=(0.5, 0.5, 0.5))
+    rest = first.states[2:, :3]
+    assert (
+        min(point_distance(z, box((0.5, 0.5, 0.5)).translate(ok.states[5, :3])) for z in rest)
+        < DMIN
+    )
+    x = first.states[1]
+    second = controller.step(x, _goal(), [far], THETA, ALPHA, DMIN, fallback_check=[far, on_path])
+    if mode == "shifted":
+        assert second.status is SolveStatus.FALLBACK_SHIFTED
+        np.testing.assert_allclose(second.command, ok.inputs[2])
+    else:
+        assert second.status is SolveStatus.FALLBACK_BRAKE
+        np.testing.assert_allclose(second.command, controller.dynamics.brake_input(x))

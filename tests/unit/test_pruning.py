@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -87,11 +89,11 @@ def test_warm_up_forecast_is_checked_against_the_prediction_alone():
     np.testing.assert_allclose(clearance(positions, empty, THETA, ALPHA, DMIN), 0.05)
 
 
-def _controllers():
+def _controllers(**mpc):
     def build(k: int) -> MPCController:
         return MPCController(
             DoubleIntegrator(dim=3, max_accel=3.0, max_speed=3.0),
-            MPCConfig(horizon=T, dt=DT),
+            MPCConfig(horizon=T, dt=DT, **mpc),
             SolverConfig(),
             DRCVaRConstraint(NS),
             n_neighbours=k,
@@ -160,3 +162,28 @@ def test_the_active_set_may_change_between_periods_and_keeps_the_warm_start():
 def test_pruning_rejects_a_negative_reach():
     with pytest.raises(ValueError, match="reach_m"):
         PrunedController(_controllers(), 1, reach_m=-1.0)
+
+
+def test_a_fallback_plan_is_checked_against_the_pruned_neighbours_too(monkeypatch):
+    rng = np.random.default_rng(6)
+    far = _forecast([4.0, 30.0, 0.0], rng)
+    controller = PrunedController(_controllers(fallback="checked"), 1, reach_m=0.0)
+    ok = controller.step(START, GOAL, [far], THETA, ALPHA, DMIN)
+    assert ok.status is SolveStatus.OK and ok.active_neighbours == ()
+    inner = controller.controller_for(0)
+    solve = inner.solve
+    monkeypatch.setattr(
+        inner,
+        "solve",
+        lambda p, g, previous_time_s=0.0: dataclasses.replace(
+            solve(p, g, previous_time_s), status=SolveStatus.FAILED
+        ),
+    )
+    # Now predicted on the rest of the plan, yet not close enough to be constrained (reach 0):
+    # only the check of the fallback plan sees it.
+    ahead = _forecast(ok.states[4, :3], rng, spread=0.05, size=(0.5, 0.5, 0.5))
+    x = ok.states[1]
+    result = controller.step(x, GOAL, [ahead], THETA, ALPHA, DMIN)
+    assert result.active_neighbours == ()
+    assert result.status is SolveStatus.FALLBACK_BRAKE
+    np.testing.assert_allclose(result.command, inner.dynamics.brake_input(x))

@@ -13,6 +13,7 @@ import numpy as np
 
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import CollisionConstraint, NeighbourForecast, NeighbourSymbols
+from riskmpc.control.clearance import clearance
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.nlp import ProblemBuilder
 from riskmpc.types import FloatArray, SolveStatus
@@ -393,8 +394,13 @@ class MPCController:
         theta: float,
         alpha: float,
         d_min: float,
+        fallback_check: list[NeighbourForecast] | None = None,
     ) -> ControlResult:
-        """Solve once from state x0 and return the command, the plan and the status."""
+        """Solve once from state x0 and return the command, the plan and the status.
+
+        `fallback_check` lists the forecasts a fallback plan is checked against when
+        `mpc.fallback` is "checked" (default: `neighbours`; a pruning caller passes them all).
+        """
         p = self.parameters(x0, goal_state, neighbours, theta, alpha, d_min)
         if self._warm is None:
             guess = self._initial_guess(x0, neighbours, theta, alpha, d_min)
@@ -412,7 +418,8 @@ class MPCController:
         if result.status is SolveStatus.OK:
             self._last_ok, self._age = result, 0
         else:
-            result = self._fallback(result)
+            check = neighbours if fallback_check is None else fallback_check
+            result = self._fallback(result, check, theta, alpha, d_min)
         self._warm = self._builder.x_layout.shifted(
             result.record.solution if result.status is SolveStatus.OK else guess,
             self._builder.step_successor,
@@ -473,8 +480,15 @@ class MPCController:
         inputs = np.vstack([lay.get(x, f"u.{l}") for l in range(T)])
         return states, inputs
 
-    def _fallback(self, failed: ControlResult) -> ControlResult:
-        """Shifted previous plan while it lasts, then the model's braking input."""
+    def _fallback(
+        self,
+        failed: ControlResult,
+        neighbours: list[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
+    ) -> ControlResult:
+        """Shifted previous plan while it lasts (and, when checked, while it passes), then brake."""
         self._age += 1
         T = self.config.horizon
         x0 = self._builder.p_layout.get(failed.record.params, "x0")
@@ -483,11 +497,34 @@ class MPCController:
             age = self._age
             inputs = np.vstack([last.inputs[age:], np.repeat(last.inputs[-1:], age, 0)])
             states = np.vstack([x0, last.states[age + 1 :], np.repeat(last.states[-1:], age, 0)])
-            status = SolveStatus.FALLBACK_SHIFTED
-        else:
-            inputs = np.repeat(self.dynamics.brake_input(x0)[None, :], T, 0)
-            states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
-            status = SolveStatus.FALLBACK_BRAKE
+            if self.config.fallback == "shifted" or self._passes(
+                states[1:], neighbours, theta, alpha, d_min
+            ):
+                return dataclasses.replace(
+                    failed,
+                    command=inputs[0].copy(),
+                    states=states,
+                    inputs=inputs,
+                    status=SolveStatus.FALLBACK_SHIFTED,
+                )
+        inputs = np.repeat(self.dynamics.brake_input(x0)[None, :], T, 0)
+        states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
         return dataclasses.replace(
-            failed, command=inputs[0].copy(), states=states, inputs=inputs, status=status
+            failed,
+            command=inputs[0].copy(),
+            states=states,
+            inputs=inputs,
+            status=SolveStatus.FALLBACK_BRAKE,
         )
+
+    def _passes(
+        self,
+        states: FloatArray,
+        neighbours: list[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
+    ) -> bool:
+        """Whether planned states x_1..x_T pass the sufficient check against every forecast."""
+        positions = states[:, self.dynamics.position_index]
+        return all(clearance(positions, nbr, theta, alpha, d_min).min() >= 0 for nbr in neighbours)
