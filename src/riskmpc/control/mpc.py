@@ -490,32 +490,29 @@ class MPCController:
     ) -> ControlResult:
         """Shifted previous plan while it lasts (and, when checked, while it passes), then brake."""
         self._age += 1
-        T = self.config.horizon
         x0 = self._builder.p_layout.get(failed.record.params, "x0")
-        last = self._last_ok
-        if last is not None and self._age < T:
-            age = self._age
-            inputs = np.vstack([last.inputs[age:], np.repeat(last.inputs[-1:], age, 0)])
-            states = np.vstack([x0, last.states[age + 1 :], np.repeat(last.states[-1:], age, 0)])
-            if self.config.fallback == "shifted" or self._passes(
-                states[1:], neighbours, theta, alpha, d_min
-            ):
-                return dataclasses.replace(
-                    failed,
-                    command=inputs[0].copy(),
-                    states=states,
-                    inputs=inputs,
-                    status=SolveStatus.FALLBACK_SHIFTED,
-                )
-        inputs = np.repeat(self.dynamics.brake_input(x0)[None, :], T, 0)
-        states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
+        inputs, states = self._shifted_plan(x0)
+        status = SolveStatus.FALLBACK_SHIFTED
+        if states is None or (
+            self.config.fallback == "checked"
+            and not self._passes(states[1:], neighbours, theta, alpha, d_min)
+        ):
+            T = self.config.horizon
+            inputs = np.repeat(self.dynamics.brake_input(x0)[None, :], T, 0)
+            states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
+            status = SolveStatus.FALLBACK_BRAKE
         return dataclasses.replace(
-            failed,
-            command=inputs[0].copy(),
-            states=states,
-            inputs=inputs,
-            status=SolveStatus.FALLBACK_BRAKE,
+            failed, command=inputs[0].copy(), states=states, inputs=inputs, status=status
         )
+
+    def _shifted_plan(self, x0: FloatArray) -> tuple[FloatArray | None, FloatArray | None]:
+        """The last accepted plan shifted by its age, from x0; (None, None) once it has run out."""
+        last, age = self._last_ok, self._age
+        if last is None or age >= self.config.horizon:
+            return None, None
+        inputs = np.vstack([last.inputs[age:], np.repeat(last.inputs[-1:], age, 0)])
+        states = np.vstack([x0, last.states[age + 1 :], np.repeat(last.states[-1:], age, 0)])
+        return inputs, states
 
     def _passes(
         self,
