@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy.stats import binomtest
 
 __all__ = ["aggregate_runs", "error_statistics", "timing_table"]
 
@@ -55,7 +56,8 @@ def aggregate_runs(frame: pd.DataFrame, by: Mapping[str, str]) -> pd.DataFrame:
 
     Returns:
         Columns: the `by` names, runs, failed (rows with an error), collisions, collision_pct
-        (of the finished runs, in [0, 100]), mean_/std_min_point_to_shape_m and
+        (of the finished runs, in [0, 100]), collision_ci_low_pct and collision_ci_high_pct
+        (exact Clopper-Pearson 95 % interval of that share), mean_/std_min_point_to_shape_m and
         mean_/std_min_center_distance_m over the finished runs (a collision counts with its
         distance, 0 point-to-shape), mean_fallbacks. Sorted by the `by` columns.
     """
@@ -70,12 +72,21 @@ def aggregate_runs(frame: pd.DataFrame, by: Mapping[str, str]) -> pd.DataFrame:
         row = dict(zip(by.values(), values, strict=True))
         row.update(runs=len(group), failed=len(group) - n, collisions=collisions)
         row["collision_pct"] = 100.0 * collisions / n if n else np.nan
+        row["collision_ci_low_pct"], row["collision_ci_high_pct"] = _share_interval(collisions, n)
         for metric in ("min_point_to_shape_m", "min_center_distance_m"):
             row[f"mean_{metric}"] = done[metric].mean() if n else np.nan
             row[f"std_{metric}"] = done[metric].std(ddof=0) if n else np.nan
         row["mean_fallbacks"] = done["fallbacks"].mean() if n else np.nan
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _share_interval(k: int, n: int) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) 95 % confidence interval of a share of k in n, in percent."""
+    if n == 0:
+        return np.nan, np.nan
+    interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    return 100.0 * interval.low, 100.0 * interval.high
 
 
 def timing_table(grid: Mapping[str, Any]) -> pd.DataFrame:

@@ -38,12 +38,30 @@ def _require(table: pd.DataFrame, columns: Iterable[str], name: str) -> None:
 
 
 def _lines(
-    ax: Axes, table: pd.DataFrame, x: str, y: str, group: str, label: str, err: str | None
+    ax: Axes,
+    table: pd.DataFrame,
+    x: str,
+    y: str,
+    group: str,
+    label: str,
+    err: str | tuple[str, str] | None,
 ) -> None:
-    """One line per value of `group`, points sorted by `x`, optional +-err bars."""
+    """One line per value of `group`, points sorted by `x`.
+
+    `err` names a column of +-bars, or (low, high) columns of an interval around y.
+    """
     for n, (value, rows) in enumerate(table.groupby(group, sort=True)):
         rows = rows.sort_values(x)
-        yerr = rows[err].to_numpy(float) if err and err in rows else None
+        yerr = None
+        if isinstance(err, tuple):
+            if all(c in rows for c in err):
+                centre = rows[y].to_numpy(float)
+                yerr = [
+                    centre - rows[err[0]].to_numpy(float),
+                    rows[err[1]].to_numpy(float) - centre,
+                ]
+        elif err and err in rows:
+            yerr = rows[err].to_numpy(float)
         ax.errorbar(
             rows[x].to_numpy(float),
             rows[y].to_numpy(float),
@@ -94,7 +112,8 @@ def noise_collision_figure(table: pd.DataFrame, title: str = "") -> Figure:
 
     Args:
         table: One row per (method, sigma) with columns `method` (label), `sigma` [m] and
-            `collision_pct` in [0, 100].
+            `collision_pct` in [0, 100]; optional `collision_ci_low_pct` and
+            `collision_ci_high_pct` are drawn as the interval's bars.
         title: Axes title.
 
     Returns:
@@ -103,7 +122,8 @@ def noise_collision_figure(table: pd.DataFrame, title: str = "") -> Figure:
     _require(table, ["method", "sigma", "collision_pct"], "table")
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
     ax = fig.add_subplot()
-    _lines(ax, table, "sigma", "collision_pct", "method", "{}", None)
+    interval = ("collision_ci_low_pct", "collision_ci_high_pct")
+    _lines(ax, table, "sigma", "collision_pct", "method", "{}", interval)
     ax.set_xlabel("noise std σ [m]")
     ax.set_ylabel("runs with a collision [%]")
     # Lines at 0 % would sit on the frame; a margin keeps them visible.
