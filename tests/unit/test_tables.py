@@ -52,8 +52,10 @@ def test_collision_figure_bars_span_the_interval():
     (ax,) = noise_collision_figure(table).axes
     (container,) = ax.containers
     segments = container.lines[2][0].get_segments()
-    for segment, (_, row) in zip(segments, table.iterrows(), strict=True):
-        np.testing.assert_allclose(segment[:, 0], row["sigma"])
+    x = container.lines[0].get_xdata()
+    np.testing.assert_allclose(np.diff(x), 0.3)  # one line alone: no offset between its points
+    for segment, x_k, (_, row) in zip(segments, x, table.iterrows(), strict=True):
+        np.testing.assert_allclose(segment[:, 0], x_k)
         np.testing.assert_allclose(
             sorted(segment[:, 1]), [row["collision_ci_low_pct"], row["collision_ci_high_pct"]]
         )

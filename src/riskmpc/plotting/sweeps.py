@@ -45,13 +45,18 @@ def _lines(
     group: str,
     label: str,
     err: str | tuple[str, str] | None,
+    dodge: float = 0.0,
 ) -> None:
     """One line per value of `group`, points sorted by `x`.
 
-    `err` names a column of +-bars, or (low, high) columns of an interval around y.
+    `err` names a column of +-bars, or (low, high) columns of an interval around y. `dodge`
+    shifts the lines apart along x by that fraction of the x range, so that bars stay apart.
     """
-    for n, (value, rows) in enumerate(table.groupby(group, sort=True)):
+    groups = table.groupby(group, sort=True)
+    span = float(np.ptp(table[x].to_numpy(float))) or 1.0
+    for n, (value, rows) in enumerate(groups):
         rows = rows.sort_values(x)
+        shift = (n - (groups.ngroups - 1) / 2) * dodge * span
         yerr = None
         if isinstance(err, tuple):
             if all(c in rows for c in err):
@@ -63,7 +68,7 @@ def _lines(
         elif err and err in rows:
             yerr = rows[err].to_numpy(float)
         ax.errorbar(
-            rows[x].to_numpy(float),
+            rows[x].to_numpy(float) + shift,
             rows[y].to_numpy(float),
             yerr=yerr,
             marker=_MARKERS[n % len(_MARKERS)],
@@ -123,11 +128,13 @@ def noise_collision_figure(table: pd.DataFrame, title: str = "") -> Figure:
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
     ax = fig.add_subplot()
     interval = ("collision_ci_low_pct", "collision_ci_high_pct")
-    _lines(ax, table, "sigma", "collision_pct", "method", "{}", interval)
-    ax.set_xlabel("noise std σ [m]")
+    _lines(ax, table, "sigma", "collision_pct", "method", "{}", interval, dodge=0.012)
+    ax.set_xlabel("noise std σ [m] (methods drawn slightly apart)")
     ax.set_ylabel("runs with a collision [%]")
+    shown = [c for c in ("collision_pct", interval[1]) if c in table]
+    top = min(104.0, max(10.0, 1.15 * float(np.nanmax(table[shown].to_numpy(float)))))
     # Lines at 0 % would sit on the frame; a margin keeps them visible.
-    ax.set_ylim(-4.0, 104.0)
+    ax.set_ylim(-0.04 * top, top)
     ax.grid(True, alpha=0.4)
     ax.legend(fontsize=8)
     if title:
