@@ -9,8 +9,9 @@ import pytest
 
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import DRCVaRConstraint, NeighbourForecast
+from riskmpc.control.clearance import clearance
 from riskmpc.control.mpc import MPCController
-from riskmpc.control.pruning import PrunedController, clearance
+from riskmpc.control.pruning import PrunedController
 from riskmpc.dynamics import DoubleIntegrator
 from riskmpc.geometry import Polytope, box, point_distance
 from riskmpc.risk import worst_case_cvar

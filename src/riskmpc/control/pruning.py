@@ -22,7 +22,7 @@ from riskmpc.control.clearance import clearance
 from riskmpc.control.mpc import ControlResult, MPCController
 from riskmpc.types import FloatArray, SolveStatus
 
-__all__ = ["PrunedController", "clearance"]
+__all__ = ["PrunedController"]
 
 
 class PrunedController:

@@ -58,14 +58,10 @@ def _lines(
         rows = rows.sort_values(x)
         shift = (n - (groups.ngroups - 1) / 2) * dodge * span
         yerr = None
-        if isinstance(err, tuple):
-            if all(c in rows for c in err):
-                centre = rows[y].to_numpy(float)
-                yerr = [
-                    centre - rows[err[0]].to_numpy(float),
-                    rows[err[1]].to_numpy(float) - centre,
-                ]
-        elif err and err in rows:
+        if isinstance(err, tuple) and all(c in rows for c in err):
+            centre = rows[y].to_numpy(float)
+            yerr = [centre - rows[err[0]].to_numpy(float), rows[err[1]].to_numpy(float) - centre]
+        elif isinstance(err, str) and err in rows:
             yerr = rows[err].to_numpy(float)
         ax.errorbar(
             rows[x].to_numpy(float) + shift,
