@@ -9,7 +9,8 @@ import numpy as np
 
 from riskmpc.agent import Agent, AgentStep, NeighbourObservation, Observation
 from riskmpc.prediction import NoNoise, SharedPlan
-from riskmpc.sim.simulator import NumericalSimulator, PairMetrics
+from riskmpc.sim.plant import Plant
+from riskmpc.sim.simulator import PairMetrics
 from riskmpc.types import ExitStatus, FloatArray, Setting
 
 __all__ = ["Rollout", "run_closed_loop"]
@@ -53,7 +54,7 @@ def _observe(
     k: int,
     me: str,
     states: Mapping[str, FloatArray],
-    sim: NumericalSimulator,
+    sim: Plant,
     plans: Mapping[str, SharedPlan],
     setting: Setting,
     noise,
@@ -78,7 +79,7 @@ def _observe(
 
 
 def run_closed_loop(
-    sim: NumericalSimulator,
+    sim: Plant,
     agents: Mapping[str, Agent],
     setting: Setting,
     observation_noise: Mapping[str, object] | None = None,
