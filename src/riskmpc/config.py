@@ -29,6 +29,7 @@ __all__ = [
     "SolverConfig",
     "SupportConfig",
     "apply_overrides",
+    "solver_path",
     "load_scenario",
     "scenario_from_dict",
 ]
@@ -38,14 +39,38 @@ Vector3 = tuple[float, float, float]
 
 
 class _Settings(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", use_enum_values=False)
+    # No setting may be infinite or NaN: such a value makes every solve fail (theta = inf).
+    model_config = ConfigDict(
+        frozen=True, extra="forbid", use_enum_values=False, allow_inf_nan=False
+    )
 
 
 class SolverConfig(_Settings):
     """NLP solver settings. MA27 (the paper's) needs an HSL licence; MUMPS ships with CasADi."""
 
-    nlp_solver: Literal["ipopt", "fatrop"] = Field(
-        "ipopt", description="ipopt (general sparse) or fatrop (exploits the stage structure)."
+    nlp_solver: Literal["auto", "halfspace", "ipopt", "fatrop"] = Field(
+        "auto",
+        description="Solver path: halfspace (certified half-space QPs, riskmpc.control.halfspace; "
+        "real-time), ipopt (the paper's NLP, general sparse), fatrop (the NLP, stage-structured), "
+        "or auto: halfspace where it is exact (deterministic, or DR-CVaR with support R^3 and a "
+        "shared dual), ipopt otherwise.",
+    )
+    qp_solver: Literal["daqp", "qpoases", "osqp", "piqp", "proxqp"] = Field(
+        "daqp", description="Halfspace path: the CasADi conic plugin that solves each dense QP."
+    )
+    tightening_m: float = Field(
+        0.01,
+        ge=0,
+        le=1,
+        description="Halfspace path: the QP's half-spaces are this much tighter than the "
+        "certificate [m], so that the nonlinear rollout of a QP solution passes it.",
+    )
+    guide_offset_m: float = Field(
+        2.0,
+        gt=0,
+        le=100,
+        description="Halfspace path: how far the left/right candidates push the reference "
+        "sideways to pick their normals [m].",
     )
     linear_solver: Literal["mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "spral"] = Field(
         "mumps", description="IPOPT linear solver."
@@ -83,8 +108,21 @@ class MPCConfig(_Settings):
     aux_regularization: float = Field(
         1e-4, ge=0, description="Weight of a tiny quadratic cost on the constraints' duals."
     )
+    terminal_velocity_weight: float = Field(
+        100.0,
+        ge=0,
+        description="Halfspace path: weight of ||v_T||^2, the terminal condition that keeps every "
+        "committed plan ending near rest (so its shifted version stays a usable fallback).",
+    )
+    time_budget_s: float = Field(
+        0.05,
+        gt=0,
+        le=10,
+        description="Halfspace path: no new candidate QP starts after this much wall time in a "
+        "period [s]; the best certified plan found by then is applied.",
+    )
     fallback: Literal["shifted", "checked"] = Field(
-        "shifted",
+        "checked",
         description="After a failed solve: follow the last accepted plan, shifted, for up to T "
         "periods, then brake (shifted); or brake as soon as that plan fails a sufficient check "
         "of the constraints against the current predictions (checked, riskmpc.control.clearance).",
@@ -212,6 +250,15 @@ class ScenarioConfig(_Settings):
             raise ValueError(
                 f"sim.plant_dt ({self.sim.plant_dt}) must divide mpc.dt ({self.mpc.dt}) exactly"
             )
+        exact = self.risk.mode is Mode.DETERMINISTIC or (
+            self.risk.support is None and self.risk.lambda_sharing is LambdaSharing.SHARED
+        )
+        if self.solver.nlp_solver == "halfspace" and not exact:
+            raise ValueError(
+                "solver.nlp_solver: halfspace is exact only for the deterministic constraint and "
+                "DR-CVaR with support R^3 and a shared dual (risk.support: null, "
+                "risk.lambda_sharing: shared); use ipopt or fatrop (or auto) for this risk setting"
+            )
         for a in self.agents:
             for b in self.agents:
                 half = np.asarray(b.shape_size) / 2
@@ -221,6 +268,18 @@ class ScenarioConfig(_Settings):
                         f"agents: start of '{a.id}' {a.start} lies inside the shape of '{b.id}'"
                     )
         return self
+
+
+def solver_path(scenario: ScenarioConfig) -> str:
+    """The solver path a scenario runs: halfspace, ipopt or fatrop (`auto` resolved)."""
+    chosen = scenario.solver.nlp_solver
+    if chosen != "auto":
+        return chosen
+    risk = scenario.risk
+    exact = risk.mode is Mode.DETERMINISTIC or (
+        risk.support is None and risk.lambda_sharing is LambdaSharing.SHARED
+    )
+    return "halfspace" if exact else "ipopt"
 
 
 class ScenarioError(ValueError):
@@ -293,9 +352,13 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(str(path), [f"cannot read the file: {exc.strerror}"]) from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            str(path), [f"not UTF-8 text (byte {exc.start}): a scenario is a YAML text file"]
+        ) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -92,6 +92,31 @@ def empirical_cvar(losses: Any, alpha: float, weights: Any = None) -> float:
     return float(tail @ x / alpha)
 
 
+def tail_mean(values: Any, weights: Any, alpha: float) -> FloatArray:
+    """CVaR_{1-alpha} of weighted atoms along the last axis, vectorised over the leading ones.
+
+    With values = n^T w_n this is the support function h_S(n) of the capped hull
+    S_alpha = {sum p_n w_n : sum p_n = 1, 0 <= p_n <= pi_n / alpha} (shared DESIGN.md): the
+    largest mean of n^T w over a distribution that puts at most pi_n / alpha on atom n.
+
+    Args:
+        values: Atoms, (..., n).
+        weights: Their probabilities pi_n, (..., n); each row >= 0 and summing to 1.
+        alpha: Tail mass in (0, 1].
+
+    Returns:
+        The mean of the largest alpha of probability mass, (...).
+    """
+    alpha = _check_alpha(alpha)
+    x = np.asarray(values, dtype=np.float64)
+    p = np.broadcast_to(np.asarray(weights, dtype=np.float64), x.shape)
+    order = np.argsort(-x, axis=-1, kind="stable")
+    x, p = np.take_along_axis(x, order, -1), np.take_along_axis(p, order, -1)
+    mass_before = np.cumsum(p, axis=-1) - p
+    tail = np.clip(alpha - mass_before, 0.0, p)
+    return np.sum(tail * x, axis=-1) / alpha
+
+
 def collision_losses(
     point: Any, shape: Polytope, center: Any, samples: Any, d_min: float
 ) -> FloatArray:

@@ -10,13 +10,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from riskmpc.agent import Agent
-from riskmpc.config import ModelConfig, RiskConfig, ScenarioConfig
+from riskmpc.config import ModelConfig, RiskConfig, ScenarioConfig, solver_path
 from riskmpc.constraints import (
     CollisionConstraint,
     DeterministicConstraint,
     DRCVaRConstraint,
     PolyhedralDRCVaRConstraint,
 )
+from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.mpc import MPCController
 from riskmpc.control.pruning import PrunedController
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
@@ -82,12 +83,24 @@ def make_controller(
     )
 
 
-def make_agent_controller(scenario: ScenarioConfig, dynamics: Dynamics) -> PrunedController:
-    """The controller an agent runs: pruned to the neighbours within reach unless disabled.
+def make_agent_controller(
+    scenario: ScenarioConfig, dynamics: Dynamics
+) -> HalfspaceController | PrunedController:
+    """The controller an agent runs on the scenario's solver path.
 
-    The reach is how far the agent can fly within the horizon at its speed bound per axis.
+    The halfspace path constrains every neighbour (a row per step is cheap). The NLP paths are
+    pruned to the neighbours within reach unless disabled; the reach is how far the agent can
+    fly within the horizon at its speed bound per axis.
     """
     mpc = scenario.mpc
+    if solver_path(scenario) == "halfspace":
+        return HalfspaceController(
+            dynamics,
+            mpc,
+            scenario.solver,
+            len(scenario.agents) - 1,
+            robust=scenario.risk.mode is Mode.DRCVAR,
+        )
     reach = np.sqrt(3.0) * scenario.model.max_speed * mpc.horizon * mpc.dt
     return PrunedController(
         lambda k: make_controller(scenario, dynamics, k),

@@ -1,0 +1,426 @@
+"""The fast solver path: one small convex QP per guidance candidate, every applied plan certified.
+
+Each period (shared DESIGN.md, "The collision constraint as geometry"):
+
+1. The reference is the committed policy (plan plus LQR feedback) continued from the current
+   state through the MPC's own model (RK4 at dt), holding its last state after its end.
+2. The model is linearised along it once and condensed to a dense QP in the input deviations.
+   Each (neighbour, step) gets one half-space n^T z_i >= n^T z_j + h_K(n) + d_min + theta / alpha,
+   which any unit n makes a certified inner approximation of the paper's constraint
+   (eq. drcvar_final, support R^3; `riskmpc.control.certificate`).
+3. A candidate is a choice of normals: through the closest points of K to the reference (the
+   committed way round every neighbour), or to the reference pushed sideways to the left or right
+   (the other ways round, as in topology-guided MPC). Each is one QP (DAQP through CasADi). Its
+   solution is rolled out through the nonlinear model with LQR feedback towards the QP's own
+   prediction, and the rollout is certified. A rollout that fails is re-linearised once, with the
+   normals through its own closest points.
+4. The cheapest certified rollout is committed. The other ways round are only tried when the
+   committed way is blocked (a collision row at its bound) or fails, and no QP starts after the
+   time budget.
+5. Without a certified candidate, the committed policy, continued, is applied if its rollout
+   still passes the certificate against the current predictions; otherwise the robot brakes.
+
+Terminal condition: ||v_T||^2 is penalised heavily, so every committed plan ends near rest; held
+at its last state by the feedback, the continued plan stays a dynamically consistent fallback
+that the certificate can check period after period (a zero-velocity terminal set, softened so
+that the QP is never infeasible for it).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from riskmpc.config import MPCConfig, SolverConfig
+from riskmpc.constraints.base import NeighbourForecast
+from riskmpc.control.certificate import Certificate, InflatedForecast, certify
+from riskmpc.control.mpc import ControlResult, SolveRecord, stage_weights
+from riskmpc.control.qp import make_qp
+from riskmpc.dynamics import Dynamics, rk4_step
+from riskmpc.types import FloatArray, SolveStatus
+
+__all__ = ["HalfspaceController", "Policy"]
+
+# A collision row this close to its bound [m] means the committed way round holds the plan back,
+# which is when the other ways round are worth a QP each.
+_BLOCKED_M = 0.05
+# Another way round must be this much cheaper (relative) to replace the committed one, so that
+# the choice does not chatter between periods.
+_SWITCH_MARGIN = 0.05
+_CANDIDATES = ("committed", "left", "right")
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A plan and the feedback that tracks it: u_l = inputs_l + gains_l (x - states_l).
+
+    Attributes:
+        inputs: Feedforward inputs, (T, n_u).
+        states: The planned states x_0..x_T, (T+1, n_x).
+        gains: LQR gains, (T, n_u, n_x).
+    """
+
+    inputs: FloatArray
+    states: FloatArray
+    gains: FloatArray
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A rolled-out, checked candidate."""
+
+    name: str
+    policy: Policy  # its realised inputs and states, with the gains that produced them
+    cost: float
+    certificate: Certificate
+    du: FloatArray  # the QP's solution, (T n_u,)
+    blocked: bool  # a collision row of its QP is within _BLOCKED_M of its bound
+
+
+class HalfspaceController:
+    """MPC by certified half-space QPs against a fixed number of neighbours.
+
+    Args:
+        dynamics: The robot model (continuous time; RK4 at dt).
+        mpc: Horizon, sampling time, weights, terminal weight, time budget.
+        solver: QP solver, tightening and guidance settings; its `feasibility_tol` [m] is the
+            certificate's tolerance.
+        n_neighbours: Neighbours the QP has rows for.
+        robust: DR-CVaR (True) or the deterministic baseline (False).
+    """
+
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        mpc: MPCConfig,
+        solver: SolverConfig,
+        n_neighbours: int,
+        robust: bool = True,
+    ) -> None:
+        self.dynamics = dynamics
+        self.config = mpc
+        self.solver_config = solver
+        self.n_neighbours = n_neighbours
+        self.robust = robust
+        # The algebra here is small and dense: BLAS threads only contend with the plant and the
+        # other agents (one agent per core is the design), so this process uses one.
+        threadpool_limits(1, user_api="blas")
+        T, nx, nu = mpc.horizon, dynamics.n_x, dynamics.n_u
+        self._step = rk4_step(dynamics, mpc.dt)
+        x, u = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+        x_next = self._step(x, u)
+        self._linearise = ca.Function(
+            "lin", [x, u], [ca.jacobian(x_next, x), ca.jacobian(x_next, u)]
+        ).map(T)
+        self._track = self._tracking_rollout()
+        self._q, self._r = stage_weights(dynamics, mpc)
+        self._hover = dynamics.hover_input()
+        self._bounded = np.flatnonzero(np.isfinite(dynamics.x_lb) | np.isfinite(dynamics.x_ub))
+        self._qp = make_qp(solver.qp_solver, nu * T, (len(self._bounded) + n_neighbours) * T)
+        self._committed: Policy | None = None
+        self._age = 0  # periods since it was committed
+
+    @property
+    def constraint(self):
+        """What the audit record names the collision constraint."""
+        return _ConstraintName("dr_cvar" if self.robust else "deterministic")
+
+    def _tracking_rollout(self) -> ca.Function:
+        """(x0, u_ff, x_plan, K) over T steps -> (states x_1..T, applied inputs), one CasADi call.
+
+        u_l = clip(u_ff,l + K_l (x_l - x_plan,l)) to the input bounds, then one RK4 step.
+        """
+        dyn = self.dynamics
+        nx, nu = dyn.n_x, dyn.n_u
+        x, uff, xp = ca.SX.sym("x", nx), ca.SX.sym("uff", nu), ca.SX.sym("xp", nx)
+        K = ca.SX.sym("K", nu, nx)
+        lo = ca.DM(np.where(np.isfinite(dyn.u_lb), dyn.u_lb, -1e20))
+        hi = ca.DM(np.where(np.isfinite(dyn.u_ub), dyn.u_ub, 1e20))
+        u = ca.fmin(ca.fmax(uff + K @ (x - xp), lo), hi)
+        one = ca.Function("track", [x, uff, xp, ca.vec(K)], [self._step(x, u), u])
+        return one.mapaccum("tracking", self.config.horizon)
+
+    # ----------------------------------------------------------------- state
+    def reset(self) -> None:
+        """Forget the committed plan."""
+        self._committed, self._age = None, 0
+
+    # ----------------------------------------------------------------- rollouts
+    def track(self, x0: FloatArray, policy: Policy) -> Policy:
+        """Roll a policy out from x0 through the model; the realised inputs and states."""
+        K = policy.gains.transpose(0, 2, 1).reshape(len(policy.gains), -1)  # columns of each K_l
+        states, inputs = self._track(x0, policy.inputs.T, policy.states[:-1].T, K.T)
+        states = np.vstack([x0, np.asarray(states).T])
+        return Policy(np.asarray(inputs).T, states, policy.gains)
+
+    def brake_rollout(self, x0: FloatArray) -> Policy:
+        """The brake controller in closed loop from x0 (no gains: it is its own feedback)."""
+        states, inputs = [np.asarray(x0, float)], []
+        for _ in range(self.config.horizon):
+            inputs.append(self.dynamics.brake_input(states[-1]))
+            states.append(np.asarray(self._step(states[-1], inputs[-1])).ravel())
+        T, nu, nx = self.config.horizon, self.dynamics.n_u, self.dynamics.n_x
+        return Policy(np.array(inputs), np.array(states), np.zeros((T, nu, nx)))
+
+    def _continued(self, x0: FloatArray) -> Policy:
+        """The committed policy continued from x0, holding its last state after its end."""
+        if self._committed is None or self._age >= self.config.horizon:
+            return self.brake_rollout(x0)
+        c, a, T = self._committed, self._age, self.config.horizon
+        inputs = np.vstack([c.inputs[a:], np.tile(self._hover, (a, 1))])
+        states = np.vstack([c.states[a:T], np.tile(c.states[T], (a, 1)), c.states[T]])
+        gains = np.concatenate([c.gains[a:], np.repeat(c.gains[-1:], a, 0)])
+        return self.track(x0, Policy(inputs, states, gains))
+
+    # ----------------------------------------------------------------- solve
+    def step(
+        self,
+        x0: FloatArray,
+        goal_state: FloatArray,
+        neighbours: list[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
+    ) -> ControlResult:
+        """One period: candidates within the time budget, the cheapest certified one applied."""
+        start = time.perf_counter()
+        if len(neighbours) != self.n_neighbours:
+            raise ValueError(f"expected {self.n_neighbours} neighbours, got {len(neighbours)}")
+        deadline = start + self.config.time_budget_s
+        x0 = np.asarray(x0, float)
+        goal_state = np.asarray(goal_state, float)
+        inflated = [
+            InflatedForecast.from_forecast(f, theta, alpha, d_min, self.robust) for f in neighbours
+        ]
+        if self._committed is not None:
+            self._age += 1
+        reference = self._continued(x0)
+        pos = self.dynamics.position_index
+        tol = self.solver_config.feasibility_tol
+        lin = self._linearisation(reference)
+        gains = self._lqr(lin)
+        found: list[_Candidate] = []
+        qps = 0
+        for name in _CANDIDATES:
+            if time.perf_counter() >= deadline:
+                break
+            if name != "committed" and found and not found[0].blocked:
+                break
+            candidate, n = self._candidate(name, x0, goal_state, reference, lin, gains, inflated)
+            qps += n
+            if candidate is not None:
+                found.append(candidate)
+        best = self._choose(found)
+        if best is not None:
+            self._committed, self._age = best.policy, 0
+            applied, status = best.policy, SolveStatus.OK
+            text, slack, du = f"certified:{best.name}", best.certificate.min_slack, best.du
+        else:
+            check = certify(reference.states[1:, pos], inflated, tolerance=tol)
+            du = np.zeros(0)
+            if check.certified and self._committed is not None:
+                applied, status, text = reference, SolveStatus.FALLBACK_SHIFTED, "fallback:shifted"
+            else:
+                applied, status, text = (
+                    self.brake_rollout(x0),
+                    SolveStatus.FALLBACK_BRAKE,
+                    ("fallback:brake"),
+                )
+            slack = check.min_slack
+        record = SolveRecord(du, reference.inputs.ravel(), applied.inputs.ravel())
+        return ControlResult(
+            applied.inputs[0].copy(),
+            applied.states,
+            applied.inputs,
+            status,
+            text,
+            time.perf_counter() - start,
+            qps,
+            max(-slack, 0.0),
+            record,
+        )
+
+    def _linearisation(self, policy: Policy) -> tuple[FloatArray, FloatArray]:
+        """A_l, B_l along a policy's states and inputs, (T, n_x, n_x) and (T, n_x, n_u)."""
+        T, nx, nu = self.config.horizon, self.dynamics.n_x, self.dynamics.n_u
+        A, B = self._linearise(policy.states[:-1].T, policy.inputs.T)
+        A = np.asarray(A).reshape(nx, T, nx).transpose(1, 0, 2)
+        B = np.asarray(B).reshape(nx, T, nu).transpose(1, 0, 2)
+        return A, B
+
+    def _lqr(self, lin: tuple[FloatArray, FloatArray]) -> FloatArray:
+        """Time-varying LQR gains K_l (T, n_u, n_x) of the stage weights along the linearisation."""
+        A, B = lin
+        Q, R = np.diag(self._q), np.diag(self._r)
+        P = Q.copy()
+        P[self.dynamics.velocity_index, self.dynamics.velocity_index] += (
+            self.config.terminal_velocity_weight
+        )
+        gains = np.empty((len(A), self.dynamics.n_u, self.dynamics.n_x))
+        for l in range(len(A) - 1, -1, -1):
+            BP = B[l].T @ P
+            gains[l] = -np.linalg.solve(R + BP @ B[l], BP @ A[l])
+            closed = A[l] + B[l] @ gains[l]
+            P = Q + A[l].T @ P @ closed
+            P = 0.5 * (P + P.T)
+        return gains
+
+    def _guides(
+        self, name: str, states: FloatArray, x0: FloatArray, goal: FloatArray
+    ) -> FloatArray:
+        """Points whose closest points on K fix the normals: the reference, or it pushed aside."""
+        positions = states[1:, self.dynamics.position_index]
+        if name == "committed":
+            return positions
+        heading = goal[:3] - x0[:3]
+        lateral = np.array([-heading[1], heading[0], 0.0])
+        norm = np.linalg.norm(lateral)
+        lateral = lateral / norm if norm > 1e-9 else np.array([0.0, 1.0, 0.0])
+        side = 1.0 if name == "left" else -1.0
+        # The push grows along the horizon: the first steps cannot leave the committed way.
+        ramp = np.arange(len(positions))[:, None] / max(len(positions) - 1, 1)
+        return positions + side * self.solver_config.guide_offset_m * ramp * lateral
+
+    def _candidate(self, name, x0, goal, reference, lin, gains, inflated):
+        """One QP, and one re-linearised QP if its rollout fails; (candidate or None, QPs).
+
+        A side candidate whose normals cannot be met (the way round is out of reach within the
+        horizon) is tried again with the committed normals: it then slides along the
+        neighbour's face towards the side, which a later period can turn round.
+        """
+        pos = self.dynamics.position_index
+        guides = self._guides(name, reference.states, x0, goal)
+        pull = None if name == "committed" else guides
+        normals = np.stack([nbr.directions(guides) for nbr in inflated]) if inflated else None
+        first = self._solve(name, x0, goal, reference, lin, gains, normals, inflated, pull)
+        qps = 1
+        if first is None and pull is not None and inflated:
+            normals = np.stack([nbr.directions(reference.states[1:, pos]) for nbr in inflated])
+            first = self._solve(name, x0, goal, reference, lin, gains, normals, inflated, pull)
+            qps += 1
+        if first is None or first.certificate.certified:
+            return first, qps
+        normals = np.stack([nbr.directions(first.policy.states[1:, pos]) for nbr in inflated])
+        lin = self._linearisation(first.policy)
+        second = self._solve(name, x0, goal, first.policy, lin, gains, normals, inflated, pull)
+        if second is not None and second.certificate.certified:
+            return second, qps + 1
+        return None, qps + 1
+
+    def _solve(
+        self, name, x0, goal, reference, lin, gains, normals, inflated, pull
+    ) -> _Candidate | None:
+        """Condense, solve the QP, roll its solution out with feedback and certify it.
+
+        `pull` (T, 3), when given, adds position_weight * ||z_l - pull_l||^2 to the QP's cost
+        (a side candidate's way round); candidates are compared without it.
+        """
+        dyn, cfg, sc = self.dynamics, self.config, self.solver_config
+        T, nu = cfg.horizon, dyn.n_u
+        ref_x, ref_u = reference.states, reference.inputs
+        G = _condense(*lin)
+        vel, pos = dyn.velocity_index, dyn.position_index
+        # Cost 1/2 du^T H du + g^T du: the stage cost plus the terminal velocity penalty.
+        flat = G.reshape(-1, T * nu)
+        qG = np.tile(self._q, T)[:, None] * flat
+        Gv = G[-1, vel]
+        w_T = cfg.terminal_velocity_weight
+        r = np.tile(self._r, T)
+        H = 2.0 * (flat.T @ qG + np.diag(r) + w_T * Gv.T @ Gv)
+        g = 2.0 * (
+            qG.T @ (ref_x[1:] - goal).ravel()
+            + r * (ref_u - self._hover).ravel()
+            + w_T * Gv.T @ ref_x[-1, vel]
+        )
+        if pull is not None:
+            Gp = G[:, pos].reshape(-1, T * nu)
+            H += 2.0 * cfg.position_weight * Gp.T @ Gp
+            g += 2.0 * cfg.position_weight * Gp.T @ (ref_x[1:, pos] - pull).ravel()
+        # State bounds, relaxed to contain the reference so that du = 0 always meets them.
+        xb = ref_x[1:, self._bounded]
+        rows = [G[:, self._bounded].reshape(-1, T * nu)]
+        lba = [np.minimum(dyn.x_lb[self._bounded] - xb, 0.0).ravel()]
+        uba = [np.maximum(dyn.x_ub[self._bounded] - xb, 0.0).ravel()]
+        lower = np.zeros(0)
+        if inflated:
+            offsets = np.stack(
+                [nbr.halfspace_offsets(normals[j]) for j, nbr in enumerate(inflated)]
+            )
+            lower = offsets + sc.tightening_m - np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
+            lower = lower.ravel()
+            rows.append(np.einsum("jtk,tka->jta", normals, G[:, pos]).reshape(-1, T * nu))
+            lba.append(lower)
+            uba.append(np.full(lower.size, np.inf))
+        du = self._qp.solve(
+            H,
+            g,
+            np.vstack(rows),
+            np.concatenate(lba),
+            np.concatenate(uba),
+            (dyn.u_lb - ref_u).ravel(),
+            (dyn.u_ub - ref_u).ravel(),
+        )
+        if du is None or not np.all(np.isfinite(du)):
+            return None
+        planned = np.vstack([x0, ref_x[1:] + G @ du])
+        policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
+        if not np.all(np.isfinite(policy.states)):
+            return None
+        certificate = certify(policy.states[1:, pos], inflated, normals, sc.feasibility_tol)
+        blocked = bool(lower.size) and bool(np.any(rows[-1] @ du - lower < _BLOCKED_M))
+        cost = self._cost(policy, goal)
+        return _Candidate(name, policy, cost, certificate, du, blocked)
+
+    def _cost(self, policy: Policy, goal: FloatArray) -> float:
+        """The QP's objective evaluated on a nonlinear rollout, plus any bound excess."""
+        dyn, states = self.dynamics, policy.states
+        err = states[1:] - goal
+        dev = policy.inputs - self._hover
+        v_T = states[-1, dyn.velocity_index]
+        excess = np.maximum(np.maximum(states[1:] - dyn.x_ub, dyn.x_lb - states[1:]), 0.0)
+        return float(
+            np.sum(err * self._q * err)
+            + np.sum(dev * self._r * dev)
+            + self.config.terminal_velocity_weight * np.sum(v_T**2)
+            + self.config.state_bound_penalty * excess.sum()
+        )
+
+    @staticmethod
+    def _choose(found: list[_Candidate]) -> _Candidate | None:
+        """The cheapest certified candidate; when the committed way is blocked, keep right.
+
+        A blocked robot passes its neighbours on the right whenever that way is certified: two
+        robots that meet head on then both turn the same way, rather than each waiting for the
+        other (a rule of the road, which the cost alone does not give within a short horizon).
+        """
+        certified = [c for c in found if c.certificate.certified]
+        if not certified:
+            return None
+        committed = next((c for c in certified if c.name == "committed"), None)
+        right = next((c for c in certified if c.name == "right"), None)
+        if right is not None and (committed is None or committed.blocked):
+            return right
+        best = min(certified, key=lambda c: c.cost)
+        if committed is not None and best.cost > (1 - _SWITCH_MARGIN) * committed.cost:
+            return committed
+        return best
+
+
+def _condense(A: FloatArray, B: FloatArray) -> FloatArray:
+    """G with dx_{l+1} = G[l] du for dx_{l+1} = A_l dx_l + B_l du_l, dx_0 = 0; (T, n_x, T n_u)."""
+    T, nx, nu = B.shape
+    G = np.zeros((T, nx, T * nu))
+    for l in range(T):
+        if l:
+            G[l] = A[l] @ G[l - 1]
+        G[l][:, l * nu : (l + 1) * nu] = B[l]
+    return G
+
+
+@dataclass(frozen=True)
+class _ConstraintName:
+    name: str
