@@ -55,9 +55,6 @@ class SolverConfig(_Settings):
         "or auto: halfspace where it is exact (deterministic, or DR-CVaR with support R^3 and a "
         "shared dual), ipopt otherwise.",
     )
-    qp_solver: Literal["daqp", "qpoases", "osqp", "piqp", "proxqp"] = Field(
-        "daqp", description="Halfspace path: the CasADi conic plugin that solves each dense QP."
-    )
     tightening_m: float = Field(
         0.01,
         ge=0,

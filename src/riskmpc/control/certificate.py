@@ -4,44 +4,47 @@ Per neighbour j and step l the paper's constraint (eq. drcvar_final, support R^3
 is dist(z_i - z_j, K) >= margin with K = O_j ⊕ S_alpha and margin = d_min + theta / alpha
 (`riskmpc.geometry.inflated`); the deterministic baseline is the same with K = O_j and
 margin = d_min. For any unit n, n^T (z_i - z_j) - h_K(n) <= dist(z_i - z_j, K), with equality
-at the normal through the closest point. So a plan is certified step by step by a half-space
-with its own normal (cheap, vectorised), and only where that fails by the exact projection.
+at the normal through the closest point. So a plan is certified step by step by half-spaces
+(cheap, vectorised over neighbours and steps), and where those fall just short, by the exact
+projection; a step whose best half-space misses by more than `_EXACT_BAND` is rejected without
+it (the projection could only help by second-order terms), which is conservative, never unsafe.
 """
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.geometry import Polytope, point_distance
-from riskmpc.geometry.inflated import BoxFrame, box_frame, project_inflated
+from riskmpc.geometry.inflated import box_frame, project_inflated
 from riskmpc.risk import tail_mean
 from riskmpc.types import FloatArray
 
-__all__ = ["Certificate", "InflatedForecast", "certify"]
+__all__ = ["Certificate", "InflatedForecasts", "certify"]
+
+_EXACT_BAND = 0.05  # [m]
 
 
 @dataclass(frozen=True)
-class InflatedForecast:
-    """One neighbour's inflated shapes K_l = O ⊕ S_alpha,l over the horizon l = 1..T.
+class InflatedForecasts:
+    """The neighbours' inflated shapes K_jl = O_j ⊕ S_alpha,jl over the horizon, as arrays.
 
     Attributes:
-        centers: Predicted positions z_j(k+l|k) [m], (T, 3).
-        shape: O_j at the origin.
-        frame: O_j as a centred box (fast closed forms), or None for a general polytope.
-        samples: Error samples after the warm-up rule [m], (T, N_s, 3).
-        weights: Their weights pi_n, (T, N_s); rows sum to 1.
+        centers: Predicted positions z_j(k+l|k) [m], (J, T, 3).
+        rotations: Each box's body-to-world rotation, (J, 3, 3).
+        half: Each box's half side lengths [m], (J, 3).
+        samples: Error samples after the warm-up rule [m], (J, T, N_s, 3).
+        weights: Their weights pi_n, (J, T, N_s); rows sum to 1.
         alpha: CVaR level alpha.
-        margin: d_min + theta_l / alpha per step [m], (T,).
+        margin: d_min + theta_jl / alpha [m], (J, T).
         robust: False for the deterministic constraint (K = O_j, samples unused).
     """
 
     centers: FloatArray
-    shape: Polytope
-    frame: BoxFrame | None
+    rotations: FloatArray
+    half: FloatArray
     samples: FloatArray
     weights: FloatArray
     alpha: float
@@ -49,19 +52,38 @@ class InflatedForecast:
     robust: bool
 
     @classmethod
-    def from_forecast(
-        cls, forecast: NeighbourForecast, theta: float, alpha: float, d_min: float, robust: bool
-    ) -> InflatedForecast:
-        """Apply the warm-up rule (no samples yet: one zero sample, theta = 0) to a forecast."""
-        has = forecast.weights.sum(axis=1) > 0
-        weights = np.where(has[:, None], forecast.weights, 0.0)
-        weights[~has, 0] = 1.0
-        samples = np.where(has[:, None, None], forecast.samples, 0.0)
-        theta_l = np.where(has, theta, 0.0) if robust else np.zeros(len(has))
+    def from_forecasts(
+        cls,
+        forecasts: list[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
+        robust: bool,
+        horizon: int,
+    ) -> InflatedForecasts:
+        """Stack forecasts, applying the warm-up rule (no samples yet: one zero, theta = 0).
+
+        Raises:
+            ValueError: A shape is not a centred box (the form `riskmpc.geometry.box` gives).
+        """
+        frames = [box_frame(f.A, f.b) for f in forecasts]
+        if any(frame is None for frame in frames):
+            raise ValueError(
+                "the halfspace solver path needs box shapes (riskmpc.geometry.box); "
+                "use solver.nlp_solver: ipopt for other polytopes"
+            )
+        J, n_s = len(forecasts), forecasts[0].samples.shape[1] if forecasts else 1
+        weights = np.array([f.weights for f in forecasts]).reshape(J, horizon, n_s)
+        samples = np.array([f.samples for f in forecasts]).reshape(J, horizon, n_s, 3)
+        has = weights.sum(axis=2) > 0
+        weights = np.where(has[..., None], weights, 0.0)
+        weights[..., 0] = np.where(has, weights[..., 0], 1.0)
+        samples = np.where(has[..., None, None], samples, 0.0)
+        theta_l = np.where(has, theta, 0.0) if robust else np.zeros(has.shape)
         return cls(
-            np.asarray(forecast.centers, float),
-            Polytope(forecast.A, forecast.b),
-            box_frame(forecast.A, forecast.b),
+            np.array([f.centers for f in forecasts]).reshape(J, horizon, 3),
+            np.array([frame.rotation for frame in frames]).reshape(J, 3, 3),
+            np.array([frame.half for frame in frames]).reshape(J, 3),
             samples,
             weights,
             float(alpha),
@@ -69,52 +91,53 @@ class InflatedForecast:
             robust,
         )
 
-    @property
-    def horizon(self) -> int:
+    def __len__(self) -> int:
         return int(self.centers.shape[0])
 
     def support(self, normals: FloatArray) -> FloatArray:
-        """h_K(n_l) per step for unit normals (T, 3) -> (T,) [m]."""
-        if self.frame is not None:
-            h_shape = self.frame.support(normals)
-        else:
-            h_shape = (normals @ self._vertices.T).max(axis=-1)
+        """h_K(n_jl) for unit normals (J, T, 3) -> (J, T) [m]."""
+        local = np.einsum("jtk,jkm->jtm", normals, self.rotations)
+        h = np.einsum("jtm,jm->jt", np.abs(local), self.half)
         if not self.robust:
-            return h_shape
-        projections = np.einsum("tnk,tk->tn", self.samples, normals)
-        return h_shape + tail_mean(projections, self.weights, self.alpha)
+            return h
+        projections = np.einsum("jtnk,jtk->jtn", self.samples, normals)
+        return h + tail_mean(projections, self.weights, self.alpha)
 
     def halfspace_offsets(self, normals: FloatArray) -> FloatArray:
-        """c_l with n_l^T z_i >= c_l the certified half-space of each step, (T,) [m]."""
-        return np.einsum("tk,tk->t", normals, self.centers) + self.support(normals) + self.margin
+        """c_jl with n_jl^T z_i >= c_jl the certified half-space of each (j, l), (J, T) [m]."""
+        return np.einsum("jtk,jtk->jt", normals, self.centers) + self.support(normals) + self.margin
 
     def directions(self, points: FloatArray) -> FloatArray:
-        """Good unit normals for positions z_i(l) (T, 3): those of O_j moved by the mean error.
+        """Unit normals (J, T, 3) for positions z_i(l) (T, 3): those of each O_j moved by the
+        weighted mean error, through its closest point (the nearest face's normal inside).
 
-        Exact for K when the samples coincide; otherwise a close guess, and any unit normal
-        gives a valid (if conservative) half-space.
+        Exact for K when the samples coincide, a close guess otherwise; any unit normal gives
+        a valid (if conservative) half-space.
         """
-        shift = np.einsum("tn,tnk->tk", self.weights, self.samples) if self.robust else 0.0
-        relative = points - self.centers - shift
-        if self.frame is not None:
-            return self.frame.outward_directions(relative)
-        A = self.shape.A / np.linalg.norm(self.shape.A, axis=1, keepdims=True)
-        face = np.argmax(relative @ A.T - self.shape.b / np.linalg.norm(self.shape.A, axis=1), -1)
-        return A[face]
+        shift = np.einsum("jtn,jtnk->jtk", self.weights, self.samples) if self.robust else 0.0
+        relative = points[None] - self.centers - shift
+        local = np.einsum("jtk,jkm->jtm", relative, self.rotations)
+        half = self.half[:, None, :]
+        excess = local - np.clip(local, -half, half)
+        norm = np.linalg.norm(excess, axis=-1, keepdims=True)
+        face = np.argmin(half - np.abs(local), axis=-1)
+        inside = np.zeros_like(local)
+        np.put_along_axis(inside, face[..., None], 1.0, axis=-1)
+        inside *= np.where(local >= 0, 1.0, -1.0)
+        direction = np.where(norm > 0, excess / np.where(norm > 0, norm, 1.0), inside)
+        return np.einsum("jtm,jkm->jtk", direction, self.rotations)
 
-    def exact_slack(self, point: FloatArray, step: int) -> float:
-        """dist(z_i - z_j, K_l) - margin_l at one step (0-based), by exact projection [m]."""
-        relative = np.asarray(point, float) - self.centers[step]
+    def exact_slack(self, point: FloatArray, j: int, l: int) -> float:
+        """dist(z_i - z_j, K_jl) - margin_jl at one (neighbour, step), by exact projection [m]."""
+        relative = np.asarray(point, float) - self.centers[j, l]
+        R, half = self.rotations[j], self.half[j]
+        shape = Polytope(np.vstack([R.T, -R.T]), np.concatenate([half, half]))
         if self.robust:
-            caps = self.weights[step] / self.alpha
-            distance = project_inflated(relative, self.shape, self.samples[step], caps).distance
+            caps = self.weights[j, l] / self.alpha
+            distance = project_inflated(relative, shape, self.samples[j, l], caps).distance
         else:
-            distance = point_distance(relative, self.shape)
-        return distance - float(self.margin[step])
-
-    @functools.cached_property
-    def _vertices(self) -> FloatArray:
-        return self.shape.vertices()
+            distance = point_distance(relative, shape)
+        return distance - float(self.margin[j, l])
 
 
 @dataclass(frozen=True)
@@ -123,7 +146,7 @@ class Certificate:
 
     Attributes:
         slack: Per neighbour and step, a lower bound of dist - margin [m], (J, T); exact
-            wherever the half-space bound alone was negative.
+            where the half-spaces fell short by less than `_EXACT_BAND`.
         exact_checks: Steps that needed the exact projection.
         tolerance: Slack accepted below zero [m] (solver round-off).
     """
@@ -143,7 +166,7 @@ class Certificate:
 
 def certify(
     positions: FloatArray,
-    neighbours: list[InflatedForecast],
+    neighbours: InflatedForecasts,
     normals: FloatArray | None = None,
     tolerance: float = 1e-6,
 ) -> Certificate:
@@ -151,19 +174,17 @@ def certify(
 
     Args:
         positions: The plan's positions after the current one [m], (T, 3).
-        neighbours: The inflated forecasts, one per neighbour.
+        neighbours: The inflated forecasts.
         normals: Half-space normals the plan was built with, (J, T, 3), or None.
         tolerance: Accepted negative slack [m].
     """
     positions = np.asarray(positions, float)
-    slack = np.empty((len(neighbours), positions.shape[0]))
-    exact = 0
-    for j, nbr in enumerate(neighbours):
-        tries = [nbr.directions(positions)] + ([] if normals is None else [normals[j]])
-        slack[j] = np.max(
-            [np.einsum("tk,tk->t", n, positions) - nbr.halfspace_offsets(n) for n in tries], axis=0
-        )
-        for l in np.flatnonzero(slack[j] < -tolerance):
-            slack[j, l] = max(slack[j, l], nbr.exact_slack(positions[l], int(l)))
-            exact += 1
-    return Certificate(slack, exact, tolerance)
+    tries = [neighbours.directions(positions)] + ([] if normals is None else [normals])
+    slack = np.max(
+        [np.einsum("jtk,tk->jt", n, positions) - neighbours.halfspace_offsets(n) for n in tries],
+        axis=0,
+    ).reshape(len(neighbours), len(positions))
+    close = np.argwhere((slack < -tolerance) & (slack >= -_EXACT_BAND))
+    for j, l in close:
+        slack[j, l] = max(slack[j, l], neighbours.exact_slack(positions[l], int(j), int(l)))
+    return Certificate(slack, len(close), tolerance)

@@ -37,9 +37,9 @@ from threadpoolctl import threadpool_limits
 
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import NeighbourForecast
-from riskmpc.control.certificate import Certificate, InflatedForecast, certify
+from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
 from riskmpc.control.mpc import ControlResult, SolveRecord, stage_weights
-from riskmpc.control.qp import make_qp
+from riskmpc.control.qp import DaqpQP
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.types import FloatArray, SolveStatus
 
@@ -51,6 +51,10 @@ _BLOCKED_M = 0.05
 # Another way round must be this much cheaper (relative) to replace the committed one, so that
 # the choice does not chatter between periods.
 _SWITCH_MARGIN = 0.05
+# A half-space enters the QP where the reference is less than this far outside it [m].
+_ROW_BAND_M = 1.0
+# A rollout may exceed a (relaxed) state bound by this much, relative, before it is refused.
+_BOUND_TOL = 0.25
 _CANDIDATES = ("committed", "left", "right")
 
 
@@ -79,6 +83,13 @@ class _Candidate:
     certificate: Certificate
     du: FloatArray  # the QP's solution, (T n_u,)
     blocked: bool  # a collision row of its QP is within _BLOCKED_M of its bound
+    missed: FloatArray  # (J, T): the half-spaces its rollout violates
+    out_of_bounds: bool  # its rollout leaves the state bounds (relaxed) by more than _BOUND_TOL
+
+    @property
+    def accepted(self) -> bool:
+        """Certified, and within the state bounds."""
+        return self.certificate.certified and not self.out_of_bounds
 
 
 class HalfspaceController:
@@ -120,7 +131,7 @@ class HalfspaceController:
         self._q, self._r = stage_weights(dynamics, mpc)
         self._hover = dynamics.hover_input()
         self._bounded = np.flatnonzero(np.isfinite(dynamics.x_lb) | np.isfinite(dynamics.x_ub))
-        self._qp = make_qp(solver.qp_solver, nu * T, (len(self._bounded) + n_neighbours) * T)
+        self._qp = DaqpQP()
         self._committed: Policy | None = None
         self._age = 0  # periods since it was committed
 
@@ -193,12 +204,14 @@ class HalfspaceController:
         deadline = start + self.config.time_budget_s
         x0 = np.asarray(x0, float)
         goal_state = np.asarray(goal_state, float)
-        inflated = [
-            InflatedForecast.from_forecast(f, theta, alpha, d_min, self.robust) for f in neighbours
-        ]
+        inflated = InflatedForecasts.from_forecasts(
+            neighbours, theta, alpha, d_min, self.robust, self.config.horizon
+        )
         if self._committed is not None:
             self._age += 1
         reference = self._continued(x0)
+        if not np.all(np.isfinite(reference.states)):
+            reference = self.brake_rollout(x0)
         pos = self.dynamics.position_index
         tol = self.solver_config.feasibility_tol
         lin = self._linearisation(reference)
@@ -295,26 +308,33 @@ class HalfspaceController:
         pos = self.dynamics.position_index
         guides = self._guides(name, reference.states, x0, goal)
         pull = None if name == "committed" else guides
-        normals = np.stack([nbr.directions(guides) for nbr in inflated]) if inflated else None
+        normals = inflated.directions(guides)
         first = self._solve(name, x0, goal, reference, lin, gains, normals, inflated, pull)
         qps = 1
-        if first is None and pull is not None and inflated:
-            normals = np.stack([nbr.directions(reference.states[1:, pos]) for nbr in inflated])
+        if first is None and pull is not None and len(inflated):
+            normals = inflated.directions(reference.states[1:, pos])
             first = self._solve(name, x0, goal, reference, lin, gains, normals, inflated, pull)
             qps += 1
-        if first is None or first.certificate.certified:
+        if first is None or first.accepted:
             return first, qps
-        normals = np.stack([nbr.directions(first.policy.states[1:, pos]) for nbr in inflated])
+        normals = inflated.directions(first.policy.states[1:, pos])
         lin = self._linearisation(first.policy)
-        second = self._solve(name, x0, goal, first.policy, lin, gains, normals, inflated, pull)
-        if second is not None and second.certificate.certified:
+        second = self._solve(
+            name, x0, goal, first.policy, lin, gains, normals, inflated, pull, first.missed
+        )
+        if second is not None and second.accepted:
             return second, qps + 1
         return None, qps + 1
 
     def _solve(
-        self, name, x0, goal, reference, lin, gains, normals, inflated, pull
+        self, name, x0, goal, reference, lin, gains, normals, inflated, pull, force=None
     ) -> _Candidate | None:
         """Condense, solve the QP, roll its solution out with feedback and certify it.
+
+        Half-spaces are generated lazily: one enters the QP only where the reference comes
+        near it (`_ROW_BAND_M`), or where `force` (a previous rollout's violations, (J, T))
+        says so. The certificate checks every neighbour and step all the same, so a row left
+        out can only cost a QP, never safety.
 
         `pull` (T, 3), when given, adds position_weight * ||z_l - pull_l||^2 to the QP's cost
         (a side candidate's way round); candidates are compared without it.
@@ -340,25 +360,29 @@ class HalfspaceController:
             Gp = G[:, pos].reshape(-1, T * nu)
             H += 2.0 * cfg.position_weight * Gp.T @ Gp
             g += 2.0 * cfg.position_weight * Gp.T @ (ref_x[1:, pos] - pull).ravel()
-        # State bounds, relaxed to contain the reference so that du = 0 always meets them.
+        # State bounds, relaxed to contain the reference (du = 0 always meets them).
+        lo, hi = dyn.x_lb[self._bounded], dyn.x_ub[self._bounded]
         xb = ref_x[1:, self._bounded]
         rows = [G[:, self._bounded].reshape(-1, T * nu)]
-        lba = [np.minimum(dyn.x_lb[self._bounded] - xb, 0.0).ravel()]
-        uba = [np.maximum(dyn.x_ub[self._bounded] - xb, 0.0).ravel()]
+        lba = [np.minimum(lo - xb, 0.0).ravel()]
+        uba = [np.maximum(hi - xb, 0.0).ravel()]
         lower = np.zeros(0)
-        if inflated:
-            offsets = np.stack(
-                [nbr.halfspace_offsets(normals[j]) for j, nbr in enumerate(inflated)]
-            )
-            lower = offsets + sc.tightening_m - np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
-            lower = lower.ravel()
-            rows.append(np.einsum("jtk,tka->jta", normals, G[:, pos]).reshape(-1, T * nu))
+        if len(inflated):
+            gap = np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
+            need = inflated.halfspace_offsets(normals) + sc.tightening_m - gap
+            close = need > -_ROW_BAND_M
+            if force is not None:
+                close |= force
+            j_idx, t_idx = np.nonzero(close)
+            lower = need[j_idx, t_idx]
+            rows.append(np.einsum("ck,cka->ca", normals[j_idx, t_idx], G[t_idx][:, pos]))
             lba.append(lower)
             uba.append(np.full(lower.size, np.inf))
+        A = np.vstack(rows)
         du = self._qp.solve(
             H,
             g,
-            np.vstack(rows),
+            A,
             np.concatenate(lba),
             np.concatenate(uba),
             (dyn.u_lb - ref_u).ravel(),
@@ -371,9 +395,13 @@ class HalfspaceController:
         if not np.all(np.isfinite(policy.states)):
             return None
         certificate = certify(policy.states[1:, pos], inflated, normals, sc.feasibility_tol)
-        blocked = bool(lower.size) and bool(np.any(rows[-1] @ du - lower < _BLOCKED_M))
+        blocked = bool(lower.size) and bool(np.any(A[-lower.size :] @ du - lower < _BLOCKED_M))
+        xs = policy.states[1:, self._bounded]
+        slack = _BOUND_TOL + np.abs(xb) * _BOUND_TOL
+        outside = (xs > np.maximum(hi, xb) + slack) | (xs < np.minimum(lo, xb) - slack)
+        missed = certificate.slack < -sc.feasibility_tol
         cost = self._cost(policy, goal)
-        return _Candidate(name, policy, cost, certificate, du, blocked)
+        return _Candidate(name, policy, cost, certificate, du, blocked, missed, outside.any())
 
     def _cost(self, policy: Policy, goal: FloatArray) -> float:
         """The QP's objective evaluated on a nonlinear rollout, plus any bound excess."""
@@ -397,7 +425,7 @@ class HalfspaceController:
         robots that meet head on then both turn the same way, rather than each waiting for the
         other (a rule of the road, which the cost alone does not give within a short horizon).
         """
-        certified = [c for c in found if c.certificate.certified]
+        certified = [c for c in found if c.accepted]
         if not certified:
             return None
         committed = next((c for c in certified if c.name == "committed"), None)
