@@ -8,6 +8,7 @@ import numpy as np
 
 from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.mpc import ControlResult, MPCController
 from riskmpc.control.pruning import PrunedController
 from riskmpc.geometry import box
@@ -55,6 +56,9 @@ class AgentStep:
         forecasts: Per neighbour, the data the constraints were given.
         errors: Per neighbour, the q-step errors recorded this step, (T, 3), NaN where none.
         theta: The Wasserstein radius given to the controller [m] (0 in deterministic mode).
+        alpha: The CVaR level given to the controller.
+        d_min: The safety margin given to the controller [m].
+        goal_state: The reference state x_ref the controller tracked, (n_x,).
     """
 
     result: ControlResult
@@ -62,6 +66,9 @@ class AgentStep:
     forecasts: dict[str, NeighbourForecast]
     errors: dict[str, FloatArray]
     theta: float
+    alpha: float
+    d_min: float
+    goal_state: FloatArray
 
     @property
     def constrained_neighbours(self) -> int:
@@ -89,7 +96,7 @@ class Agent:
     def __init__(
         self,
         agent_id: str,
-        controller: MPCController | PrunedController,
+        controller: MPCController | PrunedController | HalfspaceController,
         goal_state: FloatArray,
         neighbour_ids: list[str],
         predictor: Predictor,
@@ -144,5 +151,12 @@ class Agent:
         )
         positions = result.states[:, self.controller.dynamics.position_index]
         return AgentStep(
-            result, SharedPlan(obs.step, positions.copy()), forecasts, errors, float(theta)
+            result,
+            SharedPlan(obs.step, positions.copy()),
+            forecasts,
+            errors,
+            float(theta),
+            self.risk.alpha,
+            self.risk.d_min,
+            self.goal_state,
         )

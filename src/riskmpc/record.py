@@ -22,6 +22,7 @@ import pandas as pd
 
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
+from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.pruning import PrunedController
 from riskmpc.sim.loop import Rollout
 from riskmpc.types import FloatArray
@@ -36,7 +37,16 @@ __all__ = [
     "versions",
 ]
 
-AUDIT_VERSION = 2
+AUDIT_VERSION = 3
+AgentController = HalfspaceController | PrunedController
+
+
+def solver_path_of(controller: AgentController) -> str:
+    """"halfspace", or the NLP solver ("ipopt", "fatrop") of a pruned NLP controller."""
+    if isinstance(controller, HalfspaceController):
+        return "halfspace"
+    chosen = controller.controller_for(controller.n_neighbours).solver_config.nlp_solver
+    return "fatrop" if chosen == "fatrop" else "ipopt"
 _PACKAGES = ("riskmpc", "casadi", "numpy", "scipy", "pydantic", "clarabel", "matplotlib", "pandas")
 
 
@@ -93,16 +103,14 @@ def _padded(rows: list[FloatArray]) -> FloatArray:
     return out
 
 
-def audit_arrays(agent_id: str, rollout: Rollout, controller: PrunedController) -> dict[str, Any]:
+def audit_arrays(agent_id: str, rollout: Rollout, controller: AgentController) -> dict[str, Any]:
     """The audit arrays of one agent (see README, "Audit record")."""
     steps = rollout.steps[agent_id]
-    # x0, x_ref, alpha and d_min lead the parameter vector of every slot count.
-    play = controller.controller_for(controller.n_neighbours).parameter_layout
     params = [s.result.record.params for s in steps]
     T, pos = controller.config.horizon, controller.dynamics.position_index
     neighbours = list(steps[0].forecasts) if steps else []
-    alpha = np.array([play.get(p, "alpha")[0] for p in params])
-    d_min = np.array([play.get(p, "d_min")[0] for p in params])
+    alpha = np.array([s.alpha for s in steps])
+    d_min = np.array([s.d_min for s in steps])
     # Per step, neighbour and horizon step: the data the constraint got, or (pruned) was
     # checked against; `NeighbourForecast.at` also fills the NLP parameters.
     data = [
@@ -129,8 +137,9 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: PrunedController) 
             getattr(getattr(controller.constraint, "lambda_sharing", None), "value", "")
         ),
         "time": np.array(rollout.times[: len(steps)]),
-        "state": np.array([play.get(p, "x0") for p in params]),
-        "goal_state": np.array([play.get(p, "x_ref") for p in params]),
+        "solver_path": np.array(solver_path_of(controller)),
+        "state": np.array([s.result.states[0] for s in steps]),
+        "goal_state": np.array([s.goal_state for s in steps]),
         "alpha": alpha,
         "d_min": d_min,
         "planned_states": np.array([s.result.states for s in steps]),
@@ -145,6 +154,7 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: PrunedController) 
         "theta": field("theta"),
         "errors": np.array([[s.errors[j] for j in neighbours] for s in steps]),
         "status": np.array([s.result.status.value for s in steps], dtype=str),
+        "certified": np.array([s.result.certified for s in steps], dtype=bool),
         "solver_status": np.array([s.result.solver_status for s in steps], dtype=str),
         "solve_time_s": np.array([s.result.solve_time_s for s in steps]),
         "iterations": np.array([s.result.iterations for s in steps]),
@@ -155,7 +165,7 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: PrunedController) 
     }
 
 
-def _step_table(rollout: Rollout, controllers: dict[str, PrunedController]) -> pd.DataFrame:
+def _step_table(rollout: Rollout, controllers: dict[str, AgentController]) -> pd.DataFrame:
     """One row per agent and control instant; the last row of an agent is the final state."""
     rows = []
     for agent_id, steps in rollout.steps.items():
@@ -171,6 +181,7 @@ def _step_table(rollout: Rollout, controllers: dict[str, PrunedController]) -> p
                 "pz": x[2],
                 "yaw": dyn.yaw(x),
                 "status": s.result.status.value if s else "final",
+                "certified": s.result.certified if s else False,
                 "solver_status": s.result.solver_status if s else "",
                 "solve_time_s": s.result.solve_time_s if s else np.nan,
                 "iterations": s.result.iterations if s else -1,
@@ -188,7 +199,7 @@ def save_run(
     out_dir: str | os.PathLike[str],
     scenario: ScenarioConfig,
     rollout: Rollout,
-    controllers: dict[str, PrunedController],
+    controllers: dict[str, AgentController],
     summary: dict[str, Any],
 ) -> dict[str, Path]:
     """Write summary.json, steps.parquet and one audit NPZ per agent; returns the paths."""

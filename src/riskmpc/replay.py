@@ -1,4 +1,8 @@
-"""Re-solve one recorded MPC step from its audit record and compare with what was recorded."""
+"""Re-solve one recorded MPC step from its audit record and compare with what was recorded.
+
+On the NLP path this is the recorded NLP solved again from its recorded initial guess; on the
+halfspace path, the recorded period planned again from its data and reference (no time budget).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ import numpy as np
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.record import load_audit, load_summary
-from riskmpc.runner import make_controller, make_dynamics
+from riskmpc.runner import make_agent_controller, make_controller, make_dynamics
 
 __all__ = ["ReplayResult", "replay_step"]
 
@@ -43,12 +47,21 @@ def replay_step(run_dir: str | os.PathLike[str], agent_id: str, step: int) -> Re
     n_steps = audit["params"].shape[0]
     if not 0 <= step < n_steps:
         raise ValueError(f"step must be in [0, {n_steps - 1}] for agent '{agent_id}', got {step}")
-    # The NLP had slots for the neighbours that were not pruned at this step.
-    n_active = int(audit["active"][step].sum())
-    controller = make_controller(scenario, make_dynamics(scenario.model), n_active)
-    n_p, n_x = controller.parameter_layout.size, controller.variable_layout.size
-    result = controller.solve(audit["params"][step, :n_p], audit["initial_guess"][step, :n_x])
-    recorded_solution = audit["solution"][step, :n_x]
+    dynamics = make_dynamics(scenario.model)
+    if str(audit["solver_path"]) == "halfspace":
+        # The record holds the period's data and the reference it continued: plan again.
+        controller = make_agent_controller(scenario, dynamics)
+        params, guess = audit["params"][step], audit["initial_guess"][step]
+        result = controller.replay(params[~np.isnan(params)], guess[~np.isnan(guess)])
+        solution = audit["solution"][step]
+        recorded_solution = solution[~np.isnan(solution)]
+    else:
+        # The NLP had slots for the neighbours that were not pruned at this step.
+        n_active = int(audit["active"][step].sum())
+        controller = make_controller(scenario, dynamics, n_active)
+        n_p, n_x = controller.parameter_layout.size, controller.variable_layout.size
+        result = controller.solve(audit["params"][step, :n_p], audit["initial_guess"][step, :n_x])
+        recorded_solution = audit["solution"][step, :n_x]
     solution_diff = float(np.max(np.abs(result.record.solution - recorded_solution)))
     recorded = str(audit["status"][step])
     both_ok = recorded == "ok" and result.status.value == "ok"

@@ -21,15 +21,35 @@ from riskmpc.types import ExitStatus
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {"model.kind": "double_integrator", "mpc.horizon": 10, "risk.n_samples": 5}
+IPOPT = {**FAST, "solver.nlp_solver": "ipopt"}
+# Replays compare against the recorded plan: a period the time budget cut short (under load)
+# would plan more candidates when replayed without one.
+NO_BUDGET = {"mpc.time_budget_s": 10.0}
 
 
-@pytest.fixture(scope="module")
-def distributed_run(tmp_path_factory):
-    scenario = load_scenario(CROSSING, FAST)
+def _saved_run(tmp_path_factory, overrides):
+    scenario = load_scenario(CROSSING, overrides)
     result = run_scenario(scenario)
     out = tmp_path_factory.mktemp("run")
     save_run(out, scenario, result.rollout, result.controllers, summarize(result.rollout))
     return scenario, result, out
+
+
+@pytest.fixture(scope="module")
+def distributed_run(tmp_path_factory):
+    return _saved_run(tmp_path_factory, {**FAST, **NO_BUDGET})
+
+
+@pytest.fixture(scope="module")
+def decentralized_run(tmp_path_factory):
+    return _saved_run(
+        tmp_path_factory, {**FAST, **NO_BUDGET, "prediction.setting": "decentralized"}
+    )
+
+
+@pytest.fixture(scope="module")
+def ipopt_run(tmp_path_factory):
+    return _saved_run(tmp_path_factory, IPOPT)
 
 
 def _assert_safe_crossing(result):
@@ -42,13 +62,16 @@ def _assert_safe_crossing(result):
         assert np.linalg.norm(final - np.asarray(spec.goal)) <= result.scenario.sim.goal_tolerance
 
 
-def test_double_integrator_crossing_distributed_is_safe(distributed_run):
-    _assert_safe_crossing(distributed_run[1])
+@pytest.mark.parametrize("run", ["distributed_run", "decentralized_run", "ipopt_run"])
+def test_double_integrator_crossing_is_safe(run, request):
+    _assert_safe_crossing(request.getfixturevalue(run)[1])
 
 
-def test_double_integrator_crossing_decentralized_is_safe():
-    scenario = load_scenario(CROSSING, {**FAST, "prediction.setting": "decentralized"})
-    _assert_safe_crossing(run_scenario(scenario))
+def test_halfspace_path_applies_only_certified_plans(distributed_run, decentralized_run):
+    for _, result, _ in (distributed_run, decentralized_run):
+        for steps in result.rollout.steps.values():
+            assert all(s.result.certified for s in steps)
+            assert {s.result.solver_status.split(":")[0] for s in steps} <= {"certified", "fallback"}
 
 
 def test_deterministic_baseline_runs_with_the_scenarios_sample_size():
@@ -66,16 +89,12 @@ def test_quadrotor_crossing_at_a_short_horizon_is_safe():
 
 @pytest.fixture(scope="module")
 def pruned_run(tmp_path_factory):
-    scenario = load_scenario(CROSSING, {**FAST, "mpc.prune_neighbours": True})
-    result = run_scenario(scenario)
-    out = tmp_path_factory.mktemp("pruned")
-    save_run(out, scenario, result.rollout, result.controllers, summarize(result.rollout))
-    return scenario, result, out
+    return _saved_run(tmp_path_factory, {**IPOPT, "mpc.prune_neighbours": True})
 
 
-@pytest.mark.parametrize("run", ["distributed_run", "pruned_run"])
+@pytest.mark.parametrize("run", ["distributed_run", "decentralized_run", "ipopt_run", "pruned_run"])
 def test_every_solved_plan_in_the_audit_record_meets_the_worst_case_cvar_bound(run, request):
-    """With pruning too, where a pruned neighbour's plan was only checked, not constrained."""
+    """Both solver paths and settings; with pruning, a pruned neighbour was only checked."""
     scenario, _, out = request.getfixturevalue(run)
     checked = 0
     pruned = [~load_audit(out, agent)["active"][:, 0] for agent in ("a1", "a2")]
@@ -85,7 +104,7 @@ def test_every_solved_plan_in_the_audit_record_meets_the_worst_case_cvar_bound(r
         assert not any(p.any() for p in pruned)
     for agent in ("a1", "a2"):
         audit = load_audit(out, agent)
-        for k in np.flatnonzero(audit["status"] == "ok"):
+        for k in np.flatnonzero(audit["certified"]):
             shape = Polytope(audit["A"][k, 0], audit["b"][k, 0])
             for l in range(scenario.mpc.horizon):
                 bound = worst_case_cvar(
@@ -106,7 +125,7 @@ def test_every_solved_plan_in_the_audit_record_meets_the_worst_case_cvar_bound(r
     assert audit["theta"].max() == pytest.approx(scenario.risk.theta)
 
 
-@pytest.mark.parametrize("run", ["distributed_run", "pruned_run"])
+@pytest.mark.parametrize("run", ["distributed_run", "ipopt_run", "pruned_run"])
 def test_replay_reproduces_a_recorded_solve(run, request):
     _, result, out = request.getfixturevalue(run)
     steps = result.rollout.steps["a1"]

@@ -28,6 +28,7 @@ that the QP is never infeasible for it).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -138,7 +139,7 @@ class HalfspaceController:
     @property
     def constraint(self):
         """What the audit record names the collision constraint."""
-        return _ConstraintName("dr_cvar" if self.robust else "deterministic")
+        return _ConstraintName("drcvar" if self.robust else "deterministic")
 
     def _tracking_rollout(self) -> ca.Function:
         """(x0, u_ff, x_plan, K) over T steps -> (states x_1..T, applied inputs), one CasADi call.
@@ -197,65 +198,96 @@ class HalfspaceController:
         alpha: float,
         d_min: float,
     ) -> ControlResult:
-        """One period: candidates within the time budget, the cheapest certified one applied."""
+        """One period: continue the committed policy, plan within the time budget, commit."""
         start = time.perf_counter()
         if len(neighbours) != self.n_neighbours:
             raise ValueError(f"expected {self.n_neighbours} neighbours, got {len(neighbours)}")
-        deadline = start + self.config.time_budget_s
         x0 = np.asarray(x0, float)
-        goal_state = np.asarray(goal_state, float)
-        inflated = InflatedForecasts.from_forecasts(
-            neighbours, theta, alpha, d_min, self.robust, self.config.horizon
-        )
         if self._committed is not None:
             self._age += 1
-        reference = self._continued(x0)
+        has_plan = self._committed is not None and self._age < self.config.horizon
+        reference = self._continued(x0) if has_plan else self.brake_rollout(x0)
         if not np.all(np.isfinite(reference.states)):
-            reference = self.brake_rollout(x0)
-        pos = self.dynamics.position_index
-        tol = self.solver_config.feasibility_tol
+            reference, has_plan = self.brake_rollout(x0), False
+        data = _pack_problem(x0, goal_state, theta, alpha, d_min, neighbours)
+        guess = np.concatenate([[float(has_plan)], _pack_policy(reference)])
+        result, best = self._plan(data, guess, start + self.config.time_budget_s)
+        if best is not None:
+            self._committed, self._age = best, 0
+        return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
+
+    def replay(self, params: FloatArray, initial_guess: FloatArray) -> ControlResult:
+        """Plan again from a recorded period (`SolveRecord.params`, `.initial_guess`).
+
+        Without a time budget: a period the budget cut short plans more candidates here.
+        """
+        start = time.perf_counter()
+        result, _ = self._plan(np.asarray(params), np.asarray(initial_guess), np.inf)
+        return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
+
+    def _plan(
+        self, data: FloatArray, guess: FloatArray, deadline: float
+    ) -> tuple[ControlResult, Policy | None]:
+        """The candidates, the choice and the fallback chain of one period, from recorded data.
+
+        Args:
+            data: `_pack_problem` of the period.
+            guess: 1.0 if the reference continues a committed plan (else it brakes), then
+                `_pack_policy` of the reference.
+            deadline: `time.perf_counter()` value after which no QP starts.
+
+        Returns:
+            The result, and the policy to commit (None after a fallback).
+        """
+        T, dyn = self.config.horizon, self.dynamics
+        x0, goal, theta, alpha, d_min, neighbours = _unpack_problem(
+            data, dyn.n_x, T, self.n_neighbours
+        )
+        has_plan = bool(guess[0])
+        reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
+        inflated = InflatedForecasts.from_forecasts(neighbours, theta, alpha, d_min, self.robust, T)
         lin = self._linearisation(reference)
         gains = self._lqr(lin)
         found: list[_Candidate] = []
-        qps = 0
+        qps, cut = 0, False
         for name in _CANDIDATES:
-            if time.perf_counter() >= deadline:
-                break
             if name != "committed" and found and not found[0].blocked:
                 break
-            candidate, n = self._candidate(name, x0, goal_state, reference, lin, gains, inflated)
+            if time.perf_counter() >= deadline:
+                cut = True
+                break
+            candidate, n = self._candidate(name, x0, goal, reference, lin, gains, inflated)
             qps += n
             if candidate is not None:
                 found.append(candidate)
         best = self._choose(found)
+        pos, tol = dyn.position_index, self.solver_config.feasibility_tol
         if best is not None:
-            self._committed, self._age = best.policy, 0
-            applied, status = best.policy, SolveStatus.OK
-            text, slack, du = f"certified:{best.name}", best.certificate.min_slack, best.du
+            applied, status, certified = best.policy, SolveStatus.OK, True
+            text, slack = f"certified:{best.name}", best.certificate.min_slack
         else:
             check = certify(reference.states[1:, pos], inflated, tolerance=tol)
-            du = np.zeros(0)
-            if check.certified and self._committed is not None:
+            slack = check.min_slack
+            if check.certified and has_plan:
                 applied, status, text = reference, SolveStatus.FALLBACK_SHIFTED, "fallback:shifted"
             else:
-                applied, status, text = (
-                    self.brake_rollout(x0),
-                    SolveStatus.FALLBACK_BRAKE,
-                    ("fallback:brake"),
+                applied, status, text = self.brake_rollout(x0), SolveStatus.FALLBACK_BRAKE, (
+                    "fallback:brake"
                 )
-            slack = check.min_slack
-        record = SolveRecord(du, reference.inputs.ravel(), applied.inputs.ravel())
-        return ControlResult(
+            certified = status is SolveStatus.FALLBACK_SHIFTED
+        result = ControlResult(
             applied.inputs[0].copy(),
             applied.states,
             applied.inputs,
             status,
-            text,
-            time.perf_counter() - start,
+            text + (" (time budget)" if cut else ""),
+            0.0,
             qps,
             max(-slack, 0.0),
-            record,
+            SolveRecord(data, guess, applied.inputs.ravel()),
+            certified=certified,
         )
+        return result, None if best is None else best.policy
 
     def _linearisation(self, policy: Policy) -> tuple[FloatArray, FloatArray]:
         """A_l, B_l along a policy's states and inputs, (T, n_x, n_x) and (T, n_x, n_u)."""
@@ -436,6 +468,44 @@ class HalfspaceController:
         if committed is not None and best.cost > (1 - _SWITCH_MARGIN) * committed.cost:
             return committed
         return best
+
+
+def _pack_problem(x0, goal, theta, alpha, d_min, neighbours: list[NeighbourForecast]) -> FloatArray:
+    """Everything one period is given, as one vector: x0, x_ref, theta, alpha, d_min, then per
+    neighbour its centers, A, b, samples and weights (the audit record's `params`)."""
+    parts = [np.asarray(x0, float), np.asarray(goal, float), [theta, alpha, d_min]]
+    for f in neighbours:
+        parts += [f.centers.ravel(), f.A.ravel(), f.b, f.samples.ravel(), f.weights.ravel()]
+    return np.concatenate(parts)
+
+
+def _unpack_problem(data: FloatArray, nx: int, T: int, J: int):
+    x0, goal = data[:nx], data[nx : 2 * nx]
+    theta, alpha, d_min = (float(v) for v in data[2 * nx : 2 * nx + 3])
+    rest = data[2 * nx + 3 :]
+    block = rest.size // J if J else 0
+    n_s = (block - 3 * T - 24) // (4 * T) if J else 0
+    neighbours = []
+    for j in range(J):
+        chunk, at = rest[j * block : (j + 1) * block], 0
+        arrays = []
+        for shape in ((T, 3), (6, 3), (6,), (T, n_s, 3), (T, n_s)):
+            size = int(np.prod(shape))
+            arrays.append(chunk[at : at + size].reshape(shape))
+            at += size
+        neighbours.append(NeighbourForecast(*arrays))
+    return x0, goal, theta, alpha, d_min, neighbours
+
+
+def _pack_policy(policy: Policy) -> FloatArray:
+    return np.concatenate([policy.inputs.ravel(), policy.states.ravel(), policy.gains.ravel()])
+
+
+def _unpack_policy(data: FloatArray, T: int, nx: int, nu: int) -> Policy:
+    inputs = data[: T * nu].reshape(T, nu)
+    states = data[T * nu : T * nu + (T + 1) * nx].reshape(T + 1, nx)
+    gains = data[T * nu + (T + 1) * nx :].reshape(T, nu, nx)
+    return Policy(inputs, states, gains)
 
 
 def _condense(A: FloatArray, B: FloatArray) -> FloatArray:

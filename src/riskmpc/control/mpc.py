@@ -13,7 +13,7 @@ import numpy as np
 
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import CollisionConstraint, NeighbourForecast, NeighbourSymbols
-from riskmpc.control.clearance import clearance
+from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.nlp import ProblemBuilder
 from riskmpc.types import FloatArray, SolveStatus
@@ -51,6 +51,8 @@ class ControlResult:
             others were pruned and checked); None when the controller had no choice.
         pruning_resolves: Solves repeated this period because a plan came too close to a
             pruned neighbour (which was then constrained).
+        certified: The applied plan passes a check of the paper's constraint against this
+            period's predictions: an accepted solve, or a fallback plan that was checked.
     """
 
     command: FloatArray
@@ -64,6 +66,7 @@ class ControlResult:
     record: SolveRecord
     active_neighbours: tuple[int, ...] | None = None
     pruning_resolves: int = 0
+    certified: bool = False
 
 
 def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:
@@ -470,7 +473,16 @@ class MPCController:
             status = SolveStatus.FAILED
         command = inputs[0].copy() if ok else np.full(self.dynamics.n_u, np.nan)
         return ControlResult(
-            command, states, inputs, status, status_text, elapsed, iterations, violation, record
+            command,
+            states,
+            inputs,
+            status,
+            status_text,
+            elapsed,
+            iterations,
+            violation,
+            record,
+            certified=ok,
         )
 
     def _unpack(self, x: FloatArray, params: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -492,17 +504,21 @@ class MPCController:
         self._age += 1
         x0 = self._builder.p_layout.get(failed.record.params, "x0")
         inputs, states = self._shifted_plan(x0)
-        status = SolveStatus.FALLBACK_SHIFTED
-        if states is None or (
-            self.config.fallback == "checked"
-            and not self._passes(states[1:], neighbours, theta, alpha, d_min)
-        ):
+        status, checked = SolveStatus.FALLBACK_SHIFTED, False
+        if states is not None and self.config.fallback == "checked":
+            checked = self._passes(states[1:], neighbours, theta, alpha, d_min)
+        if states is None or (self.config.fallback == "checked" and not checked):
             T = self.config.horizon
             inputs = np.repeat(self.dynamics.brake_input(x0)[None, :], T, 0)
             states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
             status = SolveStatus.FALLBACK_BRAKE
         return dataclasses.replace(
-            failed, command=inputs[0].copy(), states=states, inputs=inputs, status=status
+            failed,
+            command=inputs[0].copy(),
+            states=states,
+            inputs=inputs,
+            status=status,
+            certified=checked and status is SolveStatus.FALLBACK_SHIFTED,
         )
 
     def _shifted_plan(self, x0: FloatArray) -> tuple[FloatArray | None, FloatArray | None]:
@@ -522,6 +538,16 @@ class MPCController:
         alpha: float,
         d_min: float,
     ) -> bool:
-        """Whether planned states x_1..x_T pass the sufficient check against every forecast."""
+        """Whether planned states x_1..x_T pass the certificate against every forecast.
+
+        The certificate is the R^3, shared-dual DR-CVaR constraint (or the deterministic one);
+        it implies the per-sample and polyhedral-support variants, which are less conservative.
+        """
+        if not neighbours:
+            return True
+        robust = self.constraint.name != "deterministic"
+        inflated = InflatedForecasts.from_forecasts(
+            neighbours, theta, alpha, d_min, robust, self.config.horizon
+        )
         positions = states[:, self.dynamics.position_index]
-        return all(clearance(positions, nbr, theta, alpha, d_min).min() >= 0 for nbr in neighbours)
+        return certify(positions, inflated, tolerance=self.solver_config.feasibility_tol).certified
