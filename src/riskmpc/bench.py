@@ -1,27 +1,30 @@
 """`riskmpc bench`: solve-time grid of paper Table II, side by side with the paper's own stack.
 
-Every cell runs the two-agent crossing in closed loop (both agents solving) with our controller,
-then re-solves the very same problems with the other solver paths, so all ratios come from one
-run on one machine. It is a benchmark: nothing here asserts a time.
+Every cell runs the two-agent crossing in closed loop (both agents solving) on the scenario's
+solver path (the halfspace path by default), then hands the very same problems (each period's
+state and forecasts, in order) to the other solver paths, so all ratios come from one run on one
+machine. Each path's input is fingerprinted, so the JSON shows that they saw the same problems.
+It is a benchmark: nothing here asserts a time.
 """
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from riskmpc.config import ScenarioConfig, scenario_from_dict
+from riskmpc.config import ScenarioConfig, scenario_from_dict, solver_path
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.geometry import box
 from riskmpc.record import versions
-from riskmpc.runner import make_agent_controller, make_controller, make_dynamics, run_scenario
+from riskmpc.runner import make_agent_controller, make_dynamics, run_scenario
 from riskmpc.sim.metrics import solve_time_stats
 from riskmpc.types import SolveStatus
 
-__all__ = ["PAPER_TABLE_II_MS", "bench_grid", "bench_neighbours"]
+__all__ = ["PAPER_TABLE_II_MS", "bench_grid", "bench_neighbours", "bench_scenario"]
 
 # Paper Table II (IPOPT + MA27 through do-mpc, Ryzen 5800H): mean and std per (T, N_s) [ms].
 PAPER_TABLE_II_MS = {
@@ -29,118 +32,130 @@ PAPER_TABLE_II_MS = {
     (10, 10): (27, 8), (10, 20): (60, 18), (10, 30): (102, 76),
     (20, 10): (41, 12), (20, 20): (113, 35), (20, 30): (184, 127),
 }  # fmt: skip
+RESOLVE_PATHS = ("paper-stack", "ipopt", "fatrop")
 
 
-def _summary(times_s: Sequence[float], iterations: Sequence[int], ok: Sequence[bool]) -> dict:
-    out: dict[str, Any] = solve_time_stats(np.asarray(times_s))
-    out["n_solves"] = len(times_s)
-    out["median_iterations"] = float(np.median(iterations)) if iterations else float("nan")
-    out["success_share"] = float(np.mean(ok)) if ok else float("nan")
+def _summary(results: Sequence[Any], fingerprint: str) -> dict:
+    """Statistics of a path's solves: times, iterations, accepted and certified shares."""
+    times = np.array([r.solve_time_s for r in results])
+    out: dict[str, Any] = solve_time_stats(times)
+    out["n_solves"] = len(results)
+    out["median_iterations"] = float(np.median([r.iterations for r in results]))
+    out["success_share"] = float(np.mean([_accepted(r) for r in results]))
+    out["problems_sha256"] = fingerprint
     return out
+
+
+def _accepted(result: Any) -> bool:
+    if hasattr(result, "success"):  # the paper stack's result
+        return bool(result.success)
+    return result.status is SolveStatus.OK
 
 
 def _with(scenario: ScenarioConfig, overrides: dict[str, Any]) -> ScenarioConfig:
     return scenario_from_dict(scenario.model_dump(mode="json"), overrides)
 
 
-def _resolve_fatrop(scenario: ScenarioConfig, steps) -> dict:
-    """Re-solve the recorded problems from the same start with FATROP (stage-structured IPM)."""
-    fatrop = _with(scenario, {"solver.nlp_solver": "fatrop"})
-    controller = make_controller(fatrop, make_dynamics(fatrop.model))
-    times, iters, ok = [], [], []
-    for s in steps:
-        r = controller.solve(s.result.record.params, s.result.record.initial_guess)
-        times.append(r.solve_time_s)
-        iters.append(r.iterations)
-        ok.append(r.status is SolveStatus.OK)
-    return _summary(times, iters, ok)
+def _problems(steps) -> list[tuple[np.ndarray, list[NeighbourForecast]]]:
+    """Each recorded period's state and forecasts, in the agent's neighbour order."""
+    return [(s.result.states[0], list(s.forecasts.values())) for s in steps]
 
 
-def _resolve_paper_stack(scenario: ScenarioConfig, agent, steps) -> dict:
-    """The same sequence of problems through do-mpc, with do-mpc's own warm start."""
-    from riskmpc.paper_stack import PaperStackController
+def _fingerprint(problems, goal: np.ndarray, theta: float, alpha: float, d_min: float) -> str:
+    """SHA-256 of everything a path is handed, in order (same digest = same problems)."""
+    digest = hashlib.sha256(np.asarray([theta, alpha, d_min, *goal], float).tobytes())
+    for x0, forecasts in problems:
+        digest.update(np.ascontiguousarray(x0, float).tobytes())
+        for f in forecasts:
+            for array in (f.centers, f.A, f.b, f.samples, f.weights):
+                digest.update(np.ascontiguousarray(array, float).tobytes())
+    return digest.hexdigest()
 
-    dyn = agent.controller.dynamics
-    ps = PaperStackController(
-        dyn,
-        scenario.mpc,
-        scenario.solver,
-        n_neighbours=len(agent.neighbour_ids),
-        n_samples=scenario.risk.n_samples,
-    )
-    layout = agent.controller.controller_for(len(agent.neighbour_ids)).parameter_layout
-    times, iters, ok = [], [], []
-    for s in steps:
-        x0 = layout.get(s.result.record.params, "x0")
-        forecasts: list[NeighbourForecast] = [s.forecasts[j] for j in agent.neighbour_ids]
-        r = ps.step(
-            x0,
-            agent.goal_state,
-            forecasts,
-            scenario.risk.theta,
-            scenario.risk.alpha,
-            scenario.risk.d_min,
+
+def _resolve(path: str, scenario: ScenarioConfig, agent, problems) -> list:
+    """Hand the recorded problems to another path, warm-starting as that path does itself."""
+    theta, alpha, d_min = scenario.risk.theta, scenario.risk.alpha, scenario.risk.d_min
+    dynamics = agent.controller.dynamics
+    if path == "paper-stack":
+        from riskmpc.paper_stack import PaperStackController
+
+        controller = PaperStackController(
+            dynamics,
+            scenario.mpc,
+            scenario.solver,
+            n_neighbours=len(agent.neighbour_ids),
+            n_samples=scenario.risk.n_samples,
         )
-        times.append(r.solve_time_s)
-        iters.append(r.iterations)
-        ok.append(r.success)
-    return _summary(times, iters, ok)
+    else:
+        nlp = _with(scenario, {"solver.nlp_solver": path, "mpc.prune_neighbours": False})
+        controller = make_agent_controller(nlp, dynamics)
+    return [controller.step(x0, agent.goal_state, f, theta, alpha, d_min) for x0, f in problems]
 
 
 def bench_grid(
     scenario: ScenarioConfig,
     horizons: Sequence[int] = (5, 10, 20),
     sample_sizes: Sequence[int] = (10, 20, 30),
-    paths: Sequence[str] = ("riskmpc",),
+    paths: Sequence[str] = (),
     on_cell: Callable[[dict], None] | None = None,
 ) -> dict:
     """Time every (T, N_s) cell on the scenario (the crossing) for each solver path.
 
     Args:
-        scenario: The two-agent crossing (DR-CVaR mode).
+        scenario: The two-agent crossing.
         horizons, sample_sizes: The grid (paper Table II: {5, 10, 20} x {10, 20, 30}).
-        paths: "riskmpc" (our IPOPT controller, closed loop), "fatrop" (same problems,
-            FATROP), "paper-stack" (same problems through do-mpc, as the paper built them).
+        paths: Paths to hand the first agent's recorded problems to, from `RESOLVE_PATHS`:
+            "paper-stack" (do-mpc, as the paper built it), "ipopt" and "fatrop" (our NLP).
         on_cell: Called with each finished cell (progress output).
 
     Returns:
-        JSON-ready dict: cells with per-path statistics and ratios, machine and versions.
+        JSON-ready dict: per cell the closed-loop outcome (exit status, collision, closest
+        approach, certified and fallback shares) and per path its statistics, with ratios.
     """
+    unknown = set(paths) - set(RESOLVE_PATHS)
+    if unknown:
+        raise ValueError(f"paths: unknown {sorted(unknown)} (allowed: {list(RESOLVE_PATHS)})")
     cells = []
     for T in horizons:
         for ns in sample_sizes:
-            # Table II times the full problem: every neighbour constrained at every step.
-            sc = _with(
-                scenario, {"mpc.horizon": T, "risk.n_samples": ns, "mpc.prune_neighbours": False}
-            )
+            sc = _with(scenario, {"mpc.horizon": T, "risk.n_samples": ns})
             start = time.perf_counter()
             result = run_scenario(sc)
-            steps = {a: result.rollout.steps[a] for a in result.agents}
-            all_steps = [s for per in steps.values() for s in per]
+            rollout = result.rollout
+            all_steps = [s for per in rollout.steps.values() for s in per]
+            first = next(iter(result.agents))
+            agent = result.agents[first]
+            problems = _problems(rollout.steps[first])
+            risk = sc.risk
+            fingerprint = _fingerprint(
+                problems, agent.goal_state, risk.theta, risk.alpha, risk.d_min
+            )
+            ours = _summary([s.result for s in all_steps], fingerprint)
+            ours["first_agent_median_ms"] = solve_time_stats(
+                np.array([s.result.solve_time_s for s in rollout.steps[first]])
+            )["median_ms"]
+            statuses = [s.result.status for s in all_steps]
             cell: dict[str, Any] = {
                 "horizon": T,
                 "n_samples": ns,
-                "exit_status": result.rollout.exit_status.value,
-                "paths": {
-                    "riskmpc": _summary(
-                        [s.result.solve_time_s for s in all_steps],
-                        [s.result.iterations for s in all_steps],
-                        [s.result.status is SolveStatus.OK for s in all_steps],
-                    )
-                },
+                "solver_path": solver_path(sc),
+                "exit_status": rollout.exit_status.value,
+                "collision": rollout.collided,
+                "min_point_to_shape_m": rollout.min_pairwise_distance(),
+                "certified_share": float(np.mean([s.result.certified for s in all_steps])),
+                "status_counts": {k.value: statuses.count(k) for k in set(statuses)},
+                "over_period_share": float(
+                    np.mean([s.result.solve_time_s > sc.mpc.dt for s in all_steps])
+                ),
+                "paths": {"riskmpc": ours},
             }
-            first = next(iter(result.agents))
-            if "fatrop" in paths:
-                cell["paths"]["fatrop"] = _resolve_fatrop(sc, steps[first])
-            if "paper-stack" in paths:
-                cell["paths"]["paper-stack"] = _resolve_paper_stack(
-                    sc, result.agents[first], steps[first]
-                )
-            ours = cell["paths"]["riskmpc"]["median_ms"]
+            for name in paths:
+                resolved = _resolve(name, sc, agent, problems)
+                cell["paths"][name] = _summary(resolved, fingerprint)
+            # The re-solved paths saw the first agent's problems: compare with its own times.
             cell["speedup_vs"] = {
-                name: stats["median_ms"] / ours
-                for name, stats in cell["paths"].items()
-                if name != "riskmpc"
+                name: cell["paths"][name]["median_ms"] / ours["first_agent_median_ms"]
+                for name in paths
             }
             if (T, ns) in PAPER_TABLE_II_MS:
                 mean, std = PAPER_TABLE_II_MS[(T, ns)]
@@ -152,23 +167,61 @@ def bench_grid(
     return {"benchmark": "table_ii_grid", "cells": cells, "versions": versions()}
 
 
+def bench_scenario(scenario: ScenarioConfig) -> dict:
+    """One closed-loop run: solve-time statistics over every agent, outcome, certified share."""
+    start = time.perf_counter()
+    result = run_scenario(scenario)
+    rollout = result.rollout
+    steps = [s for per in rollout.steps.values() for s in per]
+    times = np.array([s.result.solve_time_s for s in steps])
+    min_z = min(float(np.min(np.asarray(x)[:, 2])) for x in rollout.states.values())
+    return {
+        "benchmark": "scenario",
+        "scenario": scenario.name,
+        "solver_path": solver_path(scenario),
+        "agents": len(rollout.steps),
+        "exit_status": rollout.exit_status.value,
+        "collision": rollout.collided,
+        "min_point_to_shape_m": rollout.min_pairwise_distance(),
+        "min_altitude_m": min_z,
+        "solve_time": solve_time_stats(times),
+        "n_solves": len(steps),
+        "over_period": int(np.sum(times > scenario.mpc.dt)),
+        "certified_share": float(np.mean([s.result.certified for s in steps])),
+        "status_counts": {
+            k: [s.result.status.value for s in steps].count(k)
+            for k in {s.result.status.value for s in steps}
+        },
+        "wall_time_s": time.perf_counter() - start,
+        "versions": versions(),
+    }
+
+
 def bench_neighbours(
     scenario: ScenarioConfig,
     counts: Sequence[int] = (1, 3, 7, 15),
     solves: int = 20,
     seed: int = 0,
+    nlp: bool = False,
     on_count: Callable[[dict], None] | None = None,
 ) -> dict:
-    """Solve time of one agent against n neighbours, without and with pruning (synthetic).
+    """Solve time of one agent against n neighbours (synthetic), on the scenario's path.
 
     The agent flies along +x; the neighbours stand in pairs on both sides of its path, 3 m off
     its axis (2 m clear of their boxes) and 4 m apart along it, with random error samples.
-    Each count runs `solves` warm-started solves as the agent advances along its own plan.
+    Each count runs `solves` periods as the agent advances along its own plan. With `nlp`, the
+    IPOPT path is timed too, without and with pruning.
     """
     dyn = make_dynamics(scenario.model)
     T, ns = scenario.mpc.horizon, scenario.risk.n_samples
     start = dyn.hover_state(np.array([0.0, 0.0, 1.0]))
     goal = dyn.hover_state(np.array([12.0, 0.0, 1.0]))
+    variants = [("halfspace", {"solver.nlp_solver": "halfspace"})]
+    if nlp:
+        variants += [
+            ("ipopt", {"solver.nlp_solver": "ipopt", "mpc.prune_neighbours": False}),
+            ("ipopt-pruned", {"solver.nlp_solver": "ipopt", "mpc.prune_neighbours": True}),
+        ]
     rows = []
     for n in counts:
         rng = np.random.default_rng(seed)
@@ -184,24 +237,24 @@ def bench_neighbours(
             )
             for k in range(n)
         ]
-        for pruning in (False, True):
-            controller = make_agent_controller(_with(sc, {"mpc.prune_neighbours": pruning}), dyn)
-            x, times, iters, ok, active, resolves = start, [], [], [], [], 0
+        for name, overrides in variants:
+            controller = make_agent_controller(_with(sc, overrides), dyn)
+            x, results = start, []
             for _ in range(solves):
                 r = controller.step(x, goal, forecasts, sc.risk.theta, sc.risk.alpha, sc.risk.d_min)
-                times.append(r.solve_time_s)
-                iters.append(r.iterations)
-                ok.append(r.status is SolveStatus.OK)
-                active.append(len(r.active_neighbours))  # PrunedController always names them
-                resolves += r.pruning_resolves
+                results.append(r)
                 x = r.states[1]
+            active = [
+                n if r.active_neighbours is None else len(r.active_neighbours) for r in results
+            ]
             row = {
                 "neighbours": n,
-                "pruning": pruning,
+                "path": name,
                 "mean_constrained": float(np.mean(active)),
-                "pruning_resolves": resolves,
-                **_summary(times, iters, ok),
+                "certified_share": float(np.mean([r.certified for r in results])),
+                **_summary(results, ""),
             }
+            del row["problems_sha256"]
             rows.append(row)
             if on_count is not None:
                 on_count(row)
@@ -209,7 +262,7 @@ def bench_neighbours(
 
 
 def _placeholder_agents(n: int) -> list[dict]:
-    """n agents far apart (only the count matters to the controller's NLP)."""
+    """n agents far apart (only the count matters to the controller)."""
     return [
         {"id": f"a{k}", "start": [100.0 * k, 0.0, 1.0], "goal": [100.0 * k, 5.0, 1.0]}
         for k in range(n)

@@ -295,32 +295,43 @@ def bench(
     vs_paper_stack: Annotated[
         bool, typer.Option("--vs-paper-stack", help="Also solve with do-mpc as the paper did.")
     ] = False,
-    fatrop: Annotated[bool, typer.Option("--fatrop", help="Also re-solve with FATROP.")] = False,
+    vs_ipopt: Annotated[
+        bool, typer.Option("--vs-ipopt", help="Also solve with our IPOPT (NLP) path.")
+    ] = False,
+    fatrop: Annotated[bool, typer.Option("--fatrop", help="Also solve with FATROP.")] = False,
     neighbours: Annotated[
         str, typer.Option(help="Neighbour counts for the scaling run ('' to skip).")
     ] = "1,3,7,15",
+    run: Annotated[
+        list[Path] | None,
+        typer.Option("--run", help="Also run this scenario once and time it (repeatable)."),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", help="JSON file to write.")] = Path(
         "runs/bench.json"
     ),
 ) -> None:
-    """Time the paper's Table II grid (and neighbour scaling); table on stdout, JSON to --out."""
-    from riskmpc.bench import bench_grid, bench_neighbours
+    """Time the paper's Table II grid, neighbour scaling and whole runs; JSON to --out."""
+    from riskmpc.bench import bench_grid, bench_neighbours, bench_scenario
 
     try:
         config = load_scenario(scenario)
         grid_h, grid_s = _ints(horizons, "--horizons"), _ints(samples, "--samples")
         counts = _ints(neighbours, "--neighbours") if neighbours.strip() else []
+        runs = [load_scenario(path) for path in run or []]
     except ScenarioError as exc:
         raise _fail(exc) from None
     paths = (
-        ["riskmpc"] + (["paper-stack"] if vs_paper_stack else []) + (["fatrop"] if fatrop else [])
+        (["paper-stack"] if vs_paper_stack else [])
+        + (["ipopt"] if vs_ipopt else [])
+        + (["fatrop"] if fatrop else [])
     )
     if vs_paper_stack and importlib.util.find_spec("do_mpc") is None:
         raise _fail(
             ImportError("--vs-paper-stack needs do-mpc: pip install 'riskmpc[paper-stack]'")
         ) from None
     console.print(
-        f"Table II grid on {scenario} (closed loop, both agents), paths: {', '.join(paths)}"
+        f"Table II grid on {scenario} (closed loop, both agents), "
+        f"also handed to: {', '.join(paths) or 'none'}"
     )
     grid = bench_grid(
         config,
@@ -329,29 +340,38 @@ def bench(
         paths,
         on_cell=lambda c: console.print(
             f"  T={c['horizon']:>2} N_s={c['n_samples']:>2}: riskmpc median "
-            f"{c['paths']['riskmpc']['median_ms']:.1f} ms ({c['wall_time_s']:.0f} s)"
+            f"{c['paths']['riskmpc']['median_ms']:.1f} ms, {c['exit_status']} "
+            f"({c['wall_time_s']:.0f} s)"
         ),
     )
-    _print_grid(grid, paths)
-    result = {"grid": grid}
+    _print_grid(grid, ["riskmpc", *paths])
+    result: dict[str, Any] = {"grid": grid}
     if counts:
-        scaling = bench_neighbours(config, counts)
+        scaling = bench_neighbours(config, counts, nlp=vs_ipopt)
         table = Table(title="Solve time per agent vs neighbours (T, N_s of the scenario)")
-        columns = ("neighbours", "pruning", "constrained", "median [ms]", "p95 [ms]")
-        for column in (*columns, "iterations", "solved"):
+        for column in ("neighbours", "path", "constrained", "median", "p95", "max", "certified"):
             table.add_column(column)
         for row in scaling["rows"]:
             table.add_row(
                 str(row["neighbours"]),
-                "on" if row["pruning"] else "off",
+                row["path"],
                 f"{row['mean_constrained']:.1f}",
                 f"{row['median_ms']:.1f}",
                 f"{row['p95_ms']:.1f}",
-                f"{row['median_iterations']:.0f}",
-                f"{row['success_share']:.0%}",
+                f"{row['max_ms']:.1f}",
+                f"{row['certified_share']:.0%}",
             )
         console.print(table)
         result["neighbour_scaling"] = scaling
+    if runs:
+        result["runs"] = [bench_scenario(sc) for sc in runs]
+        for r in result["runs"]:
+            st = r["solve_time"]
+            console.print(
+                f"{r['scenario']}: {r['exit_status']}, median {st['median_ms']:.1f} ms, "
+                f"p95 {st['p95_ms']:.1f}, max {st['max_ms']:.1f}, {r['over_period']} of "
+                f"{r['n_solves']} solves over the period, certified {r['certified_share']:.1%}"
+            )
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
     console.print(f"wrote {out}  (CPU: {grid['versions']['cpu']})")
@@ -365,9 +385,10 @@ def _print_grid(grid: dict[str, Any], paths: list[str]) -> None:
         "path",
         "median",
         "p95",
-        "mean ± std",
-        "iter",
-        "solved",
+        "max",
+        "accepted",
+        "certified",
+        "outcome",
         "x riskmpc",
         "paper",
     ):
@@ -377,22 +398,24 @@ def _print_grid(grid: dict[str, Any], paths: list[str]) -> None:
         for name in paths:
             st = cell["paths"][name]
             ratio = cell["speedup_vs"].get(name)
+            ours = name == "riskmpc"
             table.add_row(
                 str(cell["horizon"]),
                 str(cell["n_samples"]),
-                name,
+                name if not ours else f"riskmpc ({cell['solver_path']})",
                 f"{st['median_ms']:.1f}",
                 f"{st['p95_ms']:.1f}",
-                f"{st['mean_ms']:.0f}±{st['std_ms']:.0f}",
-                f"{st['median_iterations']:.0f}",
+                f"{st['max_ms']:.1f}",
                 f"{st['success_share']:.0%}",
+                f"{cell['certified_share']:.0%}" if ours else "",
+                cell["exit_status"] if ours else "",
                 "-" if ratio is None else f"{ratio:.2f}",
-                f"{paper['mean']}±{paper['std']}" if paper and name == "riskmpc" else "",
+                f"{paper['mean']}±{paper['std']}" if paper and ours else "",
             )
     console.print(table)
     console.print(
-        "x riskmpc: that path's median over riskmpc's (> 1: riskmpc is faster). "
-        "paper: Table II, IPOPT+MA27 via do-mpc on a Ryzen 5800H (mean ± std)."
+        "x riskmpc: that path's median over riskmpc's on the same problems (> 1: riskmpc is "
+        "faster). paper: Table II, IPOPT+MA27 via do-mpc on a Ryzen 5800H (mean ± std)."
     )
 
 

@@ -17,19 +17,28 @@ CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 TINY = {"model.kind": "double_integrator", "sim.t_final": 2.0}
 
 
-def test_bench_grid_reports_every_cell_and_path_from_one_run():
+def test_bench_grid_hands_every_path_the_same_problems():
     pytest.importorskip("do_mpc")
-    grid = bench_grid(load_scenario(CROSSING, TINY), [4], [2, 3], ["riskmpc", "paper-stack"])
+    grid = bench_grid(load_scenario(CROSSING, TINY), [4], [2, 3], ["paper-stack", "ipopt"])
     assert [(c["horizon"], c["n_samples"]) for c in grid["cells"]] == [(4, 2), (4, 3)]
+    digests = set()
     for cell in grid["cells"]:
-        for name in ("riskmpc", "paper-stack"):
+        ours = cell["paths"]["riskmpc"]
+        # 2 s at 0.1 s for two agents; the other paths re-solve the first agent's 20 periods.
+        assert ours["n_solves"] == 40
+        assert cell["solver_path"] == "halfspace"
+        assert cell["certified_share"] == 1.0
+        assert cell["collision"] is False
+        for name in ("paper-stack", "ipopt"):
             stats = cell["paths"][name]
-            assert stats["n_solves"] > 0
-            assert 0.0 <= stats["success_share"] <= 1.0
-            assert stats["p95_ms"] >= stats["median_ms"] > 0
-        assert cell["speedup_vs"]["paper-stack"] == pytest.approx(
-            cell["paths"]["paper-stack"]["median_ms"] / cell["paths"]["riskmpc"]["median_ms"]
-        )
+            assert stats["n_solves"] == 20
+            assert stats["problems_sha256"] == ours["problems_sha256"]
+            assert stats["success_share"] == 1.0
+            assert cell["speedup_vs"][name] == pytest.approx(
+                stats["median_ms"] / ours["first_agent_median_ms"]
+            )
+        digests.add(ours["problems_sha256"])
+    assert len(digests) == 2  # the two cells are different problems
     assert grid["versions"]["casadi"] != "not installed"
 
 
@@ -53,6 +62,9 @@ def test_bench_cli_writes_json(tmp_path):
             "2",
             "--neighbours",
             "1,6",
+            "--vs-ipopt",
+            "--run",
+            str(scenario),
             "--out",
             str(out),
         ],
@@ -60,17 +72,16 @@ def test_bench_cli_writes_json(tmp_path):
     assert result.exit_code == 0, result.output
     data = json.loads(out.read_text())
     rows = data["neighbour_scaling"]["rows"]
-    assert [(r["neighbours"], r["pruning"]) for r in rows] == [
-        (1, False),
-        (1, True),
-        (6, False),
-        (6, True),
-    ]
-    # Without pruning every neighbour is constrained; with it, the pair 9.5 m down the path
-    # starts beyond the reach of the 2 s horizon.
+    paths = ["halfspace", "ipopt", "ipopt-pruned"]
+    assert [(r["neighbours"], r["path"]) for r in rows] == [(n, p) for n in (1, 6) for p in paths]
+    # The halfspace path and unpruned IPOPT constrain every neighbour; with pruning, the pair
+    # 9.5 m down the path starts beyond the reach of the 2 s horizon.
     constrained = [r["mean_constrained"] for r in rows]
-    assert constrained[:3] == [1.0, 1.0, 6.0] and 4.0 <= constrained[3] < 6.0
+    assert constrained[:5] == [1.0, 1.0, 1.0, 6.0, 6.0] and 4.0 <= constrained[5] < 6.0
+    assert all(r["certified_share"] == 1.0 for r in rows if r["path"] == "halfspace")
     assert data["grid"]["cells"][0]["horizon"] == 4
+    (run,) = data["runs"]
+    assert run["n_solves"] == 40 and run["collision"] is False and run["solver_path"] == "halfspace"
 
 
 def test_sweep_cli_runs_the_grid_and_resumes(tmp_path):
