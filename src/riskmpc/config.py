@@ -112,11 +112,12 @@ class MPCConfig(_Settings):
         "committed plan ending near rest (so its shifted version stays a usable fallback).",
     )
     time_budget_s: float = Field(
-        0.05,
+        0.08,
         gt=0,
         le=10,
         description="Halfspace path: no new candidate QP starts after this much wall time in a "
-        "period [s]; the best certified plan found by then is applied.",
+        "period [s]; the best certified plan found by then is applied. A run is deterministic "
+        "unless the budget cuts a period short, which its solver status records.",
     )
     fallback: Literal["shifted", "checked"] = Field(
         "checked",

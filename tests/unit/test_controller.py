@@ -130,7 +130,8 @@ def test_warm_start_is_the_previous_solution_shifted_by_one_step():
 
 
 def test_failed_solves_fall_back_to_the_shifted_plan_then_to_braking():
-    controller = _controller(DRCVaRConstraint(NS))
+    """The unchecked (shifted) fallback follows the last plan even into a predicted shape."""
+    controller = _controller(DRCVaRConstraint(NS), fallback="shifted")
     # The robot sits deep inside a huge neighbour shape: no plan can leave it in time.
     trapped = _forecast(np.array([0.0, 0.0, 0.0]), size=(40.0, 40.0, 40.0))
     fine = _forecast(np.array([2.0, 0.6, 0.0]))

@@ -34,12 +34,13 @@ from riskmpc.runner import run_scenario
 from riskmpc.sim.metrics import summarize
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
-# About 0.5 s a run; the observation noise makes the seed matter.
+# About a second a run; the robots meet within it, so the observation noise makes the seed
+# matter.
 FAST = {
     "model.kind": "double_integrator",
     "mpc.horizon": 8,
     "risk.n_samples": 3,
-    "sim.t_final": 2.0,
+    "sim.t_final": 3.5,
     "noise.observation_std": 0.05,
 }
 GRID = {"risk.alpha": [0.05, 0.1]}
@@ -161,7 +162,7 @@ def test_a_row_matches_the_run_summary_and_the_seed_alone_changes_it(local_sweep
     assert row["min_point_to_shape_m"] == summary["min_point_to_shape_m"]
     assert (row["collision"], row["exit_status"]) == (summary["collision"], "time_limit")
     assert (row["fallbacks"], row["duration_s"]) == (summary["fallbacks"], summary["duration_s"])
-    assert math.isnan(row["time_to_goal_s"])  # 2 s is too short to cross 12 m
+    assert math.isnan(row["time_to_goal_s"])  # 3.5 s is too short to cross 12 m
     other_seed = frame.set_index("run_id").loc[specs[0].run_id]
     assert other_seed["min_center_distance_m"] != row["min_center_distance_m"]
 
