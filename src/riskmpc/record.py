@@ -42,11 +42,13 @@ AgentController = HalfspaceController | PrunedController
 
 
 def solver_path_of(controller: AgentController) -> str:
-    """"halfspace", or the NLP solver ("ipopt", "fatrop") of a pruned NLP controller."""
+    """ "halfspace", or the NLP solver ("ipopt", "fatrop") of a pruned NLP controller."""
     if isinstance(controller, HalfspaceController):
         return "halfspace"
     chosen = controller.controller_for(controller.n_neighbours).solver_config.nlp_solver
     return "fatrop" if chosen == "fatrop" else "ipopt"
+
+
 _PACKAGES = ("riskmpc", "casadi", "numpy", "scipy", "pydantic", "clarabel", "matplotlib", "pandas")
 
 

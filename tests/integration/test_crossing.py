@@ -71,7 +71,10 @@ def test_halfspace_path_applies_only_certified_plans(distributed_run, decentrali
     for _, result, _ in (distributed_run, decentralized_run):
         for steps in result.rollout.steps.values():
             assert all(s.result.certified for s in steps)
-            assert {s.result.solver_status.split(":")[0] for s in steps} <= {"certified", "fallback"}
+            assert {s.result.solver_status.split(":")[0] for s in steps} <= {
+                "certified",
+                "fallback",
+            }
 
 
 def test_deterministic_baseline_runs_with_the_scenarios_sample_size():

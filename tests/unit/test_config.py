@@ -9,7 +9,7 @@ import yaml
 from typer.testing import CliRunner
 
 from riskmpc.cli import app
-from riskmpc.config import ScenarioError, load_scenario
+from riskmpc.config import ScenarioError, load_scenario, solver_path
 from riskmpc.types import LambdaSharing, Mode, Setting
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -60,6 +60,14 @@ def test_crossing_matches_the_papers_experiment_one():
         ({"risk.bogus": 1}, "risk.bogus", "allowed here: mode, alpha, theta"),
         ({"sim.plant_dt": 0.003}, "plant_dt", "divide"),
         ({"model.kind": "car"}, "model.kind", "'quadrotor' or 'double_integrator'"),
+        ({"risk.theta": float("inf")}, "risk.theta", "finite number"),
+        ({"risk.d_min": float("nan")}, "risk.d_min", "finite number"),
+        ({"mpc.time_budget_s": float("inf")}, "mpc.time_budget_s", "finite number"),
+        (
+            {"solver.nlp_solver": "halfspace", "risk.lambda_sharing": "per_sample"},
+            "solver.nlp_solver",
+            "use ipopt or fatrop",
+        ),
     ],
 )
 def test_bad_values_name_the_field_and_the_allowed_values(tmp_path, override, field, hint):
@@ -92,6 +100,33 @@ def test_duplicate_ids_are_rejected(tmp_path):
 def test_malformed_files_fail_cleanly(tmp_path, text, hint):
     with pytest.raises(ScenarioError, match=hint):
         load_scenario(_write(tmp_path, text))
+
+
+def test_infinite_values_in_a_file_are_rejected(tmp_path):
+    data = _base()
+    path = _write(tmp_path, data)
+    path.write_text(path.read_text() + "risk:\n  theta: .inf\n")
+    with pytest.raises(ScenarioError, match="risk.theta: Input should be a finite number"):
+        load_scenario(path)
+
+
+def test_a_file_that_is_not_utf8_fails_with_one_line_and_exit_code_2(tmp_path):
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"name: x\n\xff\xfe\x00agents: []\n")
+    with pytest.raises(ScenarioError, match="not UTF-8 text"):
+        load_scenario(path)
+    result = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2
+    assert "not UTF-8 text" in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "r").exists()
+
+
+def test_auto_picks_the_exact_fast_path_and_the_nlp_for_the_other_variants(tmp_path):
+    path = _write(tmp_path, _base())
+    assert solver_path(load_scenario(path)) == "halfspace"
+    assert solver_path(load_scenario(path, {"risk.mode": "deterministic"})) == "halfspace"
+    assert solver_path(load_scenario(path, {"risk.lambda_sharing": "per_sample"})) == "ipopt"
+    assert solver_path(load_scenario(path, {"solver.nlp_solver": "fatrop"})) == "fatrop"
 
 
 def test_missing_file_fails_cleanly(tmp_path):

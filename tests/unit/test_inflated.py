@@ -138,7 +138,10 @@ def test_tail_mean_is_the_cvar_and_the_support_of_the_capped_hull():
         )
         # max p^T v over 1^T p = 1, 0 <= p <= weights / alpha (an LP, HiGHS).
         lp = linprog(
-            -values, A_eq=np.ones((1, n)), b_eq=[1.0], bounds=list(zip(0 * weights, weights / alpha))
+            -values,
+            A_eq=np.ones((1, n)),
+            b_eq=[1.0],
+            bounds=list(zip(0 * weights, weights / alpha, strict=False)),
         )
         np.testing.assert_allclose(tail_mean(values, weights, alpha), -lp.fun, atol=1e-9)
     batch = rng.normal(size=(4, 5, 6))

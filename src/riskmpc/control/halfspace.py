@@ -56,7 +56,7 @@ _SWITCH_MARGIN = 0.05
 _ROW_BAND_M = 1.0
 # A rollout may exceed a (relaxed) state bound by this much, relative, before it is refused.
 _BOUND_TOL = 0.25
-_CANDIDATES = ("committed", "left", "right")
+_CANDIDATES = ("committed", "right", "left")
 
 
 @dataclass(frozen=True)
@@ -161,6 +161,14 @@ class HalfspaceController:
         """Forget the committed plan."""
         self._committed, self._age = None, 0
 
+    def snapshot(self) -> tuple[Policy | None, int]:
+        """The state that `step` changes: the committed policy and its age [periods]."""
+        return self._committed, self._age
+
+    def restore(self, state: tuple[Policy | None, int]) -> None:
+        """Continue from a `snapshot` (of this controller or one with the same settings)."""
+        self._committed, self._age = state
+
     # ----------------------------------------------------------------- rollouts
     def track(self, x0: FloatArray, policy: Policy) -> Policy:
         """Roll a policy out from x0 through the model; the realised inputs and states."""
@@ -251,7 +259,10 @@ class HalfspaceController:
         found: list[_Candidate] = []
         qps, cut = 0, False
         for name in _CANDIDATES:
-            if name != "committed" and found and not found[0].blocked:
+            # Another way round only while none is settled: the committed way failed or is
+            # blocked, and (keeping right) the right way was not accepted.
+            settled = [c for c in found if c.accepted and not (c.name == "committed" and c.blocked)]
+            if name != "committed" and settled:
                 break
             if time.perf_counter() >= deadline:
                 cut = True
@@ -271,8 +282,10 @@ class HalfspaceController:
             if check.certified and has_plan:
                 applied, status, text = reference, SolveStatus.FALLBACK_SHIFTED, "fallback:shifted"
             else:
-                applied, status, text = self.brake_rollout(x0), SolveStatus.FALLBACK_BRAKE, (
-                    "fallback:brake"
+                applied, status, text = (
+                    self.brake_rollout(x0),
+                    SolveStatus.FALLBACK_BRAKE,
+                    ("fallback:brake"),
                 )
             certified = status is SolveStatus.FALLBACK_SHIFTED
         result = ControlResult(
@@ -402,6 +415,9 @@ class HalfspaceController:
         if len(inflated):
             gap = np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
             need = inflated.halfspace_offsets(normals) + sc.tightening_m - gap
+            # Where the reference already meets a half-space, du = 0 may keep it (untightened):
+            # a plan that held at the margin must not become infeasible for the tightening.
+            need = np.where(need <= sc.tightening_m, np.minimum(need, 0.0), need)
             close = need > -_ROW_BAND_M
             if force is not None:
                 close |= force

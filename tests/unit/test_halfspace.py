@@ -1,0 +1,195 @@
+"""The halfspace controller: its plans, each branch of its fallback chain, its replay."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from riskmpc.config import MPCConfig, SolverConfig
+from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.halfspace import HalfspaceController
+from riskmpc.dynamics import DoubleIntegrator, Quadrotor
+from riskmpc.geometry import box, point_distance
+from riskmpc.geometry.inflated import project_inflated
+from riskmpc.types import SolveStatus
+
+T, NS = 10, 4
+ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
+
+
+def _controller(dynamics=None, robust=True, **mpc) -> HalfspaceController:
+    dynamics = dynamics or DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    return HalfspaceController(
+        dynamics, MPCConfig(horizon=T, **mpc), SolverConfig(), n_neighbours=1, robust=robust
+    )
+
+
+def _state(controller, position, velocity=(0.0, 0.0, 0.0)):
+    x = controller.dynamics.hover_state(np.asarray(position, float))
+    x[3:6] = velocity
+    return x
+
+
+def _forecast(center, size=(2.0, 2.0, 2.0), samples=None, seed=0):
+    """A static neighbour; the same error samples at every step unless given per step."""
+    shape = box(size)
+    rng = np.random.default_rng(seed)
+    if samples is None:
+        samples = np.tile(rng.normal(scale=0.05, size=(NS, 3)), (T, 1, 1))
+    return NeighbourForecast(
+        np.tile(center, (T, 1)), shape.A, shape.b, samples, np.full((T, NS), 1.0 / NS)
+    )
+
+
+def _exact_margin(plan, forecast):
+    """min over steps of dist(z_i - z_j, O ⊕ S_alpha) - d_min - theta / alpha (Clarabel)."""
+    shape = box((2.0, 2.0, 2.0))
+    gaps = [
+        project_inflated(
+            plan[l + 1, :3] - forecast.centers[l],
+            shape,
+            forecast.samples[l],
+            forecast.weights[l] / ALPHA,
+        ).distance
+        for l in range(T)
+    ]
+    return min(gaps) - DMIN - THETA / ALPHA
+
+
+FAR = _forecast([50.0, 50.0, 0.0])
+
+
+def test_free_flight_heads_for_the_goal_and_is_certified():
+    c = _controller()
+    x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
+    r = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    assert r.status is SolveStatus.OK and r.certified
+    assert r.solver_status == "certified:committed"
+    assert r.states[-1, 0] > 0.5  # it moves towards the goal (and stops within 1 s) ...
+    assert r.command[0] > 0.0
+    np.testing.assert_allclose(r.states[1:, 1:3], 0.0, atol=1e-6)  # ... straight
+    assert r.iterations == 1  # nothing blocks it: one QP, no other way round tried
+
+
+def test_a_neighbour_in_the_way_is_passed_on_the_right_with_the_exact_margin():
+    c = _controller()
+    x0, goal = _state(c, [-3.0, 0.0, 0.0], [1.5, 0, 0]), _state(c, [6.0, 0.0, 0.0])
+    nbr = _forecast([0.0, 0.0, 0.0])
+    lateral = []
+    for _ in range(25):
+        r = c.step(x0, goal, [nbr], THETA, ALPHA, DMIN)
+        assert r.certified
+        if r.status is SolveStatus.OK:
+            assert _exact_margin(r.states, nbr) >= -1e-6
+        lateral.append(r.states[1, 1])
+        x0 = r.states[1]
+    assert min(lateral) < -1.0  # heading +x, it keeps right (negative y) round the box
+    assert max(lateral) < 1e-6
+
+
+def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
+    c = _controller()
+    x0, goal = _state(c, [0, 0, 0], [1.0, 0, 0]), _state(c, [5, 0, 0])
+    trapped = _forecast([0.0, 0.0, 0.0], size=(40.0, 40.0, 40.0))
+    r = c.step(x0, goal, [trapped], THETA, ALPHA, DMIN)
+    assert r.status is SolveStatus.FALLBACK_BRAKE and not r.certified
+    assert r.solver_status == "fallback:brake"
+    np.testing.assert_allclose(r.command, c.dynamics.brake_input(x0))
+    assert r.max_violation > 10.0  # how far the braking plan is from being certified [m]
+
+
+def test_no_qp_within_the_budget_follows_the_committed_plan_while_it_passes_then_brakes():
+    c = _controller()
+    x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
+    ok = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    assert ok.status is SolveStatus.OK
+    broke = _controller(time_budget_s=1e-9)
+    broke.restore(c.snapshot())
+    shifted = broke.step(ok.states[1], goal, [FAR], THETA, ALPHA, DMIN)
+    assert shifted.status is SolveStatus.FALLBACK_SHIFTED and shifted.certified
+    assert shifted.iterations == 0 and "(time budget)" in shifted.solver_status
+    # The plant followed the plan exactly, so the feedback adds nothing to its next input.
+    np.testing.assert_allclose(shifted.command, ok.inputs[1], atol=1e-9)
+    np.testing.assert_allclose(shifted.states[: T - 1], ok.states[1:T], atol=1e-9)
+    # A neighbour now predicted on that plan: the plan no longer passes, so it brakes.
+    ahead = _forecast(ok.states[T // 2, :3] + [1.2, 0.0, 0.0])
+    blocked = broke.step(shifted.states[1], goal, [ahead], THETA, ALPHA, DMIN)
+    assert blocked.status is SolveStatus.FALLBACK_BRAKE and not blocked.certified
+    np.testing.assert_allclose(blocked.command, c.dynamics.brake_input(shifted.states[1]))
+
+
+def test_the_committed_plan_runs_out_after_the_horizon():
+    c = _controller()
+    x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
+    ok = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    broke = _controller(time_budget_s=1e-9)
+    broke.restore(c.snapshot())
+    x, statuses = ok.states[1], []
+    for _ in range(T):
+        r = broke.step(x, goal, [FAR], THETA, ALPHA, DMIN)
+        statuses.append(r.status)
+        x = r.states[1]
+    assert statuses[: T - 1] == [SolveStatus.FALLBACK_SHIFTED] * (T - 1)
+    assert statuses[-1] is SolveStatus.FALLBACK_BRAKE  # period T after the commit
+
+
+def test_a_qp_solution_with_a_nan_is_refused():
+    class NaNSolver:
+        def solve(self, H, g, A, lba, uba, lbx, ubx):
+            return np.full(len(g), np.nan)
+
+    c = _controller()
+    c._qp = NaNSolver()
+    x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
+    r = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    assert r.status is SolveStatus.FALLBACK_BRAKE
+    assert np.all(np.isfinite(r.command))
+
+
+def test_the_deterministic_mode_ignores_the_samples_and_drcvar_keeps_its_margin():
+    x0 = np.array([-3.0, -0.5, 0.0, 1.5, 0.0, 0.0])
+    goal = np.array([6.0, -0.5, 0.0, 0.0, 0.0, 0.0])
+    wide = np.tile(np.random.default_rng(1).normal(scale=0.4, size=(NS, 3)), (T, 1, 1))
+    plans = {}
+    for robust in (False, True):
+        for name, samples in (("narrow", None), ("wide", wide)):
+            c = _controller(robust=robust)
+            nbr = _forecast([0.0, 0.0, 0.0], samples=samples)
+            x = x0
+            for _ in range(8):
+                r = c.step(x, goal, [nbr], THETA, ALPHA, DMIN)
+                x = r.states[1]
+            plans[robust, name] = r.states
+            assert r.certified
+            if robust:
+                assert _exact_margin(r.states, nbr) >= -1e-6
+            else:
+                gaps = [point_distance(r.states[l + 1, :3], box((2, 2, 2))) for l in range(T)]
+                assert min(gaps) >= DMIN - 1e-6
+    np.testing.assert_array_equal(plans[False, "narrow"], plans[False, "wide"])
+    assert np.abs(plans[True, "narrow"] - plans[True, "wide"]).max() > 1e-3
+
+
+def test_replay_of_a_recorded_period_gives_the_same_plan():
+    c = _controller(Quadrotor())
+    x0, goal = _state(c, [-3.0, 0.2, 1.0]), _state(c, [6.0, 0.2, 1.0])
+    nbr = _forecast([1.0, 0.0, 1.0])
+    for _ in range(5):
+        r = c.step(x0, goal, [nbr], THETA, ALPHA, DMIN)
+        x0 = r.states[1]
+    again = _controller(Quadrotor()).replay(r.record.params, r.record.initial_guess)
+    assert again.status is r.status and again.solver_status == r.solver_status
+    np.testing.assert_array_equal(again.inputs, r.inputs)
+
+
+def test_a_shape_that_is_not_a_box_is_refused_with_a_clear_error():
+    c = _controller()
+    tetra = NeighbourForecast(
+        np.zeros((T, 3)),
+        np.array([[1.0, 1, 1], [-1, 0, 0], [0, -1, 0], [0, 0, -1], [1, 0, 0], [0, 1, 0]]),
+        np.ones(6),
+        np.zeros((T, NS, 3)),
+        np.zeros((T, NS)),
+    )
+    with pytest.raises(ValueError, match="needs box shapes"):
+        c.step(_state(c, [5, 5, 5]), _state(c, [6, 6, 6]), [tetra], THETA, ALPHA, DMIN)
