@@ -92,7 +92,11 @@ def test_quadrotor_crossing_at_a_short_horizon_is_safe():
 
 @pytest.fixture(scope="module")
 def pruned_run(tmp_path_factory):
-    return _saved_run(tmp_path_factory, {**IPOPT, "mpc.prune_neighbours": True})
+    # Pruned, the robots see each other late and end up braking face to face (the checked
+    # fallback), so the run is cut at 5 s: enough for steps with and without the neighbour.
+    return _saved_run(
+        tmp_path_factory, {**IPOPT, "mpc.prune_neighbours": True, "sim.t_final": 5.0}
+    )
 
 
 @pytest.mark.parametrize("run", ["distributed_run", "decentralized_run", "ipopt_run", "pruned_run"])
