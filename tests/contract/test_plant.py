@@ -1,4 +1,4 @@
-"""Every built-in plant satisfies the `Plant` seam: reset, step, metrics, repeatable under a seed."""
+"""Every built-in plant satisfies the `Plant` seam: reset, step, metrics, repeatable by seed."""
 
 from __future__ import annotations
 
