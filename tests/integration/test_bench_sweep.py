@@ -5,31 +5,75 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+from conftest import require
+from riskmpc import bench
 from riskmpc.bench import bench_grid
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
+from riskmpc.runner import run_scenario
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 TINY = {"model.kind": "double_integrator", "sim.t_final": 2.0}
 
 
-def test_bench_grid_reports_every_cell_and_path_from_one_run():
-    pytest.importorskip("do_mpc")
+def test_bench_grid_hands_both_paths_the_same_problems(monkeypatch):
+    """The do-mpc path re-solves exactly the first agent's closed-loop problems: same start
+    states, same neighbour data, one solve per recorded step, in order."""
+    require("do_mpc")
+    from riskmpc import paper_stack
+
+    runs, handed = [], []
+    original_step = paper_stack.PaperStackController.step
+
+    def recording_step(self, x0, goal_state, neighbours, theta, alpha, d_min):
+        handed.append((np.array(x0), list(neighbours), theta, alpha, d_min))
+        return original_step(self, x0, goal_state, neighbours, theta, alpha, d_min)
+
+    def recording_run(scenario):
+        runs.append(run_scenario(scenario))
+        return runs[-1]
+
+    monkeypatch.setattr(paper_stack.PaperStackController, "step", recording_step)
+    monkeypatch.setattr(bench, "run_scenario", recording_run)
     grid = bench_grid(load_scenario(CROSSING, TINY), [4], [2, 3], ["riskmpc", "paper-stack"])
     assert [(c["horizon"], c["n_samples"]) for c in grid["cells"]] == [(4, 2), (4, 3)]
-    for cell in grid["cells"]:
-        for name in ("riskmpc", "paper-stack"):
-            stats = cell["paths"][name]
-            assert stats["n_solves"] > 0
-            assert 0.0 <= stats["success_share"] <= 1.0
-            assert stats["p95_ms"] >= stats["median_ms"] > 0
+    assert len(runs) == 2
+    for cell, result in zip(grid["cells"], runs, strict=True):
+        steps = result.rollout.steps
+        problems, handed[:] = handed[: len(steps["a1"])], handed[len(steps["a1"]) :]
+        assert cell["paths"]["riskmpc"]["n_solves"] == sum(len(s) for s in steps.values())
+        assert cell["paths"]["paper-stack"]["n_solves"] == len(steps["a1"]) == len(problems)
+        agent = result.agents["a1"]
+        layout = agent.controller.controller_for(1).parameter_layout
+        states = result.rollout.state_array("a1")
+        risk = result.scenario.risk
+        for k, (step, (x0, neighbours, theta, alpha, d_min)) in enumerate(
+            zip(steps["a1"], problems, strict=True)
+        ):
+            params = step.result.record.params
+            np.testing.assert_array_equal(x0, states[k])
+            np.testing.assert_array_equal(x0, layout.get(params, "x0"))
+            assert (theta, alpha, d_min) == (risk.theta, risk.alpha, risk.d_min)
+            assert layout.get(params, "alpha")[0] == alpha
+            (forecast,) = neighbours
+            np.testing.assert_array_equal(layout.get(params, "n0.A"), forecast.A)
+            for l in range(1, 5):
+                data = forecast.at(l, theta, alpha, d_min)
+                for name in ("center", "samples", "weights", "theta"):
+                    np.testing.assert_array_equal(
+                        layout.get(params, f"n0.l{l}.{name}").ravel(),
+                        np.ravel(getattr(data, name)),
+                        err_msg=f"step {k}, l = {l}, {name}",
+                    )
         assert cell["speedup_vs"]["paper-stack"] == pytest.approx(
             cell["paths"]["paper-stack"]["median_ms"] / cell["paths"]["riskmpc"]["median_ms"]
         )
+    assert handed == []
     assert grid["versions"]["casadi"] != "not installed"
 
 

@@ -8,7 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("do_mpc")
+from conftest import require
+
+require("do_mpc")
 
 from riskmpc.config import MPCConfig, SolverConfig  # noqa: E402
 from riskmpc.constraints import DRCVaRConstraint  # noqa: E402

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import require
 from riskmpc.config import load_scenario
 from riskmpc.experiments import (
     LocalBackend,
@@ -66,7 +67,7 @@ def local_sweep(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def ray_backend():
-    ray = pytest.importorskip("ray")
+    ray = require("ray")
     yield RayBackend(num_cpus=2)
     ray.shutdown()
 
