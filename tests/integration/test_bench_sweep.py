@@ -16,6 +16,7 @@ from riskmpc.bench import bench_grid
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
 from riskmpc.runner import run_scenario
+from riskmpc.types import SolveStatus
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 TINY = {"model.kind": "double_integrator", "sim.t_final": 2.0}
@@ -48,6 +49,13 @@ def test_bench_grid_hands_both_paths_the_same_problems(monkeypatch):
         problems, handed[:] = handed[: len(steps["a1"])], handed[len(steps["a1"]) :]
         assert cell["paths"]["riskmpc"]["n_solves"] == sum(len(s) for s in steps.values())
         assert cell["paths"]["paper-stack"]["n_solves"] == len(steps["a1"]) == len(problems)
+        ours = [s.result for per in steps.values() for s in per]
+        assert cell["paths"]["riskmpc"]["success_share"] == np.mean(
+            [r.status is SolveStatus.OK for r in ours]
+        )
+        assert cell["paths"]["riskmpc"]["median_ms"] == pytest.approx(
+            1e3 * np.median([r.solve_time_s for r in ours])
+        )
         agent = result.agents["a1"]
         layout = agent.controller.controller_for(1).parameter_layout
         states = result.rollout.state_array("a1")
