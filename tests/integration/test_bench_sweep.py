@@ -15,6 +15,7 @@ from riskmpc import bench
 from riskmpc.bench import bench_grid
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
+from riskmpc.experiments.store import parts_dir
 from riskmpc.runner import run_scenario
 from riskmpc.types import SolveStatus
 
@@ -150,9 +151,19 @@ def test_sweep_cli_runs_the_grid_and_resumes(tmp_path):
     table = pd.read_parquet(tmp_path / "results.parquet")
     assert sorted(table["risk.theta"]) == [0.001, 0.01]
     assert table["error"].isna().all()
+    parts = parts_dir(tmp_path / "results.parquet")
+    before = {
+        p.name: (p.stat().st_ino, p.stat().st_mtime_ns, p.read_bytes()) for p in parts.iterdir()
+    }
+    assert len(before) == 2
     again = CliRunner().invoke(app, args)
-    assert again.exit_code == 0
-    assert len(pd.read_parquet(tmp_path / "results.parquet")) == 2
+    assert again.exit_code == 0, again.output
+    # A run that executed again would have replaced its part (atomically: a new inode).
+    after = {
+        p.name: (p.stat().st_ino, p.stat().st_mtime_ns, p.read_bytes()) for p in parts.iterdir()
+    }
+    assert after == before
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results.parquet"), table)
 
 
 def test_sweep_cli_rejects_a_bad_grid_value(tmp_path):
