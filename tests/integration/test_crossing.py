@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
@@ -162,3 +164,50 @@ def test_cli_run_writes_figures_summary_and_versions(tmp_path):
         "audit_a2.npz",
     ):
         assert (out / name).stat().st_size > 0, name
+
+
+def test_cli_replay_prints_the_replayed_step_as_json(distributed_run):
+    _, result, out = distributed_run
+    k = next(k for k, s in enumerate(result.rollout.steps["a2"]) if s.result.status.value == "ok")
+    shown = CliRunner().invoke(app, ["replay", str(out), "--agent", "a2", "--step", str(k)])
+    assert shown.exit_code == 0, shown.output
+    printed = json.loads(shown.output)
+    direct = replay_step(out, "a2", k)
+    assert (printed["agent_id"], printed["step"]) == ("a2", k)
+    assert printed["recorded_status"] == printed["replayed_status"] == "ok"
+    assert printed["max_solution_difference"] == direct.max_solution_difference
+    assert printed["max_position_difference_m"] == direct.max_position_difference_m
+    assert printed["max_solution_difference"] <= 1e-9
+
+
+def test_cli_replay_of_an_unknown_agent_exits_2_naming_the_agents(distributed_run):
+    out = distributed_run[2]
+    shown = CliRunner().invoke(app, ["replay", str(out), "--agent", "zz", "--step", "0"])
+    assert shown.exit_code == 2
+    assert "error:" in shown.output and "a1" in shown.output and "Traceback" not in shown.output
+
+
+def test_cli_plot_redraws_the_figures_from_the_run_files(distributed_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(distributed_run[2], run)
+    assert not list(run.glob("*.png"))  # save_run writes data only
+    shown = CliRunner().invoke(app, ["plot", str(run)])
+    assert shown.exit_code == 0, shown.output
+    listed = [line.removeprefix("figure: ") for line in shown.output.splitlines()]
+    assert sorted(Path(p).name for p in listed) == ["prediction_errors.png", "trajectory.png"]
+    for name in ("trajectory", "prediction_errors"):
+        assert (run / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "<svg" in (run / f"{name}.svg").read_text()[:2000]
+    # Drawn from steps.parquet: moved positions give a different trajectory figure.
+    before = (run / "trajectory.png").read_bytes()
+    table = pd.read_parquet(run / "steps.parquet")
+    table.loc[table["agent"] == "a1", "py"] += 3.0
+    table.to_parquet(run / "steps.parquet")
+    assert CliRunner().invoke(app, ["plot", str(run)]).exit_code == 0
+    assert (run / "trajectory.png").read_bytes() != before
+
+
+def test_cli_plot_of_a_missing_folder_exits_2(tmp_path):
+    shown = CliRunner().invoke(app, ["plot", str(tmp_path / "nothing")])
+    assert shown.exit_code == 2
+    assert "error:" in shown.output and "Traceback" not in shown.output

@@ -4,6 +4,7 @@ import subprocess
 from pathlib import Path
 
 import riskmpc
+from riskmpc import record
 from riskmpc.record import source_revision, versions
 
 
@@ -23,3 +24,34 @@ def test_source_revision_names_the_checked_out_commit():
 def test_source_revision_is_unknown_without_git(monkeypatch):
     monkeypatch.setenv("PATH", "")
     assert source_revision() == "unknown"
+
+
+def _git(repo: Path, *args: str) -> str:
+    done = subprocess.run(
+        ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(repo), *args],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return done.stdout.strip()
+
+
+def test_source_revision_marks_changed_tracked_package_files_dirty(tmp_path, monkeypatch):
+    """In a throwaway repository laid out like ours: only tracked changes to the package count."""
+    package = tmp_path / "src" / "riskmpc"
+    package.mkdir(parents=True)
+    (package / "record.py").write_text("# stand-in\n")
+    (tmp_path / "README.md").write_text("readme\n")
+    _git(tmp_path, "init", "-q")
+    _git(tmp_path, "add", ".")
+    _git(tmp_path, "commit", "-q", "-m", "first")
+    commit = _git(tmp_path, "rev-parse", "HEAD")
+    monkeypatch.setattr(record, "__file__", str(package / "record.py"))
+    assert source_revision() == commit
+    (package / "scratch.py").write_text("untracked\n")
+    (tmp_path / "README.md").write_text("edited outside the package\n")
+    assert source_revision() == commit
+    (package / "record.py").write_text("# edited\n")
+    assert source_revision() == f"{commit}+dirty"
+    _git(tmp_path, "commit", "-q", "-am", "second")
+    assert source_revision() == _git(tmp_path, "rev-parse", "HEAD") != commit
