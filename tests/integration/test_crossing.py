@@ -53,12 +53,28 @@ def test_double_integrator_crossing_decentralized_is_safe():
     _assert_safe_crossing(run_scenario(scenario))
 
 
-def test_deterministic_baseline_runs_with_the_scenarios_sample_size():
+def test_deterministic_baseline_collides_on_the_double_integrator_crossing():
+    """docs/results.md, Experiment 4: without noise, deterministic distributed MPC on the
+    double-integrator crossing keeps exactly d_min from the other's previous plan, runs out of
+    feasible plans near the encounter, and the robots collide (DR-CVaR does not, above)."""
     scenario = load_scenario(CROSSING, {**FAST, "risk.mode": "deterministic"})
     assert scenario.risk.n_samples == 5
     result = run_scenario(scenario)
-    assert result.rollout.exit_status is not ExitStatus.RUNNING
+    rollout = result.rollout
     assert result.controllers["a1"].constraint.name == "deterministic"
+    assert rollout.exit_status is ExitStatus.COLLISION and rollout.min_pairwise_distance() == 0
+    (pair,) = rollout.pairs.values()
+    # The detector's first collision lies in the last control period, where the loop stopped.
+    assert rollout.times[-2] < pair.collision_time <= rollout.times[-1]
+    for steps in rollout.steps.values():
+        assert all(s.theta == 0.0 for s in steps)  # no Wasserstein radius in this mode
+        statuses = [s.result.status.value for s in steps]
+        first_failure = next(k for k, v in enumerate(statuses) if v != "ok")
+        assert set(statuses[:first_failure]) == {"ok"} and first_failure >= 10
+        assert "ok" not in statuses[first_failure:]  # no feasible plan from then on
+        assert {s.result.solver_status for s in steps[first_failure:]} & {
+            "Infeasible_Problem_Detected"
+        }
 
 
 def test_quadrotor_crossing_at_a_short_horizon_is_safe():
