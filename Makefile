@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MPLBACKEND := Agg
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint mutate clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,9 +23,16 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/riskmpc bench --out runs/bench.json
 
+# Mutation testing (not part of CI; hours of CPU): mutmut over sim/, control/, prediction/,
+# constraints/ and agent.py ([tool.mutmut] in pyproject.toml); `mutmut browse` shows survivors.
+mutate: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[mutate]"
+	nice -n 19 $(BIN)/mutmut run
+	$(BIN)/mutmut results
+
 lint: $(STAMP)
 	$(BIN)/ruff check src tests
 	$(BIN)/ruff format --check src tests
 
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) runs mutants
