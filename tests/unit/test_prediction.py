@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -254,6 +256,48 @@ def test_error_bank_rejects_bad_arrays_and_q() -> None:
     for q in (0, 4):
         with pytest.raises(ValueError, match="q"):
             bank.samples(q)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"horizon": 0, "n_samples": 2}, "horizon (horizon steps T) must be an integer >= 1"),
+        ({"horizon": 3, "n_samples": 0}, "n_samples (samples per step N_s) must be an integer"),
+        ({"horizon": 2.5, "n_samples": 2}, "horizon (horizon steps T) must be an integer >= 1"),
+    ],
+)
+def test_error_bank_size_errors_name_the_field_and_its_meaning(kwargs, message) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        ErrorBank(**kwargs)
+
+
+def test_error_bank_array_errors_give_the_expected_shape_and_the_bad_step() -> None:
+    bank = ErrorBank(horizon=3, n_samples=2)
+    with pytest.raises(ValueError, match=re.escape("shape (4, 3) (rows l = 0..T)")):
+        bank.update(0, _observed(0), np.zeros((3, 3)))
+    for step in (1.5, True):
+        with pytest.raises(ValueError, match="step must be an integer control step, got"):
+            bank.update(step, _observed(0), _prediction(0))
+    for q in (1.5, True, "1"):
+        with pytest.raises(ValueError, match="q must be an integer in 1..3"):
+            bank.samples(q)
+
+
+def test_a_fresh_error_bank_has_no_last_errors() -> None:
+    bank = ErrorBank(horizon=3, n_samples=2)
+    last = bank.last_errors
+    assert last.shape == (3, 3) and np.isnan(last).all()
+
+
+def test_a_prediction_of_none_teaches_nothing_but_errors_are_still_recorded() -> None:
+    bank = ErrorBank(horizon=3, n_samples=2)
+    bank.update(0, _observed(0), _prediction(0))
+    bank.update(1, _observed(1), None)  # e.g. the distributed stand-in before a plan
+    np.testing.assert_allclose(bank.last_errors[0], [1, 0, 1])  # from P_0, as before
+    bank.update(2, _observed(2), _prediction(2))
+    # q=2 from P_0: (4, 0, 1) - (2, 0, 0); nothing from step 1 for q=1.
+    np.testing.assert_allclose(bank.last_errors, [[NAN] * 3, [2, 0, 1], [NAN] * 3])
+    np.testing.assert_allclose(bank.samples(1), [[1, 0, 1]])
 
 
 def test_error_bank_last_errors_is_a_copy() -> None:

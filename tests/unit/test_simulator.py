@@ -166,12 +166,16 @@ CUBE = (2.0, 2.0, 2.0)
 
 
 def test_shapes_mode_detects_overlapping_boxes_whose_centres_are_outside():
-    overlap = np.array([[-1.5, 0.0, 0.0]] * 3)
+    # Away from the origin, so that both boxes must be placed at their agents' positions.
+    offset = np.array([5.0, -2.0, 1.0])
+    overlap = np.array([[-1.5, 0.0, 0.0]] * 3) + offset
+    other = np.array([offset] * 3)
     points = _simulator(me=CUBE, other=CUBE, other_yaw=0.0)
-    hit, pair = _check(points, overlap, other_yaw=0.0)
+    hit, pair = _check(points, overlap, other, other_yaw=0.0)
     assert not hit and pair.point_to_shape == pytest.approx(0.5, abs=1e-12)
+    assert pair.center_distance == pytest.approx(1.5, abs=1e-12)
     shapes = _simulator(me=CUBE, other=CUBE, collision="shapes", other_yaw=0.0)
-    hit, pair = _check(shapes, overlap, other_yaw=0.0)
+    hit, pair = _check(shapes, overlap, other, other_yaw=0.0)
     assert hit
     # Boxes are compared at the end of the period only: the last sample's time.
     assert pair.collision_time == pytest.approx(2e-3, abs=1e-12)
@@ -260,3 +264,84 @@ def test_shapes_mode_reports_the_end_of_the_period_it_detects_the_overlap_in():
             break
     assert statuses == [ExitStatus.RUNNING] * 12 + [ExitStatus.COLLISION]
     assert sim.pairs[("me", "other")].collision_time == pytest.approx(1.3, abs=1e-9)
+
+
+def test_reset_places_every_agent_at_rest_at_its_start_and_heading_and_checks_it():
+    # The other's yawed box covers our start only because it is turned by 30 degrees.
+    inside = _body_to_world([[1.8, 0.0, 0.0]])[0] + np.array([4.0, 1.0, 0.0])
+    agents = [
+        AgentConfig(id="me", start=tuple(inside), goal=(20.0, 0.0, 0.0), shape_size=TINY),
+        AgentConfig(
+            id="other", start=(4.0, 1.0, 0.0), goal=(4.0, 1.0, 0.0), shape_size=LONG, start_yaw=YAW
+        ),
+    ]
+    sim = NumericalSimulator(QUAD, agents, SimConfig(), 0.1)
+    states = sim.reset()
+    assert QUAD.yaw(states["other"]) == YAW and QUAD.yaw(states["me"]) == 0.0
+    np.testing.assert_array_equal(states["me"][:3], inside)
+    np.testing.assert_array_equal(states["other"][3:], np.r_[0.0, 0.0, 0.0, 0.0, 0.0, YAW, 0, 0, 0])
+    assert sim.pairs[("me", "other")].collision_time == 0.0
+    assert sim.time == 0.0 and sim.path_length == {"me": 0.0, "other": 0.0}
+
+
+def test_path_length_adds_up_the_1ms_steps_and_commands_are_clipped_to_the_bounds():
+    sim = _di_simulator()
+    sim.reset()
+    # 10 m/s^2 asked, 2 m/s^2 allowed: x = -3 + t^2 as under a 2 m/s^2 push.
+    push = {"me": np.array([10.0, 0.0, 0.0]), "other": np.zeros(3)}
+    for _ in range(10):
+        states, status, _ = sim.step(push)
+    assert status is ExitStatus.RUNNING
+    np.testing.assert_allclose(states["me"][:4], [-2.0, 0.0, 0.0, 2.0], atol=1e-12)
+    assert sim.path_length == pytest.approx({"me": 1.0, "other": 0.0}, abs=1e-12)
+
+
+def test_the_plant_integrates_at_the_configured_plant_step():
+    agents = [
+        AgentConfig(id="me", start=(-3.0, 0.0, 0.0), goal=(9.0, 0.0, 0.0), shape_size=TINY),
+        AgentConfig(id="other", start=(0.0, 0.0, 0.0), goal=(0.0, 0.0, 0.0), shape_size=CUBE),
+    ]
+    sim = NumericalSimulator(DI, agents, SimConfig(plant_dt=2e-3), 0.1)
+    sim.reset()
+    _, _, info = sim.step({"me": np.zeros(3), "other": np.zeros(3)})
+    assert info.trajectories["me"].shape == (51, 6)
+
+
+def _goal_simulator(offset: float, t_final: float = 5.0):
+    # "me" starts `offset` metres from its goal; "other" starts at its goal.
+    agents = [
+        AgentConfig(id="me", start=(2.0, 3.0, 0.0), goal=(2.0 + offset, 3.0, 0.0), shape_size=TINY),
+        AgentConfig(id="other", start=(9.0, 0.0, 0.0), goal=(9.0, 0.0, 0.0), shape_size=TINY),
+    ]
+    sim = NumericalSimulator(DI, agents, SimConfig(goal_tolerance=0.25, t_final=t_final), 0.1)
+    sim.reset()
+    return sim
+
+
+HOLD = {"me": np.zeros(3), "other": np.zeros(3)}
+
+
+def test_goal_reached_within_the_tolerance_inclusive_and_kept_while_there():
+    sim = _goal_simulator(0.25)  # exactly on the tolerance
+    _, status, _ = sim.step(HOLD)
+    assert status is ExitStatus.GOAL_REACHED
+    assert sim.goal_times == {"me": pytest.approx(0.1), "other": pytest.approx(0.1)}
+    _, status, _ = sim.step(HOLD)
+    assert status is ExitStatus.GOAL_REACHED
+    assert sim.goal_times["me"] == pytest.approx(0.1)  # the first arrival is kept
+    # Pushed 0.01 m away from the goal: no longer there.
+    away = {"me": np.array([-2.0, 0.0, 0.0]), "other": np.zeros(3)}
+    assert sim.step(away)[1] is ExitStatus.RUNNING
+    assert sim.goal_times == {"me": None, "other": pytest.approx(0.1)}
+
+
+def test_an_agent_beyond_the_tolerance_has_not_arrived():
+    sim = _goal_simulator(0.2500001)
+    _, status, _ = sim.step(HOLD)
+    assert status is ExitStatus.RUNNING and sim.goal_times == {"me": None, "other": 0.1}
+
+
+def test_the_time_limit_ends_the_run_at_t_final():
+    sim = _goal_simulator(3.0, t_final=0.3)
+    statuses = [sim.step(HOLD)[1] for _ in range(3)]
+    assert statuses == [ExitStatus.RUNNING, ExitStatus.RUNNING, ExitStatus.TIME_LIMIT]
