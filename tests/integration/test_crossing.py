@@ -17,7 +17,7 @@ from riskmpc.geometry import Polytope
 from riskmpc.record import load_audit, save_run
 from riskmpc.replay import replay_step
 from riskmpc.risk import worst_case_cvar
-from riskmpc.runner import run_scenario
+from riskmpc.runner import make_dynamics, run_scenario
 from riskmpc.sim.metrics import summarize
 from riskmpc.types import ExitStatus
 
@@ -38,7 +38,29 @@ def _assert_safe_crossing(result):
     rollout = result.rollout
     assert rollout.exit_status is ExitStatus.GOAL_REACHED
     assert not rollout.collided
-    assert rollout.min_pairwise_distance() > 0.0
+    # The detector's 1 ms minimum is at most the distance at any recorded control instant
+    # (recomputed here in each box's yawed frame), and it stays clear.
+    (pair,) = rollout.pairs.values()
+    dyn = make_dynamics(result.scenario.model)
+    sizes = {a.id: np.asarray(a.shape_size) for a in result.scenario.agents}
+    at_instants = np.inf
+    for me, other in (("a1", "a2"), ("a2", "a1")):
+        x_me, x_other = rollout.state_array(me), rollout.state_array(other)
+        yaw = np.array([dyn.yaw(x) for x in x_other])
+        rel = x_me[:, :3] - x_other[:, :3]
+        local = np.column_stack(
+            [
+                np.cos(yaw) * rel[:, 0] + np.sin(yaw) * rel[:, 1],
+                -np.sin(yaw) * rel[:, 0] + np.cos(yaw) * rel[:, 1],
+                rel[:, 2],
+            ]
+        )
+        excess = np.maximum(np.abs(local) - sizes[other] / 2, 0.0)
+        at_instants = min(at_instants, np.linalg.norm(excess, axis=1).min())
+    assert 0.0 < rollout.min_pairwise_distance() <= at_instants + 1e-12
+    centres = rollout.state_array("a1")[:, :3] - rollout.state_array("a2")[:, :3]
+    assert pair.center_distance <= np.linalg.norm(centres, axis=1).min() + 1e-12
+    assert pair.collision_time is None
     for a, spec in zip(rollout.states, result.scenario.agents, strict=True):
         final = rollout.state_array(a)[-1, :3]
         assert np.linalg.norm(final - np.asarray(spec.goal)) <= result.scenario.sim.goal_tolerance
