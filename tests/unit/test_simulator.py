@@ -287,13 +287,15 @@ def test_reset_places_every_agent_at_rest_at_its_start_and_heading_and_checks_it
 def test_path_length_adds_up_the_1ms_steps_and_commands_are_clipped_to_the_bounds():
     sim = _di_simulator()
     sim.reset()
-    # 10 m/s^2 asked, 2 m/s^2 allowed: x = -3 + t^2 as under a 2 m/s^2 push.
-    push = {"me": np.array([10.0, 0.0, 0.0]), "other": np.zeros(3)}
+    # 10 m/s^2 asked, 2 m/s^2 allowed: x = -3 + t^2 as under a 2 m/s^2 push; the other one
+    # is pulled down at -10 m/s^2, clipped to -2 m/s^2: z = -t^2.
+    push = {"me": np.array([10.0, 0.0, 0.0]), "other": np.array([0.0, 0.0, -10.0])}
     for _ in range(10):
         states, status, _ = sim.step(push)
     assert status is ExitStatus.RUNNING
     np.testing.assert_allclose(states["me"][:4], [-2.0, 0.0, 0.0, 2.0], atol=1e-12)
-    assert sim.path_length == pytest.approx({"me": 1.0, "other": 0.0}, abs=1e-12)
+    np.testing.assert_allclose(states["other"], [0.0, 0.0, -1.0, 0.0, 0.0, -2.0], atol=1e-12)
+    assert sim.path_length == pytest.approx({"me": 1.0, "other": 1.0}, abs=1e-12)
 
 
 def test_the_plant_integrates_at_the_configured_plant_step():
