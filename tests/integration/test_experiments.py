@@ -1,7 +1,7 @@
 """`riskmpc experiment NAME --quick` for each of the paper's experiments, and `riskmpc report`.
 
-The five quick experiments run once per session (about 100 s on 2 cores) and the tests read
-what they wrote.
+The five quick experiments run once per session, one after the other in this process (about
+100 s on 2 cores), and the tests read what they wrote.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ import pytest
 from typer.testing import CliRunner
 
 from riskmpc.cli import ExperimentName, app
+from riskmpc.config import load_scenario
+from riskmpc.experiments.backends import LocalBackend
 from riskmpc.experiments.paper import EXPERIMENTS
 from riskmpc.experiments.report import build_report
 from riskmpc.experiments.tables import timing_table
@@ -34,22 +36,24 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 class _QuickRuns:
-    """Runs each quick experiment at most once into one folder; returns its experiment.json."""
+    """Runs each quick experiment at most once into one folder; returns its experiment.json.
+
+    All of them run in this process, through the CLI, one after the other: runs must not
+    depend on what ran before them in the same process (checked below).
+    """
 
     def __init__(self, root: Path) -> None:
         self.root = root
         self._done: dict[str, dict] = {}
+        self.order: list[str] = []
 
     def __call__(self, name: str) -> dict:
         if name not in self._done:
-            # A fresh process per experiment, as from a shell. Runs sharing a process are not
-            # independent yet: quick formation6 after a crossing run in the same process ends
-            # differently (state not yet identified), and takes three times as long.
             args = ["experiment", name, "--quick", "--out", str(self.root), "--workers", "2"]
-            command = [sys.executable, "-m", "riskmpc.cli", *args, "--scenarios", str(SCENARIOS)]
-            result = subprocess.run(command, capture_output=True, text=True, timeout=600)
-            assert result.returncode == 0, result.stdout + result.stderr
+            result = CliRunner().invoke(app, [*args, "--scenarios", str(SCENARIOS)])
+            assert result.exit_code == 0, result.output
             self._done[name] = json.loads((self.root / name / "experiment.json").read_text())
+            self.order.append(name)
         return self._done[name]
 
 
@@ -65,6 +69,17 @@ def _folder(quick, name: str) -> Path:
 def _table(quick, name: str, table: str) -> pd.DataFrame:
     meta = quick(name)
     return pd.read_csv(_folder(quick, name) / meta["tables"][table])
+
+
+class _CountingBackend:
+    """A backend that records every spec it is handed, then runs them locally."""
+
+    def __init__(self) -> None:
+        self.submitted: list = []
+
+    def map_unordered(self, specs):
+        self.submitted.extend(specs)
+        yield from LocalBackend(workers=2).map_unordered(specs)
 
 
 @pytest.mark.parametrize("name", list(EXPERIMENTS))
@@ -110,21 +125,32 @@ def test_alpha_theta_table_has_one_row_per_grid_point_and_the_sweep_resumes(quic
         (0.3, 0.01),
     ]
     assert (table["runs"] == 2).all()
-    assert table["collision_pct"].between(0, 100).all()
     rows = pd.read_parquet(_folder(quick, "alpha-theta") / "results.parquet")
     assert len(rows) == 8 and set(rows["seed"]) == {0, 1}
     assert (rows["noise.observation_std"] == 0.05).all()
-    first = rows.groupby(["risk.alpha", "risk.theta"])["min_point_to_shape_m"].mean()
+    by_point = rows.groupby(["risk.alpha", "risk.theta"])
+    np.testing.assert_array_equal(table["collisions"], by_point["collision"].sum().to_numpy())
+    np.testing.assert_allclose(
+        table["collision_pct"], 100 * by_point["collision"].mean().to_numpy(), rtol=1e-12
+    )
+    first = by_point["min_point_to_shape_m"].mean()
     np.testing.assert_allclose(table["mean_min_point_to_shape_m"], first.to_numpy())
 
     parts = _folder(quick, "alpha-theta") / "results.parquet.parts"
-    stamps = {p.name: p.stat().st_mtime_ns for p in parts.iterdir()}
+    stamps = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in parts.iterdir()}
     command = quick("alpha-theta")["command"]
+    counting = _CountingBackend()
     again = EXPERIMENTS["alpha-theta"](
-        quick.root, quick=True, scenarios_dir=SCENARIOS, command=command, progress=False
+        quick.root,
+        backend=counting,
+        quick=True,
+        scenarios_dir=SCENARIOS,
+        command=command,
+        progress=False,
     )
     assert again["results"]["runs"] == 8 and again["command"] == command
-    assert {p.name: p.stat().st_mtime_ns for p in parts.iterdir()} == stamps  # nothing re-ran
+    assert counting.submitted == []  # nothing executed again
+    assert {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in parts.iterdir()} == stamps
 
 
 def test_fewer_seeds_are_a_prefix_of_the_sweep_and_run_nothing_new(quick, tmp_path):
@@ -154,12 +180,41 @@ def test_seeds_option_is_only_for_the_sweeps(tmp_path):
     assert "--seeds: only for the sweeps" in result.output
 
 
+def test_formation6_after_a_crossing_in_this_process_matches_a_fresh_interpreter(quick, tmp_path):
+    """Runs do not depend on earlier runs in the same process (README): the quick formation6
+    that ran here after the quick crossing equals one run alone, to 1e-12 in every number."""
+    quick("prediction-errors")
+    quick("formation6")
+    assert quick.order.index("prediction-errors") < quick.order.index("formation6")
+    assert set(
+        pd.read_parquet(_folder(quick, "formation6") / "run" / "steps.parquet")["agent"]
+    ) == {f"a{i}" for i in range(1, 7)}
+    args = ["experiment", "formation6", "--quick", "--out", str(tmp_path)]
+    command = [sys.executable, "-m", "riskmpc.cli", *args, "--scenarios", str(SCENARIOS)]
+    alone = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert alone.returncode == 0, alone.stdout + alone.stderr
+    here = pd.read_parquet(_folder(quick, "formation6") / "run" / "steps.parquet")
+    fresh = pd.read_parquet(tmp_path / "formation6" / "run" / "steps.parquet")
+    wall_clock = ["solve_time_s"]
+    pd.testing.assert_frame_equal(
+        here.drop(columns=wall_clock),
+        fresh.drop(columns=wall_clock),
+        check_exact=False,
+        rtol=0,
+        atol=1e-12,
+    )
+
+
 def test_formation6_writes_the_3d_figure_and_one_row_per_agent(quick):
     meta = quick("formation6")
     assert "trajectory_3d" in meta["figures"]
     agents = _table(quick, "formation6", "agents")
     assert agents["agent"].tolist() == [f"a{i}" for i in range(1, 7)]
-    assert (agents["path_length_m"] > 0).all()
+    # Nobody flies shorter than the straight line to its goal, and every one arrived.
+    specs = {a.id: a for a in load_scenario(SCENARIOS / "formation6.yaml").agents}
+    straight = [np.linalg.norm(np.subtract(specs[a].goal, specs[a].start)) for a in agents["agent"]]
+    assert (agents["path_length_m"].to_numpy() >= np.array(straight) - 0.3).all()
+    assert agents["time_to_goal_s"].notna().all()
 
 
 def test_noise_table_has_one_row_per_method_and_sigma_with_collision_percentages(quick):
@@ -174,7 +229,7 @@ def test_noise_table_has_one_row_per_method_and_sigma_with_collision_percentages
     assert len(table) == 8
     assert sorted(set(table["sigma"])) == [0.0, 0.3]
     assert table.groupby("method").size().eq(2).all()
-    assert table["collision_pct"].between(0, 100).all()
+    assert (table["runs"] == 2).all()
     rows = pd.read_parquet(_folder(quick, "noise") / "results.parquet")
     assert (rows["noise.observation_std"] == rows["noise.prediction_std"]).all()
     counted = rows.groupby(["risk.mode", "prediction.setting", "noise.observation_std"])[
@@ -189,10 +244,15 @@ def test_noise_table_has_one_row_per_method_and_sigma_with_collision_percentages
 def test_timing_table_has_one_row_per_cell(quick):
     table = _table(quick, "timing", "timing")
     assert list(zip(table["horizon"], table["n_samples"], strict=True)) == [(5, 3), (5, 5)]
-    assert (table["p95_ms"] >= table["median_ms"]).all() and (table["median_ms"] > 0).all()
     assert table["paper_mean_ms"].isna().all()  # Table II has no N_s = 3 or 5
     bench = json.loads((_folder(quick, "timing") / "bench.json").read_text())
     assert [c["n_samples"] for c in bench["cells"]] == [3, 5]
+    for row, cell in zip(table.itertuples(), bench["cells"], strict=True):
+        ours = cell["paths"]["riskmpc"]
+        assert (row.median_ms, row.p95_ms, row.n_solves) == pytest.approx(
+            (ours["median_ms"], ours["p95_ms"], ours["n_solves"]), rel=1e-12
+        )
+        assert row.solved_share == ours["success_share"]
 
 
 def test_report_embeds_every_figure_and_every_command_line(quick, tmp_path):
