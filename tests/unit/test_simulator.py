@@ -181,11 +181,16 @@ def test_shapes_mode_detects_overlapping_boxes_whose_centres_are_outside():
     assert pair.collision_time == pytest.approx(2e-3, abs=1e-12)
 
 
-def test_shapes_mode_checks_only_the_end_of_the_period():
+def test_shapes_mode_checks_the_end_of_the_period_and_counts_touching_boxes():
     shapes = _simulator(me=CUBE, other=CUBE, collision="shapes", other_yaw=0.0)
     path = np.array([[-1.5, 0.0, 0.0], [-2.5, 0.0, 0.0]])  # overlap, then 0.5 m apart
     hit, pair = _check(shapes, path, other_yaw=0.0)
     assert not hit and pair.collision_time is None
+    # Apart, then face to face at x = -1 at the end: touching boxes collide.
+    path = np.array([[-2.5, 0.0, 0.0], [-2.0, 0.0, 0.0]])
+    hit, pair = _check(shapes, path, other_yaw=0.0, t0=0.2)
+    assert hit and pair.collision_time == pytest.approx(0.201, abs=1e-12)
+    assert pair.point_to_shape == pytest.approx(0.5, abs=1e-12)  # no centre inside a box
 
 
 def test_shapes_mode_turns_the_boxes_with_their_yaw():
