@@ -11,8 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy import stats
+from typer.testing import CliRunner
 
+from riskmpc.cli import app
 from riskmpc.config import load_scenario
+from riskmpc.record import load_audit
 from riskmpc.runner import run_scenario
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
@@ -133,3 +136,39 @@ def test_prediction_noise_adds_its_variance_to_the_recorded_errors(noisy_distrib
     grown = (np.mean(recorded**2) - np.mean(clean**2)) / SIGMA**2
     cross = 2 * stats.norm.ppf(1 - level / 2) * np.sqrt(np.mean(clean**2)) / (SIGMA * np.sqrt(n))
     assert low - cross < grown < high + cross, (grown, low, high, cross)
+
+
+def _normal_variance_bounds(n: int, level: float = 1e-6) -> tuple[float, float]:
+    """Two-sided bounds on mean(x^2) / s^2 for n i.i.d. N(0, s^2) draws (chi-square, n dof)."""
+    low, high = stats.chi2.ppf([level / 2, 1 - level / 2], df=n) / n
+    return float(low), float(high)
+
+
+def test_cli_noise_option_perturbs_both_the_observations_and_the_predictions(tmp_path):
+    """`riskmpc run --noise s`, read back from the audit records: the predictions differ from
+    the shared plans, and the observed positions (recovered as error + prediction) from the true
+    states, each by i.i.d. N(0, s^2) draws; every q at a step sees the same observation."""
+    out = tmp_path / "run"
+    args = ["run", str(CROSSING), "--out", str(out), "--noise", str(SIGMA), "--no-progress"]
+    args += ["--horizon", str(T), "--samples", "3", "--set", "model.kind=double_integrator"]
+    result = CliRunner().invoke(app, [*args, "--set", "sim.t_final=2.0"])
+    assert result.exit_code == 0, result.output
+    prediction_noise, observation_noise = [], []
+    for me, other in PAIRS:
+        mine, theirs = load_audit(out, me), load_audit(out, other)
+        predicted = mine["predicted_positions"][:, 0]  # (K, T, 3), rows l = 1..T
+        errors = mine["errors"][:, 0]
+        plans, truth = theirs["planned_positions"], theirs["state"][:, :3]
+        K = len(predicted)
+        for m in range(1, K):  # made from the plan broadcast at m - 1, shifted by one row
+            rows = np.minimum(np.arange(2, T + 2), T)
+            prediction_noise.append(predicted[m] - plans[m - 1][rows])
+        for k in range(2, K):
+            observed = [errors[k, q - 1] + predicted[k - q, q - 1] for q in range(1, T + 1)]
+            observed = np.array([o for o in observed if np.isfinite(o).all()])
+            assert len(observed) == min(k - 1, T)
+            np.testing.assert_allclose(observed, observed[:1].repeat(len(observed), 0), atol=1e-12)
+            observation_noise.append(observed[0] - truth[k])
+    for draws in (np.concatenate(prediction_noise).ravel(), np.ravel(observation_noise)):
+        low, high = _normal_variance_bounds(draws.size)
+        assert low < np.mean(draws**2) / SIGMA**2 < high, (draws.size, np.mean(draws**2))
