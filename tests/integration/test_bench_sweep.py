@@ -5,33 +5,72 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+from conftest import require
+from riskmpc import bench
 from riskmpc.bench import bench_grid
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
+from riskmpc.experiments.store import parts_dir
+from riskmpc.runner import run_scenario
+from riskmpc.types import SolveStatus
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 TINY = {"model.kind": "double_integrator", "sim.t_final": 2.0}
 
 
-def test_bench_grid_hands_every_path_the_same_problems():
-    pytest.importorskip("do_mpc")
+def test_bench_grid_hands_every_path_the_same_problems(monkeypatch):
+    """The other paths re-solve exactly the first agent's closed-loop problems: same start
+    states, same neighbour data, one solve per recorded step, in order; the digests agree."""
+    require("do_mpc")
+    from riskmpc import paper_stack
+
+    runs, handed = [], []
+    original_step = paper_stack.PaperStackController.step
+
+    def recording_step(self, x0, goal_state, neighbours, theta, alpha, d_min):
+        handed.append((np.array(x0), list(neighbours), theta, alpha, d_min))
+        return original_step(self, x0, goal_state, neighbours, theta, alpha, d_min)
+
+    def recording_run(scenario):
+        runs.append(run_scenario(scenario))
+        return runs[-1]
+
+    monkeypatch.setattr(paper_stack.PaperStackController, "step", recording_step)
+    monkeypatch.setattr(bench, "run_scenario", recording_run)
     grid = bench_grid(load_scenario(CROSSING, TINY), [4], [2, 3], ["paper-stack", "ipopt"])
     assert [(c["horizon"], c["n_samples"]) for c in grid["cells"]] == [(4, 2), (4, 3)]
+    assert len(runs) == 2
     digests = set()
-    for cell in grid["cells"]:
+    for cell, result in zip(grid["cells"], runs, strict=True):
+        steps = result.rollout.steps
+        problems, handed[:] = handed[: len(steps["a1"])], handed[len(steps["a1"]) :]
         ours = cell["paths"]["riskmpc"]
         # 2 s at 0.1 s for two agents; the other paths re-solve the first agent's 20 periods.
-        assert ours["n_solves"] == 40
+        assert ours["n_solves"] == sum(len(s) for s in steps.values()) == 40
         assert cell["solver_path"] == "halfspace"
-        assert cell["certified_share"] == 1.0
-        assert cell["collision"] is False
+        assert cell["certified_share"] == 1.0 and cell["collision"] is False
+        assert ours["success_share"] == np.mean(
+            [s.result.status is SolveStatus.OK for per in steps.values() for s in per]
+        )
+        states = result.rollout.state_array("a1")
+        risk = result.scenario.risk
+        for k, (step, (x0, neighbours, theta, alpha, d_min)) in enumerate(
+            zip(steps["a1"], problems, strict=True)
+        ):
+            np.testing.assert_array_equal(x0, states[k])
+            assert (theta, alpha, d_min) == (risk.theta, risk.alpha, risk.d_min)
+            (forecast,) = neighbours
+            (recorded,) = step.forecasts.values()
+            for name in ("centers", "A", "b", "samples", "weights"):
+                np.testing.assert_array_equal(getattr(forecast, name), getattr(recorded, name))
         for name in ("paper-stack", "ipopt"):
             stats = cell["paths"][name]
-            assert stats["n_solves"] == 20
+            assert stats["n_solves"] == len(steps["a1"]) == 20
             assert stats["problems_sha256"] == ours["problems_sha256"]
             assert stats["success_share"] == 1.0
             assert cell["speedup_vs"][name] == pytest.approx(
@@ -39,6 +78,7 @@ def test_bench_grid_hands_every_path_the_same_problems():
             )
         digests.add(ours["problems_sha256"])
     assert len(digests) == 2  # the two cells are different problems
+    assert handed == []
     assert grid["versions"]["casadi"] != "not installed"
 
 
@@ -109,9 +149,19 @@ def test_sweep_cli_runs_the_grid_and_resumes(tmp_path):
     table = pd.read_parquet(tmp_path / "results.parquet")
     assert sorted(table["risk.theta"]) == [0.001, 0.01]
     assert table["error"].isna().all()
+    parts = parts_dir(tmp_path / "results.parquet")
+    before = {
+        p.name: (p.stat().st_ino, p.stat().st_mtime_ns, p.read_bytes()) for p in parts.iterdir()
+    }
+    assert len(before) == 2
     again = CliRunner().invoke(app, args)
-    assert again.exit_code == 0
-    assert len(pd.read_parquet(tmp_path / "results.parquet")) == 2
+    assert again.exit_code == 0, again.output
+    # A run that executed again would have replaced its part (atomically: a new inode).
+    after = {
+        p.name: (p.stat().st_ino, p.stat().st_mtime_ns, p.read_bytes()) for p in parts.iterdir()
+    }
+    assert after == before
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results.parquet"), table)
 
 
 def test_sweep_cli_rejects_a_bad_grid_value(tmp_path):

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
@@ -15,7 +17,7 @@ from riskmpc.geometry import Polytope
 from riskmpc.record import load_audit, save_run
 from riskmpc.replay import replay_step
 from riskmpc.risk import worst_case_cvar
-from riskmpc.runner import run_scenario
+from riskmpc.runner import make_dynamics, run_scenario
 from riskmpc.sim.metrics import summarize
 from riskmpc.types import ExitStatus
 
@@ -56,7 +58,29 @@ def _assert_safe_crossing(result):
     rollout = result.rollout
     assert rollout.exit_status is ExitStatus.GOAL_REACHED
     assert not rollout.collided
-    assert rollout.min_pairwise_distance() > 0.0
+    # The detector's 1 ms minimum is at most the distance at any recorded control instant
+    # (recomputed here in each box's yawed frame), and it stays clear.
+    (pair,) = rollout.pairs.values()
+    dyn = make_dynamics(result.scenario.model)
+    sizes = {a.id: np.asarray(a.shape_size) for a in result.scenario.agents}
+    at_instants = np.inf
+    for me, other in (("a1", "a2"), ("a2", "a1")):
+        x_me, x_other = rollout.state_array(me), rollout.state_array(other)
+        yaw = np.array([dyn.yaw(x) for x in x_other])
+        rel = x_me[:, :3] - x_other[:, :3]
+        local = np.column_stack(
+            [
+                np.cos(yaw) * rel[:, 0] + np.sin(yaw) * rel[:, 1],
+                -np.sin(yaw) * rel[:, 0] + np.cos(yaw) * rel[:, 1],
+                rel[:, 2],
+            ]
+        )
+        excess = np.maximum(np.abs(local) - sizes[other] / 2, 0.0)
+        at_instants = min(at_instants, np.linalg.norm(excess, axis=1).min())
+    assert 0.0 < rollout.min_pairwise_distance() <= at_instants + 1e-12
+    centres = rollout.state_array("a1")[:, :3] - rollout.state_array("a2")[:, :3]
+    assert pair.center_distance <= np.linalg.norm(centres, axis=1).min() + 1e-12
+    assert pair.collision_time is None
     for a, spec in zip(rollout.states, result.scenario.agents, strict=True):
         final = rollout.state_array(a)[-1, :3]
         assert np.linalg.norm(final - np.asarray(spec.goal)) <= result.scenario.sim.goal_tolerance
@@ -77,12 +101,27 @@ def test_halfspace_path_applies_only_certified_plans(distributed_run, decentrali
             }
 
 
-def test_deterministic_baseline_runs_with_the_scenarios_sample_size():
-    scenario = load_scenario(CROSSING, {**FAST, "risk.mode": "deterministic"})
+def test_deterministic_baseline_collides_on_the_double_integrator_crossing():
+    """docs/results.md, Experiment 4: without noise, deterministic distributed MPC (the NLP) on
+    the double-integrator crossing keeps exactly d_min from the other's previous plan, runs out
+    of feasible plans near the encounter, and the robots collide (DR-CVaR does not, above)."""
+    scenario = load_scenario(CROSSING, {**IPOPT, "risk.mode": "deterministic"})
     assert scenario.risk.n_samples == 5
     result = run_scenario(scenario)
-    assert result.rollout.exit_status is not ExitStatus.RUNNING
+    rollout = result.rollout
     assert result.controllers["a1"].constraint.name == "deterministic"
+    assert rollout.exit_status is ExitStatus.COLLISION and rollout.min_pairwise_distance() == 0
+    (pair,) = rollout.pairs.values()
+    # The detector's first collision lies in the last control period, where the loop stopped.
+    assert rollout.times[-2] < pair.collision_time <= rollout.times[-1]
+    for steps in rollout.steps.values():
+        assert all(s.theta == 0.0 for s in steps)  # no Wasserstein radius in this mode
+        statuses = [s.result.status.value for s in steps]
+        first_failure = next(k for k, v in enumerate(statuses) if v != "ok")
+        assert set(statuses[:first_failure]) == {"ok"} and first_failure >= 10
+        assert {s.result.solver_status for s in steps[first_failure:]} & {
+            "Infeasible_Problem_Detected"
+        }
 
 
 def test_quadrotor_crossing_at_a_short_horizon_is_safe():
@@ -188,3 +227,50 @@ def test_cli_run_writes_figures_summary_and_versions(tmp_path):
         "audit_a2.npz",
     ):
         assert (out / name).stat().st_size > 0, name
+
+
+def test_cli_replay_prints_the_replayed_step_as_json(distributed_run):
+    _, result, out = distributed_run
+    k = next(k for k, s in enumerate(result.rollout.steps["a2"]) if s.result.status.value == "ok")
+    shown = CliRunner().invoke(app, ["replay", str(out), "--agent", "a2", "--step", str(k)])
+    assert shown.exit_code == 0, shown.output
+    printed = json.loads(shown.output)
+    direct = replay_step(out, "a2", k)
+    assert (printed["agent_id"], printed["step"]) == ("a2", k)
+    assert printed["recorded_status"] == printed["replayed_status"] == "ok"
+    assert printed["max_solution_difference"] == direct.max_solution_difference
+    assert printed["max_position_difference_m"] == direct.max_position_difference_m
+    assert printed["max_solution_difference"] <= 1e-9
+
+
+def test_cli_replay_of_an_unknown_agent_exits_2_naming_the_agents(distributed_run):
+    out = distributed_run[2]
+    shown = CliRunner().invoke(app, ["replay", str(out), "--agent", "zz", "--step", "0"])
+    assert shown.exit_code == 2
+    assert "error:" in shown.output and "a1" in shown.output and "Traceback" not in shown.output
+
+
+def test_cli_plot_redraws_the_figures_from_the_run_files(distributed_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(distributed_run[2], run)
+    assert not list(run.glob("*.png"))  # save_run writes data only
+    shown = CliRunner().invoke(app, ["plot", str(run)])
+    assert shown.exit_code == 0, shown.output
+    listed = [line.removeprefix("figure: ") for line in shown.output.splitlines()]
+    assert sorted(Path(p).name for p in listed) == ["prediction_errors.png", "trajectory.png"]
+    for name in ("trajectory", "prediction_errors"):
+        assert (run / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "<svg" in (run / f"{name}.svg").read_text()[:2000]
+    # Drawn from steps.parquet: moved positions give a different trajectory figure.
+    before = (run / "trajectory.png").read_bytes()
+    table = pd.read_parquet(run / "steps.parquet")
+    table.loc[table["agent"] == "a1", "py"] += 3.0
+    table.to_parquet(run / "steps.parquet")
+    assert CliRunner().invoke(app, ["plot", str(run)]).exit_code == 0
+    assert (run / "trajectory.png").read_bytes() != before
+
+
+def test_cli_plot_of_a_missing_folder_exits_2(tmp_path):
+    shown = CliRunner().invoke(app, ["plot", str(tmp_path / "nothing")])
+    assert shown.exit_code == 2
+    assert "error:" in shown.output and "Traceback" not in shown.output
