@@ -49,7 +49,17 @@ def solver_path_of(controller: AgentController) -> str:
     return "fatrop" if chosen == "fatrop" else "ipopt"
 
 
-_PACKAGES = ("riskmpc", "casadi", "numpy", "scipy", "pydantic", "clarabel", "matplotlib", "pandas")
+_PACKAGES = (
+    "riskmpc",
+    "casadi",
+    "daqp",
+    "numpy",
+    "scipy",
+    "pydantic",
+    "clarabel",
+    "matplotlib",
+    "pandas",
+)
 
 
 def versions() -> dict[str, str]:
