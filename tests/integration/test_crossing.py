@@ -133,9 +133,7 @@ def test_quadrotor_crossing_at_a_short_horizon_is_safe():
 def pruned_run(tmp_path_factory):
     # Pruned, the robots see each other late and end up braking face to face (the checked
     # fallback), so the run is cut at 5 s: enough for steps with and without the neighbour.
-    return _saved_run(
-        tmp_path_factory, {**IPOPT, "mpc.prune_neighbours": True, "sim.t_final": 5.0}
-    )
+    return _saved_run(tmp_path_factory, {**IPOPT, "mpc.prune_neighbours": True, "sim.t_final": 5.0})
 
 
 @pytest.mark.parametrize("run", ["distributed_run", "decentralized_run", "ipopt_run", "pruned_run"])
@@ -274,3 +272,28 @@ def test_cli_plot_of_a_missing_folder_exits_2(tmp_path):
     shown = CliRunner().invoke(app, ["plot", str(tmp_path / "nothing")])
     assert shown.exit_code == 2
     assert "error:" in shown.output and "Traceback" not in shown.output
+
+
+def test_fallback_counts_in_summary_and_steps_table_equal_the_branches_taken(tmp_path):
+    """The deterministic baseline on the halfspace path runs out of certified plans near the
+    encounter (it keeps exactly d_min from the other's previous plan) and brakes."""
+    scenario = load_scenario(CROSSING, {**FAST, "risk.mode": "deterministic"})
+    result = run_scenario(scenario)
+    save_run(tmp_path, scenario, result.rollout, result.controllers, summarize(result.rollout))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    table = pd.read_parquet(tmp_path / "steps.parquet")
+    taken = {a: [s.result.status.value for s in steps] for a, steps in result.rollout.steps.items()}
+    assert any("fallback_brake" in kinds and "ok" in kinds for kinds in taken.values())
+    for agent, kinds in taken.items():
+        rows = table[(table["agent"] == agent) & (table["status"] != "final")]
+        assert list(rows["status"]) == kinds
+        assert list(rows["certified"]) == [k != "fallback_brake" for k in kinds]
+        fallbacks = {k: kinds.count(k) for k in set(kinds) if k != "ok"}
+        assert summary["agents"][agent]["fallbacks_by_kind"] == fallbacks
+        assert summary["agents"][agent]["fallbacks"] == sum(fallbacks.values())
+    assert summary["fallbacks"] == sum(len(k) - k.count("ok") for k in taken.values())
+    assert summary["certified_share"] == pytest.approx(
+        table["certified"].sum() / sum(map(len, taken.values()))
+    )
+    times = [s.result.solve_time_s for steps in result.rollout.steps.values() for s in steps]
+    assert summary["over_period"] == sum(t > scenario.mpc.dt for t in times)

@@ -25,6 +25,11 @@ def solve_time_stats(times_s: np.ndarray) -> dict[str, float]:
     }
 
 
+def _period(rollout: Rollout) -> float:
+    """The control period [s] (inf for a run of one instant)."""
+    return rollout.times[1] - rollout.times[0] if len(rollout.times) > 1 else np.inf
+
+
 def summarize(rollout: Rollout) -> dict[str, Any]:
     """The metrics of a run as plain JSON-ready data."""
     pairs = {
@@ -57,6 +62,8 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
             if steps
             else 0.0,
             "pruning_resolves": sum(s.result.pruning_resolves for s in steps),
+            "certified": sum(s.result.certified for s in steps),
+            "time_budget_cuts": sum("(time budget)" in s.result.solver_status for s in steps),
             "median_iterations": float(np.median([s.result.iterations for s in steps]))
             if steps
             else 0,
@@ -71,6 +78,10 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         "min_center_distance_m": min(m.center_distance for m in rollout.pairs.values()),
         "min_point_to_shape_m": rollout.min_pairwise_distance(),
         "fallbacks": sum(v["fallbacks"] for v in agents.values()),
+        "certified_share": sum(v["certified"] for v in agents.values()) / max(len(all_times), 1),
+        "time_budget_cuts": sum(v["time_budget_cuts"] for v in agents.values()),
+        # Solves that took longer than the control period (a deadline a robot would miss).
+        "over_period": int(np.sum(all_times > _period(rollout))),
         "solve_time": solve_time_stats(all_times),
         "pairs": pairs,
         "agents": agents,
