@@ -101,11 +101,12 @@ def ipopt_options(cfg: SolverConfig) -> dict[str, object]:
 
 
 def _fatrop_options(cfg: SolverConfig, structure: dict[str, object]) -> dict[str, object]:
+    # FATROP's own option names: its stopping tolerance is `tolerance` (an IPOPT-style `tol`
+    # passes CasADi's check but FATROP ignores it).
     fatrop: dict[str, object] = {
         "print_level": cfg.print_level,
         "max_iter": cfg.max_iter,
-        "tol": cfg.tol,
-        "constr_viol_tol": cfg.constr_viol_tol,
+        "tolerance": cfg.tol,
         "mu_init": 1e-1,
     }
     fatrop.update(cfg.extra)
