@@ -28,6 +28,7 @@ __all__ = [
     "SimConfig",
     "SolverConfig",
     "SupportConfig",
+    "WorldConfig",
     "apply_overrides",
     "load_scenario",
     "scenario_from_dict",
@@ -185,6 +186,20 @@ class SimConfig(_Settings):
     collision: Literal["point", "shapes"] = Field(
         "point", description="point: a centre enters another's shape; shapes: boxes intersect."
     )
+    backend: Literal["numerical", "mujoco"] = Field(
+        "numerical",
+        description="Plant: numerical (the MPC's own model at plant_dt) or mujoco (a Firefly-like "
+        "hexacopter with rotors, motor lag, a floor and contacts; the riskmpc[mujoco] extra).",
+    )
+
+
+class WorldConfig(_Settings):
+    """What surrounds the robots: the floor (a ground plane in the physics backend)."""
+
+    floor_z: float = Field(0.0, allow_inf_nan=False, description="Floor height z_floor [m].")
+    floor_clearance: float = Field(
+        0.3, ge=0, allow_inf_nan=False, description="Required height above the floor [m]."
+    )
 
 
 class ScenarioConfig(_Settings):
@@ -201,6 +216,7 @@ class ScenarioConfig(_Settings):
     prediction: PredictionConfig = Field(default_factory=PredictionConfig)
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
+    world: WorldConfig = Field(default_factory=WorldConfig)
 
     @model_validator(mode="after")
     def _consistent(self) -> ScenarioConfig:
@@ -220,6 +236,15 @@ class ScenarioConfig(_Settings):
                     raise ValueError(
                         f"agents: start of '{a.id}' {a.start} lies inside the shape of '{b.id}'"
                     )
+        return self
+
+    @model_validator(mode="after")
+    def _physics_consistent(self) -> ScenarioConfig:
+        if self.sim.backend == "mujoco" and self.model.kind != "quadrotor":
+            raise ValueError(
+                "sim.backend 'mujoco' flies hexacopters commanded by thrust and moments; it needs "
+                f"model.kind 'quadrotor' (got '{self.model.kind}')"
+            )
         return self
 
 

@@ -28,6 +28,7 @@ from riskmpc.prediction import (
     SharedPlanPredictor,
 )
 from riskmpc.sim.loop import Rollout, run_closed_loop
+from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator
 from riskmpc.types import Mode, Setting
 
@@ -38,6 +39,7 @@ __all__ = [
     "make_agent_controller",
     "make_controller",
     "make_dynamics",
+    "make_plant",
     "make_predictor",
     "run_scenario",
 ]
@@ -57,6 +59,17 @@ def make_constraint(risk: RiskConfig) -> CollisionConstraint:
     if risk.support is not None:
         return PolyhedralDRCVaRConstraint(risk.n_samples, risk.support, risk.lambda_sharing)
     return DRCVaRConstraint(risk.n_samples, risk.lambda_sharing)
+
+
+def make_plant(scenario: ScenarioConfig, dynamics: Dynamics) -> Plant:
+    """The plant `sim.backend` names: the numerical model or MuJoCo hexacopters (an extra)."""
+    if scenario.sim.backend == "mujoco":
+        from riskmpc.sim.mujoco_plant import MujocoSimulator
+
+        return MujocoSimulator(
+            dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
+        )
+    return NumericalSimulator(dynamics, scenario.agents, scenario.sim, scenario.mpc.dt)
 
 
 def make_predictor(setting: Setting) -> Predictor:
@@ -149,7 +162,7 @@ def run_scenario(
     start = time.perf_counter()
     dynamics = make_dynamics(scenario.model)
     agents, observation_noise = build_agents(scenario, dynamics)
-    sim = NumericalSimulator(dynamics, scenario.agents, scenario.sim, scenario.mpc.dt)
+    sim = make_plant(scenario, dynamics)
     rollout = run_closed_loop(
         sim,
         agents,

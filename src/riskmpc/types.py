@@ -51,6 +51,7 @@ class ExitStatus(StrEnum):
     GOAL_REACHED = "goal_reached"
     COLLISION = "collision"
     TIME_LIMIT = "time_limit"
+    UNSTABLE = "unstable"  # the physics engine reported a bad state (e.g. MuJoCo's bad qacc)
 
     @property
     def is_terminal(self) -> bool:

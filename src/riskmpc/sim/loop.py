@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +29,8 @@ class Rollout:
         pairs: Closest approach per unordered pair (1 ms resolution).
         goal_times: Per agent, time the goal was reached [s] (None if never).
         path_length: Per agent, travelled distance [m].
+        plant_report: What the plant reports beyond the contract (a physics backend's contact
+            counts and instability; see `MujocoSimulator.report`), JSON-ready; {} if nothing.
     """
 
     times: list[float] = field(default_factory=list)
@@ -37,6 +40,7 @@ class Rollout:
     pairs: dict[tuple[str, str], PairMetrics] = field(default_factory=dict)
     goal_times: dict[str, float | None] = field(default_factory=dict)
     path_length: dict[str, float] = field(default_factory=dict)
+    plant_report: dict[str, Any] = field(default_factory=dict)
 
     @property
     def collided(self) -> bool:
@@ -125,4 +129,7 @@ def run_closed_loop(
     rollout.pairs = dict(sim.pairs)
     rollout.goal_times = dict(sim.goal_times)
     rollout.path_length = dict(sim.path_length)
+    # `report` is optional beyond the Plant contract: only physics backends have more to say.
+    report = getattr(sim, "report", None)
+    rollout.plant_report = report() if callable(report) else {}
     return rollout

@@ -40,6 +40,7 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         statuses = [s.result.status for s in steps]
         agents[a] = {
             "time_to_goal_s": rollout.goal_times.get(a),
+            "min_altitude_m": float(np.min(np.asarray(rollout.states[a])[:, 2])),
             "path_length_m": rollout.path_length.get(a),
             "steps": len(steps),
             "fallbacks": sum(s.is_fallback for s in statuses),
@@ -70,8 +71,12 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         "duration_s": rollout.times[-1],
         "min_center_distance_m": min(m.center_distance for m in rollout.pairs.values()),
         "min_point_to_shape_m": rollout.min_pairwise_distance(),
+        "min_altitude_m": min(
+            (float(np.min(np.asarray(x)[:, 2])) for x in rollout.states.values()), default=np.nan
+        ),
         "fallbacks": sum(v["fallbacks"] for v in agents.values()),
         "solve_time": solve_time_stats(all_times),
         "pairs": pairs,
         "agents": agents,
+        "plant": rollout.plant_report,
     }

@@ -1,0 +1,210 @@
+"""What every plant backend measures the same way: commands in, closest approaches, goals, status.
+
+A backend integrates its robots over one control period, converts the 1 ms samples to the MPC
+model's state layout, and hands them to `RunMonitor.update`; the paper's point-to-shape collision
+metric, the goal bookkeeping and the exit status are computed here once for all backends.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from itertools import permutations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from riskmpc.config import AgentConfig, SimConfig
+from riskmpc.dynamics import Dynamics
+from riskmpc.geometry import box, box_point_distance, polytope_distance
+from riskmpc.types import ExitStatus, FloatArray
+
+__all__ = [
+    "CommandError",
+    "ContactMetrics",
+    "PairMetrics",
+    "RunMonitor",
+    "StepInfo",
+    "checked_commands",
+]
+
+# A command may exceed its bound by this share of the bound's range (solver tolerances) before
+# it counts as out of range; within it, the command is clipped to the bound.
+_BOUND_SLACK = 1e-3
+
+
+class CommandError(ValueError):
+    """A command a plant refuses (wrong shape, not finite, out of range); names the agent."""
+
+    def __init__(self, agent_id: str, message: str) -> None:
+        self.agent_id = agent_id
+        super().__init__(f"agent '{agent_id}': {message}")
+
+
+@dataclass
+class PairMetrics:
+    """Closest approach of one unordered pair over a run.
+
+    Attributes:
+        center_distance: Minimum centre-to-centre distance [m].
+        point_to_shape: Minimum over both directions of dist(z_a, O_b) and dist(z_b, O_a) [m].
+        collision_time: First time [s] of a collision, or None.
+    """
+
+    center_distance: float = np.inf
+    point_to_shape: float = np.inf
+    collision_time: float | None = None
+
+
+@dataclass
+class ContactMetrics:
+    """Physical contacts a physics backend detected, counted in plant steps (1 ms each).
+
+    Attributes:
+        robot_robot_steps: Plant steps with at least one contact between two robots.
+        robot_ground_steps: Plant steps with at least one robot touching the floor.
+        first_robot_robot_s: Time of the first robot-robot contact [s], or None.
+        first_robot_ground_s: Time of the first robot-floor contact [s], or None.
+        by_pair: Plant steps with contact per "a-b" robot pair or "a-floor".
+    """
+
+    robot_robot_steps: int = 0
+    robot_ground_steps: int = 0
+    first_robot_robot_s: float | None = None
+    first_robot_ground_s: float | None = None
+    by_pair: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """Per-step information: time after the step and the 1 ms trajectories of the step."""
+
+    time: float
+    trajectories: dict[str, FloatArray] = field(repr=False)  # id -> (n_sub+1, n_x)
+
+
+def checked_commands(
+    dynamics: Dynamics, ids: list[str], commands: Mapping[str, object]
+) -> dict[str, FloatArray]:
+    """Every agent's command as a finite (n_u,) array clipped to the model's input bounds.
+
+    Raises:
+        CommandError: an agent's command is missing, of the wrong shape, not finite, or beyond
+            a bound by more than 0.1 % of the bound's range.
+    """
+    span = dynamics.u_ub - dynamics.u_lb
+    slack = _BOUND_SLACK * np.where(np.isfinite(span), span, 0.0)
+    out = {}
+    for a in ids:
+        if a not in commands:
+            raise CommandError(a, "no command given")
+        u = np.asarray(commands[a], dtype=float).reshape(-1)
+        if u.shape != (dynamics.n_u,):
+            raise CommandError(a, f"command must have {dynamics.n_u} elements, got {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise CommandError(a, f"command is not finite: {u}")
+        bad = (u < dynamics.u_lb - slack) | (u > dynamics.u_ub + slack)
+        if bad.any():
+            names = [dynamics.input_names[i] for i in np.flatnonzero(bad)]
+            raise CommandError(
+                a,
+                f"command {u} out of range in {names} "
+                f"(bounds {dynamics.u_lb.tolist()} .. {dynamics.u_ub.tolist()})",
+            )
+        out[a] = np.clip(u, dynamics.u_lb, dynamics.u_ub)
+    return out
+
+
+class RunMonitor:
+    """Pair metrics, goal times, path lengths and the exit status of a multi-robot run.
+
+    Collision model (shared MISSION.md): "point" — an agent's centre enters another's shape;
+    "shapes" — two agents' boxes intersect (checked at every control period's end).
+    """
+
+    def __init__(self, dynamics: Dynamics, agents: list[AgentConfig], sim: SimConfig) -> None:
+        self.dynamics = dynamics
+        self.config = sim
+        self.ids = [a.id for a in agents]
+        self._sizes = {a.id: np.asarray(a.shape_size, float) for a in agents}
+        self._goals = {a.id: np.asarray(a.goal, float) for a in agents}
+        self.pairs: dict[tuple[str, str], PairMetrics] = {}
+        self.goal_times: dict[str, float | None] = {}
+        self.path_length: dict[str, float] = {}
+
+    def reset(self, states: Mapping[str, FloatArray]) -> None:
+        """Start a run from `states` (n_x,) per agent at time 0."""
+        self.pairs = {
+            (a, b): PairMetrics() for i, a in enumerate(self.ids) for b in self.ids[i + 1 :]
+        }
+        self.goal_times = {a: None for a in self.ids}
+        self.path_length = {a: 0.0 for a in self.ids}
+        self._check({a: np.asarray(x)[None, :] for a, x in states.items()}, np.array([0.0]))
+
+    def update(self, trajectories: Mapping[str, FloatArray], times: FloatArray) -> ExitStatus:
+        """Account for one control period.
+
+        Args:
+            trajectories: Per agent, the states (n, n_x) at `times`, first row the period's start.
+            times: Sample times [s], shape (n,); the last one is the plant time after the step.
+
+        Returns:
+            COLLISION, GOAL_REACHED (every agent within goal_tolerance), TIME_LIMIT or RUNNING.
+        """
+        pos_index = self.dynamics.position_index
+        for a in self.ids:
+            pos = trajectories[a][:, pos_index]
+            self.path_length[a] += float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
+        collided = self._check(trajectories, times)
+        now = float(times[-1])
+        for a in self.ids:
+            reached = np.linalg.norm(trajectories[a][-1, pos_index] - self._goals[a])
+            if reached <= self.config.goal_tolerance and self.goal_times[a] is None:
+                self.goal_times[a] = now
+            elif reached > self.config.goal_tolerance:
+                self.goal_times[a] = None
+        if collided:
+            return ExitStatus.COLLISION
+        if all(t is not None for t in self.goal_times.values()):
+            return ExitStatus.GOAL_REACHED
+        if now >= self.config.t_final - 1e-9:
+            return ExitStatus.TIME_LIMIT
+        return ExitStatus.RUNNING
+
+    def _check(self, trajectories: Mapping[str, FloatArray], times: FloatArray) -> bool:
+        """Update pair metrics from (n, n_x) trajectories sampled at `times`; True on collision."""
+        pos_index, collided = self.dynamics.position_index, False
+        for (a, b), metrics in self.pairs.items():
+            pa, pb = trajectories[a][:, pos_index], trajectories[b][:, pos_index]
+            centre = np.linalg.norm(pa - pb, axis=1)
+            directed = [
+                self._point_to_box(trajectories[me], trajectories[other], self._sizes[other])
+                for me, other in permutations((a, b))
+            ]
+            point_to_shape = np.minimum(*directed)
+            metrics.center_distance = min(metrics.center_distance, float(centre.min()))
+            metrics.point_to_shape = min(metrics.point_to_shape, float(point_to_shape.min()))
+            hit = point_to_shape <= 0.0
+            if self.config.collision == "shapes":
+                hit[-1] |= self._shapes_touch(trajectories[a][-1], trajectories[b][-1], a, b)
+            if hit.any():
+                collided = True
+                if metrics.collision_time is None:
+                    metrics.collision_time = float(times[int(np.argmax(hit))])
+        return collided
+
+    def _point_to_box(self, me: FloatArray, other: FloatArray, size: FloatArray) -> FloatArray:
+        """dist(z_me(t), O_other(t)) at every sample; the box turns with the other's yaw."""
+        pos = self.dynamics.position_index
+        yaws = np.array([self.dynamics.yaw(x) for x in other])
+        rel = me[:, pos] - other[:, pos]
+        # Express the offset in the other's body frame (inverse yaw rotation), then the box is
+        # axis-aligned at the origin.
+        local = Rotation.from_euler("z", -yaws[:, None]).apply(rel)
+        return np.atleast_1d(box_point_distance(local, size, np.zeros(3)))
+
+    def _shapes_touch(self, xa: FloatArray, xb: FloatArray, a: str, b: str) -> bool:
+        pos, dyn = self.dynamics.position_index, self.dynamics
+        shape_a = box(self._sizes[a], xa[pos], yaw=dyn.yaw(xa))
+        shape_b = box(self._sizes[b], xb[pos], yaw=dyn.yaw(xb))
+        return polytope_distance(shape_a, shape_b) <= 0.0
