@@ -54,6 +54,11 @@ class MujocoSimulator:
         control_dt: Control period [s], a whole number of plant steps.
         world: The floor.
         params: The hexacopter.
+
+    Attributes:
+        model, data: MuJoCo's MjModel and MjData of the scene.
+        contacts: Robot-robot and robot-floor contacts since the reset.
+        instability: MuJoCo's warning that ended the run ("mjWARN_BADQACC at t = ... s"), or None.
     """
 
     def __init__(
@@ -85,7 +90,7 @@ class MujocoSimulator:
         self.model = self._mj.MjModel.from_xml_string(
             scene_mjcf(self.agents, params, self.world, sim.plant_dt)
         )
-        self._data = self._mj.MjData(self.model)
+        self.data = self._mj.MjData(self.model)
         self._index_model()
         self._controller = LowLevelController(params)
         self._lag = MotorLag(params, sim.plant_dt, len(self.ids) * params.n_rotors)
@@ -128,6 +133,16 @@ class MujocoSimulator:
     def path_length(self) -> dict[str, float]:
         return self._monitor.path_length
 
+    @property
+    def rotor_speeds(self) -> FloatArray:
+        """Current rotor speeds [rad/s], (n_agents, n_rotors), agents in `agents` order."""
+        return self._lag.speeds.reshape(len(self.ids), self.params.n_rotors).copy()
+
+    def set_rotor_speeds(self, speeds: FloatArray) -> None:
+        """Set the rotors' current speeds [rad/s], (n_agents, n_rotors) (e.g. 0: rotors off)."""
+        speeds = np.broadcast_to(np.asarray(speeds, float), (len(self.ids), self.params.n_rotors))
+        self._lag.reset(speeds.reshape(-1))
+
     def hover_rotor_speed(self) -> float:
         """Rotor speed that holds this plant's whole mass level, sqrt(m g / (n k_f)) [rad/s]."""
         body = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, self.ids[0])
@@ -141,17 +156,15 @@ class MujocoSimulator:
         `seed` is accepted for the common contract; the plant is deterministic.
         """
         del seed
-        self._mj.mj_resetData(self.model, self._data)
-        self._mj.mj_forward(self.model, self._data)
+        self._mj.mj_resetData(self.model, self.data)
+        self._mj.mj_forward(self.model, self.data)
         self._lag.reset(np.full(self._actuators.size, self.hover_rotor_speed()))
         self.time = 0.0
         self.contacts = ContactMetrics()
         self.instability = None
         self._yaw = {a.id: float(a.start_yaw) for a in self.agents}
-        states = {
-            a: self._states_from(self._data.qpos[None], self._data.qvel[None])[a][0]
-            for a in self.ids
-        }
+        first = self._states_from(self.data.qpos[None], self.data.qvel[None])
+        states = {a: x[0] for a, x in first.items()}
         self._monitor.reset(states)
         return states
 
@@ -169,7 +182,7 @@ class MujocoSimulator:
         speed_commands = np.concatenate(
             [self._controller.rotor_speeds(inputs[a]) for a in self.ids]
         )
-        mj, m, d = self._mj, self.model, self._data
+        mj, m, d = self._mj, self.model, self.data
         qpos = np.empty((self._n_sub + 1, m.nq))
         qvel = np.empty((self._n_sub + 1, m.nv))
         qpos[0], qvel[0] = d.qpos, d.qvel
@@ -220,12 +233,12 @@ class MujocoSimulator:
     def _warning(self) -> str | None:
         """The first MuJoCo warning raised since the reset, named, with the time; else None."""
         for kind in self._mj.mjtWarning.__members__.values():
-            if int(kind) < len(self._data.warning) and self._data.warning[int(kind)].number > 0:
-                return f"{kind.name} at t = {self._data.time:.3f} s"
+            if int(kind) < len(self.data.warning) and self.data.warning[int(kind)].number > 0:
+                return f"{kind.name} at t = {self.data.time:.3f} s"
         return None
 
     def _count_contacts(self, t: float) -> None:
-        d, c = self._data, self.contacts
+        d, c = self.data, self.contacts
         kinds = set()
         for g1, g2 in zip(d.contact.geom1[: d.ncon], d.contact.geom2[: d.ncon], strict=True):
             a, b = self._owner[g1], self._owner[g2]

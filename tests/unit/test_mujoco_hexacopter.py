@@ -1,0 +1,95 @@
+"""The Firefly-like hexacopter's low-level controller and motor lag, against independent physics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from riskmpc.sim.hexacopter import FIREFLY_HEX, HexacopterParams, LowLevelController, MotorLag
+
+K_F = 8.54858e-6  # RotorS firefly.yaml
+G = 9.81
+
+
+def _wrench(thrusts: np.ndarray) -> np.ndarray:
+    """(u1, u2, u3, u4) of rotor thrusts from the rotors' geometry, by cross products."""
+    total = np.zeros(4)
+    for f, angle, spin in zip(thrusts, FIREFLY_HEX.rotor_angles_rad, FIREFLY_HEX.spin, strict=True):
+        r = 0.215 * np.array([math.cos(angle), math.sin(angle), 0.0])
+        force = np.array([0.0, 0.0, f])
+        total[0] += f
+        total[1:] += np.cross(r, force)
+        # The rotor's drag torque opposes its spin (+1 = counter-clockwise about body z).
+        total[3] += -spin * 0.016 * f
+    return total
+
+
+def test_hover_rotor_speed_is_sqrt_m_g_over_6_kf():
+    mass = 1.56779  # RotorS' controller mass
+    speeds = LowLevelController().rotor_speeds(np.array([mass * G, 0.0, 0.0, 0.0]))
+    np.testing.assert_allclose(speeds, math.sqrt(mass * G / (6 * K_F)), rtol=1e-12)
+    np.testing.assert_allclose(speeds, 547.6, atol=0.05)
+
+
+def test_allocation_inverts_to_the_commanded_thrust_and_moments():
+    controller = LowLevelController()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        command = np.array(
+            [rng.uniform(8.0, 25.0), *rng.uniform(-0.5, 0.5, 2), rng.uniform(-0.1, 0.1)]
+        )
+        thrusts = K_F * controller.rotor_speeds(command) ** 2
+        np.testing.assert_allclose(_wrench(thrusts), command, atol=1e-9)
+
+
+def test_allocation_clips_to_the_rotor_limits():
+    controller = LowLevelController()
+    up = controller.rotor_speeds(np.array([100.0, 0.0, 0.0, 0.0]))
+    np.testing.assert_array_equal(up, 838.0)
+    rolled = controller.rotor_speeds(np.array([1.0, 5.0, 0.0, 0.0]))
+    assert rolled.min() == 0.0 and np.all(rolled <= 838.0)
+
+
+def test_yaw_torque_sign_matches_the_spin_directions():
+    controller = LowLevelController()
+    hover = controller.rotor_speeds(np.array([15.0, 0.0, 0.0, 0.0]))
+    yaw_left = controller.rotor_speeds(np.array([15.0, 0.0, 0.0, 0.05]))
+    spin = np.asarray(FIREFLY_HEX.spin)
+    # A positive yaw moment comes from the clockwise rotors (their drag turns the body CCW).
+    assert np.all(yaw_left[spin < 0] > hover[spin < 0])
+    assert np.all(yaw_left[spin > 0] < hover[spin > 0])
+    # The geometry: CCW rotors at 30, 150, -90 deg (RotorS firefly.xacro).
+    np.testing.assert_allclose(
+        np.degrees(np.asarray(FIREFLY_HEX.rotor_angles_rad))[spin > 0], [30.0, 150.0, -90.0]
+    )
+
+
+@pytest.mark.parametrize("direction", ["up", "down"])
+def test_motor_lag_step_response_has_the_configured_time_constants(direction):
+    tau = 0.0125 if direction == "up" else 0.025
+    n = 50
+    lag = MotorLag(FIREFLY_HEX, dt=tau / n, n=1)
+    start, target = (100.0, 600.0) if direction == "up" else (600.0, 100.0)
+    lag.reset(np.array([start]))
+    for _ in range(n):
+        lag.step(np.array([target]))
+    reached = (lag.speeds[0] - start) / (target - start)
+    np.testing.assert_allclose(reached, 1.0 - math.exp(-1.0), rtol=1e-9)  # 63.2 % at t = tau
+
+
+def test_motor_lag_at_the_plant_step_follows_the_exponential():
+    lag = MotorLag(FIREFLY_HEX, dt=1e-3, n=1)
+    for _ in range(25):  # 25 ms = 2 tau_up
+        lag.step(np.array([800.0]))
+    np.testing.assert_allclose(lag.speeds[0], 800.0 * (1.0 - math.exp(-2.0)), rtol=1e-9)
+
+
+def test_rotorS_inertia_is_rejected_and_the_fix_is_the_flat_body_limit():
+    with pytest.raises(ValueError, match="triangle inequality"):
+        HexacopterParams(body_inertia_kgm2=(0.0347563, 0.0458929, 0.0977))
+    ixx, iyy, izz = FIREFLY_HEX.body_inertia_kgm2
+    assert (ixx, iyy) == (0.0347563, 0.0458929)
+    assert izz == pytest.approx(ixx + iyy)
+    assert FIREFLY_HEX.mass_kg == pytest.approx(1.5 + 6 * 0.005)
