@@ -44,12 +44,23 @@ def test_allocation_inverts_to_the_commanded_thrust_and_moments():
         np.testing.assert_allclose(_wrench(thrusts), command, atol=1e-9)
 
 
-def test_allocation_clips_to_the_rotor_limits():
+def test_allocation_stays_within_the_rotor_limits():
     controller = LowLevelController()
     up = controller.rotor_speeds(np.array([100.0, 0.0, 0.0, 0.0]))
-    np.testing.assert_array_equal(up, 838.0)
+    np.testing.assert_allclose(up, 838.0)
     rolled = controller.rotor_speeds(np.array([1.0, 5.0, 0.0, 0.0]))
-    assert rolled.min() == 0.0 and np.all(rolled <= 838.0)
+    assert rolled.min() >= 0.0 and np.all(rolled <= 838.0)
+
+
+def test_a_saturated_command_keeps_roll_and_pitch_before_thrust_and_yaw():
+    # Near full thrust, a 1 N m pitch moment needs a front rotor above k_f 838^2 = 6.0 N.
+    command = np.array([29.43, 0.0, -1.0, 0.3])
+    assert (LowLevelController().inverse @ command).max() > K_F * 838.0**2
+    speeds = LowLevelController().rotor_speeds(command)
+    assert np.all((speeds >= 0.0) & (speeds <= 838.0 + 1e-9))
+    got = _wrench(K_F * speeds**2)
+    np.testing.assert_allclose(got[1:3], command[1:3], atol=0.02)
+    assert got[0] < command[0] and abs(got[3]) < abs(command[3])
 
 
 def test_yaw_torque_sign_matches_the_spin_directions():

@@ -59,3 +59,10 @@ def test_collision_figure_bars_span_the_interval():
         np.testing.assert_allclose(
             sorted(segment[:, 1]), [row["collision_ci_low_pct"], row["collision_ci_high_pct"]]
         )
+
+
+def test_unstable_physics_runs_are_counted_apart():
+    rows = _rows(1, 4).assign(exit_status=["collision", "unstable", "unstable", "goal_reached"])
+    row = aggregate_runs(rows, {"sigma": "sigma"}).iloc[0]
+    assert row["unstable"] == 2 and row["collisions"] == 1
+    assert aggregate_runs(_rows(0, 3), {"sigma": "sigma"}).iloc[0]["unstable"] == 0

@@ -9,6 +9,8 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binomtest
 
+from riskmpc.types import ExitStatus
+
 __all__ = ["aggregate_runs", "error_statistics", "timing_table"]
 
 
@@ -55,7 +57,9 @@ def aggregate_runs(frame: pd.DataFrame, by: Mapping[str, str]) -> pd.DataFrame:
         by: Result column -> name in the output, e.g. {"risk.alpha": "alpha"}.
 
     Returns:
-        Columns: the `by` names, runs, failed (rows with an error), collisions, collision_pct
+        Columns: the `by` names, runs, failed (rows with an error), collisions, unstable (runs
+        a physics backend ended with exit status "unstable"; their metrics cover the run up to
+        the instability), collision_pct
         (of the finished runs, in [0, 100]), collision_ci_low_pct and collision_ci_high_pct
         (exact Clopper-Pearson 95 % interval of that share), mean_/std_min_point_to_shape_m and
         mean_/std_min_center_distance_m over the finished runs (a collision counts with its
@@ -71,6 +75,8 @@ def aggregate_runs(frame: pd.DataFrame, by: Mapping[str, str]) -> pd.DataFrame:
         collisions = int(done["collision"].astype(bool).sum())
         row = dict(zip(by.values(), values, strict=True))
         row.update(runs=len(group), failed=len(group) - n, collisions=collisions)
+        status = done["exit_status"] if "exit_status" in done else pd.Series(dtype=str)
+        row["unstable"] = int((status == ExitStatus.UNSTABLE.value).sum())
         row["collision_pct"] = 100.0 * collisions / n if n else np.nan
         row["collision_ci_low_pct"], row["collision_ci_high_pct"] = _share_interval(collisions, n)
         for metric in ("min_point_to_shape_m", "min_center_distance_m"):

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import lsq_linear
 
 from riskmpc.types import FloatArray
 
@@ -123,23 +124,40 @@ def allocation(params: HexacopterParams) -> FloatArray:
     ).astype(float)
 
 
+# Priorities when the rotors cannot meet a command (per N of thrust, per N m of moment): roll and
+# pitch first, since the attitude carries the translation, then thrust, then yaw (as multirotor
+# mixers do). Inside the rotors' limits the command is met exactly and the weights play no part.
+_SATURATION_WEIGHTS = np.array([1.0, 10.0, 10.0, 0.1])
+
+
 class LowLevelController:
     """Thrust and body moments (the Quadrotor model's input) -> rotor speed commands.
 
-    Rotor thrusts are the least-norm solution f = A^+ u of A f = u (A from `allocation`); the
-    speeds omega = sqrt(f / k_f) are clipped to [0, max_rotor_speed], so a command outside what
-    the rotors can give is not met exactly (negative thrusts become 0).
+    Rotor thrusts f solve A f = u (A from `allocation`): the least-norm solution f = A^+ u when
+    it lies within [0, k_f omega_max^2]; otherwise the weighted least-squares solution within
+    those limits (`_SATURATION_WEIGHTS`), rather than clipping A^+ u rotor by rotor, which would
+    turn a saturated climb into a yaw or roll moment nobody asked for. Then omega = sqrt(f / k_f).
     """
 
     def __init__(self, params: HexacopterParams = FIREFLY_HEX) -> None:
         self.params = params
         self.matrix = allocation(params)
         self.inverse = np.linalg.pinv(self.matrix)
+        self._weighted = _SATURATION_WEIGHTS[:, None] * self.matrix
+
+    def rotor_thrusts(self, command: FloatArray) -> FloatArray:
+        """Rotor thrusts [N], shape (n_rotors,), for u = (u1, u2, u3, u4) (N, N m)."""
+        u = np.asarray(command, float)
+        top = self.params.max_rotor_thrust_n
+        thrusts = self.inverse @ u
+        if np.all((thrusts >= 0.0) & (thrusts <= top)):
+            return thrusts
+        fit = lsq_linear(self._weighted, _SATURATION_WEIGHTS * u, bounds=(0.0, top))
+        return np.clip(fit.x, 0.0, top)
 
     def rotor_speeds(self, command: FloatArray) -> FloatArray:
-        """Rotor speed commands [rad/s], shape (n_rotors,), for u = (u1, u2, u3, u4) (N, N m)."""
-        thrusts = np.maximum(self.inverse @ np.asarray(command, float), 0.0)
-        speeds = np.sqrt(thrusts / self.params.thrust_constant)
+        """Rotor speed commands [rad/s] in [0, max_rotor_speed], shape (n_rotors,)."""
+        speeds = np.sqrt(self.rotor_thrusts(command) / self.params.thrust_constant)
         return np.minimum(speeds, self.params.max_rotor_speed)
 
 
