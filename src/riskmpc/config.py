@@ -191,6 +191,12 @@ class SimConfig(_Settings):
         description="Plant: numerical (the MPC's own model at plant_dt) or mujoco (a Firefly-like "
         "hexacopter with rotors, motor lag, a floor and contacts; the riskmpc[mujoco] extra).",
     )
+    low_level: Literal["rate", "direct"] = Field(
+        "rate",
+        description="mujoco: how the MPC's thrust and moments reach the rotors. rate: a 1 kHz "
+        "body-rate loop follows the model's response to the held moments; direct: the "
+        "allocation alone (the motor lag then acts on the MPC's moments unchecked).",
+    )
 
 
 class WorldConfig(_Settings):

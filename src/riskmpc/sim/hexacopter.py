@@ -15,7 +15,14 @@ from scipy.optimize import lsq_linear
 
 from riskmpc.types import FloatArray
 
-__all__ = ["FIREFLY_HEX", "HexacopterParams", "LowLevelController", "MotorLag", "allocation"]
+__all__ = [
+    "FIREFLY_HEX",
+    "HexacopterParams",
+    "LowLevelController",
+    "MotorLag",
+    "RateLoop",
+    "allocation",
+]
 
 
 @dataclass(frozen=True)
@@ -145,20 +152,64 @@ class LowLevelController:
         self.inverse = np.linalg.pinv(self.matrix)
         self._weighted = _SATURATION_WEIGHTS[:, None] * self.matrix
 
-    def rotor_thrusts(self, command: FloatArray) -> FloatArray:
-        """Rotor thrusts [N], shape (n_rotors,), for u = (u1, u2, u3, u4) (N, N m)."""
-        u = np.asarray(command, float)
+    def rotor_thrusts(self, commands: FloatArray) -> FloatArray:
+        """Rotor thrusts [N] of u = (u1..u4); (4,) -> (n_rotors,), (n, 4) -> (n, n_rotors)."""
+        u = np.asarray(commands, float)
         top = self.params.max_rotor_thrust_n
-        thrusts = self.inverse @ u
-        if np.all((thrusts >= 0.0) & (thrusts <= top)):
-            return thrusts
-        fit = lsq_linear(self._weighted, _SATURATION_WEIGHTS * u, bounds=(0.0, top))
-        return np.clip(fit.x, 0.0, top)
+        thrusts = np.atleast_2d(u) @ self.inverse.T
+        for i in np.flatnonzero(np.any((thrusts < 0.0) | (thrusts > top), axis=1)):
+            fit = lsq_linear(
+                self._weighted,
+                _SATURATION_WEIGHTS * np.atleast_2d(u)[i],
+                bounds=(0.0, top),
+                method="bvls",
+            )
+            thrusts[i] = np.clip(fit.x, 0.0, top)
+        return thrusts[0] if u.ndim == 1 else thrusts
 
-    def rotor_speeds(self, command: FloatArray) -> FloatArray:
-        """Rotor speed commands [rad/s] in [0, max_rotor_speed], shape (n_rotors,)."""
-        speeds = np.sqrt(self.rotor_thrusts(command) / self.params.thrust_constant)
+    def rotor_speeds(self, commands: FloatArray) -> FloatArray:
+        """Rotor speed commands [rad/s] in [0, max_rotor_speed], same leading shape as commands."""
+        speeds = np.sqrt(self.rotor_thrusts(commands) / self.params.thrust_constant)
         return np.minimum(speeds, self.params.max_rotor_speed)
+
+
+class RateLoop:
+    """Body-rate loop that makes the airframe turn as the MPC's model predicts under its command.
+
+    Over each control period a reference omega_ref starts at the measured body rates and
+    follows the MPC model's rotational dynamics under the held moments M (paper eq. nonlin):
+    I_m omega_ref_dot = M - omega_ref x I_m omega_ref. The moments sent to the allocation are
+    M + I_p K (omega_ref - omega), with I_m, I_p the model's and the plant's principal inertia,
+    at every plant step. It stands in for the rate controller every real multirotor runs under
+    its planner: without it the motor lag alone (12.5 / 25 ms) turns the MPC's bang-bang
+    moments into attitude errors that put the crossing on the floor within 2 s (README).
+
+    Args:
+        model_inertia: I_m (3,) [kg m^2].
+        plant_inertia: I_p (3,) [kg m^2].
+        gain: K [1/s]; well below 1/tau of the motors would be slow, far above it unstable.
+        dt: Plant step [s].
+    """
+
+    def __init__(
+        self, model_inertia: FloatArray, plant_inertia: FloatArray, gain: float, dt: float
+    ) -> None:
+        self._model = np.asarray(model_inertia, float)
+        self._plant = np.asarray(plant_inertia, float)
+        self.gain, self.dt = gain, dt
+        self.reference = np.zeros((0, 3))
+
+    def start(self, rates: FloatArray) -> None:
+        """Begin a control period at the measured body rates (n, 3) [rad/s]."""
+        self.reference = np.array(rates, dtype=float).reshape(-1, 3)
+
+    def moments(self, commanded: FloatArray, rates: FloatArray) -> FloatArray:
+        """Moments (n, 3) [N m] for the held commanded moments (n, 3); advances omega_ref by dt."""
+        ref = self.reference
+        out = commanded + self._plant * self.gain * (ref - rates)
+        accel = (commanded - np.cross(ref, self._model * ref)) / self._model
+        self.reference = ref + self.dt * accel
+        return out
 
 
 class MotorLag:

@@ -1,8 +1,10 @@
 """The physics backend: Firefly-like hexacopters in MuJoCo behind the `Plant` seam.
 
 Each control period the MPC's command (thrust u1 [N], body moments u2..u4 [N m]) of every
-agent goes through the low-level controller (allocation to rotor speeds, clipped to the rotor
-limits) and the motor lag, then MuJoCo steps the scene at plant_dt (1 ms). The states handed
+agent goes through the low-level controller at every plant step (sim.low_level "rate": a body-rate
+loop following the MPC model's response to the held moments, then the allocation to rotor speeds
+within the rotor limits; "direct": the allocation alone) and the motor lag, then MuJoCo steps the
+scene at plant_dt (1 ms). The states handed
 back use the Quadrotor model's 12-state layout; the MPC's model (mass, inertia, no rotors)
 differs from this plant on purpose (model mismatch, as in the paper's Gazebo runs).
 
@@ -18,7 +20,13 @@ import numpy as np
 
 from riskmpc.config import AgentConfig, SimConfig, WorldConfig
 from riskmpc.dynamics import Dynamics, Quadrotor
-from riskmpc.sim.hexacopter import FIREFLY_HEX, HexacopterParams, LowLevelController, MotorLag
+from riskmpc.sim.hexacopter import (
+    FIREFLY_HEX,
+    HexacopterParams,
+    LowLevelController,
+    MotorLag,
+    RateLoop,
+)
 from riskmpc.sim.monitor import (
     ContactMetrics,
     PairMetrics,
@@ -31,6 +39,11 @@ from riskmpc.sim.mujoco_state import quadrotor_state
 from riskmpc.types import ExitStatus, FloatArray
 
 __all__ = ["MujocoSimulator", "import_mujoco"]
+
+# Body-rate loop gain K [1/s] (sim.low_level "rate"). On the crossing (T = 8) the lowest altitude
+# over 3 s was 0.78 m at K = 20, 0.87 m at 50, 0.95 m at 100 (as without motor lag) and 0.96 m
+# at 200; 100 keeps the loop's crossover near 1 / tau_down of the motors.
+_RATE_GAIN = 100.0
 
 
 def import_mujoco() -> Any:
@@ -93,6 +106,13 @@ class MujocoSimulator:
         self.data = self._mj.MjData(self.model)
         self._index_model()
         self._controller = LowLevelController(params)
+        self._rate_loop = (
+            RateLoop(
+                dynamics.params.inertia_kgm2, params.body_inertia_kgm2, _RATE_GAIN, sim.plant_dt
+            )
+            if sim.low_level == "rate"
+            else None
+        )
         self._lag = MotorLag(params, sim.plant_dt, len(self.ids) * params.n_rotors)
         self._monitor = RunMonitor(dynamics, self.agents, sim)
         self._yaw: dict[str, float] = {}
@@ -114,6 +134,8 @@ class MujocoSimulator:
                 for k in range(self.params.n_rotors)
             ]
         self._actuators = np.asarray(self._actuators)
+        # qvel indices of every agent's body rates, (n_agents, 3).
+        self._rates = np.array([[self._qvel[a] + 3 + i for i in range(3)] for a in self.ids])
         floor = mj.mj_name2id(m, obj.mjOBJ_GEOM, FLOOR_GEOM)
         # Which robot (or the floor, "floor") each geom belongs to.
         self._owner = [
@@ -176,19 +198,26 @@ class MujocoSimulator:
         Raises:
             CommandError: a command is missing, not finite or out of range (names the agent).
         """
-        inputs = checked_commands(self.dynamics, self.ids, commands)
-        # The allocation is a static map of the held command, so the rotor speed commands are
-        # constant over the period; the lag and the physics evolve at every plant step.
-        speed_commands = np.concatenate(
-            [self._controller.rotor_speeds(inputs[a]) for a in self.ids]
-        )
+        held = checked_commands(self.dynamics, self.ids, commands)
+        u = np.array([held[a] for a in self.ids])  # (n_agents, 4)
         mj, m, d = self._mj, self.model, self.data
+        if self._rate_loop is None:
+            # The allocation alone is a static map of the held command: rotor speed commands
+            # are constant over the period, the lag and the physics evolve at every plant step.
+            speeds = self._controller.rotor_speeds(u).reshape(-1)
+        else:
+            self._rate_loop.start(d.qvel[self._rates])
         qpos = np.empty((self._n_sub + 1, m.nq))
         qvel = np.empty((self._n_sub + 1, m.nv))
         qpos[0], qvel[0] = d.qpos, d.qvel
         k_f, n = self.params.thrust_constant, 0
         for n in range(1, self._n_sub + 1):
-            d.ctrl[self._actuators] = k_f * self._lag.step(speed_commands) ** 2
+            if self._rate_loop is not None:
+                u[:, 1:] = self._rate_loop.moments(
+                    np.array([held[a][1:] for a in self.ids]), d.qvel[self._rates]
+                )
+                speeds = self._controller.rotor_speeds(u).reshape(-1)
+            d.ctrl[self._actuators] = k_f * self._lag.step(speeds) ** 2
             mj.mj_step(m, d)
             self.instability = self._warning()
             if self.instability is not None:
