@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from riskmpc.sim.hexacopter import FIREFLY_HEX, HexacopterParams, LowLevelController, MotorLag
+from riskmpc.sim.hexacopter import (
+    FIREFLY_HEX,
+    HexacopterParams,
+    LowLevelController,
+    MotorLag,
+    RateLoop,
+)
 
 K_F = 8.54858e-6  # RotorS firefly.yaml
 G = 9.81
@@ -104,3 +110,18 @@ def test_rotorS_inertia_is_rejected_and_the_fix_is_the_flat_body_limit():
     assert (ixx, iyy) == (0.0347563, 0.0458929)
     assert izz == pytest.approx(ixx + iyy)
     assert FIREFLY_HEX.mass_kg == pytest.approx(1.5 + 6 * 0.005)
+
+
+def test_rate_loop_reference_follows_the_model_and_feeds_the_command_forward():
+    model_inertia = np.array([0.0348, 0.0459, 0.0977])
+    loop = RateLoop(model_inertia, np.array([0.03, 0.04, 0.08]), gain=100.0, dt=1e-3)
+    loop.start(np.zeros((1, 3)))
+    commanded = np.array([[0.1, 0.0, 0.0]])
+    for _ in range(100):
+        out = loop.moments(commanded, loop.reference.copy())  # the plant turns as the model
+        np.testing.assert_allclose(out, commanded)
+    # About one axis the model's gyroscopic term vanishes: p(t) = M t / I_xx.
+    np.testing.assert_allclose(loop.reference, [[0.1 * 0.1 / 0.0348, 0.0, 0.0]], rtol=1e-12)
+    # A plant lagging the reference by 0.1 rad/s gets I_p K 0.1 more moment.
+    out = loop.moments(commanded, loop.reference - [0.1, 0.0, 0.0])
+    np.testing.assert_allclose(out, [[0.1 + 0.03 * 100.0 * 0.1, 0.0, 0.0]])

@@ -146,3 +146,17 @@ def test_mujoco_needs_the_quadrotor_model():
                 "sim": {"backend": "mujoco"},
             }
         )
+
+
+def test_the_rate_loop_makes_the_airframe_roll_as_the_model_predicts():
+    """From hover, u2 = 0.1 N m held for 0.1 s: the model's roll rate is u2 t / I_xx."""
+    expected = 0.1 * 0.1 / 0.0348  # FIREFLY's I_xx in the MPC model
+    errors = {}
+    for low_level in ("rate", "direct"):
+        plant = _plant([_agent("a1", [0.0, 0.0, 2.0])], low_level=low_level)
+        plant.reset(seed=0)
+        states, _, _ = plant.step({"a1": _hover_command() + [0.0, 0.1, 0.0, 0.0]})
+        errors[low_level] = abs(states["a1"][9] - expected)
+    assert errors["rate"] < 0.02 * expected
+    # Without the loop the motor lag delays the moment: the rate falls short.
+    assert errors["direct"] > 5 * errors["rate"]
