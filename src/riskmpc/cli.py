@@ -142,6 +142,16 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         f"min centre-to-centre: {summary['min_center_distance_m']:.3f} m   "
         f"wall time: {summary['wall_time_s']:.1f} s"
     )
+    console.print(f"min altitude (control instants): {summary['min_altitude_m']:.3f} m")
+    plant = summary.get("plant") or {}
+    if "contacts" in plant:
+        c = plant["contacts"]
+        console.print(
+            f"physics contacts [1 ms steps]: robot-robot {c['robot_robot_steps']}, "
+            f"robot-floor {c['robot_ground_steps']}"
+        )
+    if plant.get("instability"):
+        console.print(f"[red]physics unstable: {plant['instability']}[/red]")
 
 
 @app.command()
