@@ -183,6 +183,24 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A run directory.")]) -> N
         console.print(f"figure: {files[0]}")
 
 
+@app.command()
+def render(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory (either backend).")],
+    out: Annotated[Path | None, typer.Option(help="GIF to write; default RUN_DIR/run.gif.")] = None,
+    width: Annotated[int, typer.Option(min=16, max=3840, help="Frame width [px].")] = 640,
+    height: Annotated[int, typer.Option(min=16, max=2160, help="Frame height [px].")] = 360,
+) -> None:
+    """Animate a run in the MuJoCo scene (robots, shapes, plans, floor): one frame per period."""
+    from riskmpc.sim.mujoco_render import render_run
+
+    try:
+        path = render_run(run_dir, out, width, height)
+    except (FileNotFoundError, ImportError, ValueError, RuntimeError) as exc:
+        # RuntimeError: no OpenGL for MUJOCO_GL (egl needs libegl1 libegl-mesa0 libgl1-mesa-dri).
+        raise _fail(exc) from None
+    console.print(f"video: {path}")
+
+
 class SweepBackend(StrEnum):
     """Where `riskmpc sweep` runs."""
 

@@ -75,9 +75,9 @@ def scene_mjcf(
   <option timestep="{timestep:.9g}" gravity="0 0 {-params.gravity:.9g}" integrator="RK4"/>
   <visual><global offwidth="1280" offheight="720"/></visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.8 0.8 0.8" rgb2="0.6 0.6 0.6"
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.35 0.4 0.45" rgb2="0.3 0.34 0.38"
              width="512" height="512"/>
-    <material name="grid" texture="grid" texrepeat="20 20"/>
+    <material name="grid" texture="grid" texrepeat="40 40"/>
   </asset>
   <worldbody>
     <light pos="0 0 20" dir="0 0 -1" directional="true"/>

@@ -1,0 +1,150 @@
+"""Video of a run: replay its recorded states in the MuJoCo scene and write an animated GIF.
+
+Any run directory works, from either backend: the states come from steps.parquet (one frame per
+control period), the plans from the audit record, and the scene is the physics backend's MJCF
+(floor and hexacopters). Each robot's shape (the box the others avoid) is drawn translucent, at
+most `_SHAPE_HEIGHT_M` tall so the crossing's 100 m prisms do not hide the scene, and its plan
+as a line. Rendering is offscreen; MUJOCO_GL defaults to egl (Debian's Mesa EGL).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from riskmpc.config import scenario_from_dict
+from riskmpc.sim.hexacopter import FIREFLY_HEX
+from riskmpc.sim.mujoco_model import scene_mjcf
+from riskmpc.sim.mujoco_state import free_joint_state
+from riskmpc.types import FloatArray
+
+__all__ = ["render_run"]
+
+_SHAPE_HEIGHT_M = 1.0
+_SHAPE_RGBA = np.array([0.2, 0.5, 1.0, 0.15], dtype=np.float32)
+_PLAN_RGBA = np.array([1.0, 0.3, 0.1, 1.0], dtype=np.float32)
+_PLAN_WIDTH_M = 0.04
+
+
+def _poses(steps: pd.DataFrame, agent: str) -> FloatArray:
+    """Per recorded step, the free-joint qpos (7,) of one agent, shape (n, 7)."""
+    rows = steps[steps["agent"] == agent].sort_values("step")
+    states = np.zeros((len(rows), 12))
+    states[:, :3] = rows[["px", "py", "pz"]].to_numpy(float)
+    states[:, 8] = rows["yaw"].to_numpy(float)
+    for column, index in (("phi", 6), ("theta", 7)):  # quadrotor runs record the attitude
+        if column in rows:
+            states[:, index] = rows[column].to_numpy(float)
+    return np.array([free_joint_state(x)[0] for x in states])
+
+
+def _plans(run_dir: Path, agent: str) -> FloatArray | None:
+    """The planned positions (n_steps, T+1, 3) from the audit record, if it is there."""
+    path = run_dir / f"audit_{agent}.npz"
+    if not path.exists():
+        return None
+    with np.load(path, allow_pickle=False) as audit:
+        return np.asarray(audit["planned_positions"], float)
+
+
+def _add_geom(mujoco: Any, scene: Any, kind: Any, size, pos, mat, rgba) -> Any:
+    if scene.ngeom >= scene.maxgeom:
+        return None
+    geom = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(
+        geom,
+        kind,
+        np.asarray(size, float),
+        np.asarray(pos, float),
+        np.asarray(mat, float).reshape(-1),
+        rgba,
+    )
+    scene.ngeom += 1
+    return geom
+
+
+def _decorate(mujoco: Any, scene: Any, frame: int, agents, poses, plans) -> None:
+    for spec in agents:
+        pos = poses[spec.id][frame, :3]
+        yaw = 2.0 * np.arctan2(poses[spec.id][frame, 6], poses[spec.id][frame, 3])
+        c, s = np.cos(yaw), np.sin(yaw)
+        mat = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        half = np.array(spec.shape_size, float) / 2
+        half[2] = min(half[2], _SHAPE_HEIGHT_M / 2)
+        _add_geom(mujoco, scene, mujoco.mjtGeom.mjGEOM_BOX, half, pos, mat, _SHAPE_RGBA)
+        plan = plans.get(spec.id)
+        if plan is None or frame >= len(plan):
+            continue
+        for a, b in zip(plan[frame][:-1], plan[frame][1:], strict=True):
+            geom = _add_geom(
+                mujoco,
+                scene,
+                mujoco.mjtGeom.mjGEOM_CAPSULE,
+                np.zeros(3),
+                np.zeros(3),
+                np.eye(3),
+                _PLAN_RGBA,
+            )
+            if geom is not None:
+                mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _PLAN_WIDTH_M, a, b)
+
+
+def render_run(
+    run_dir: str | Path,
+    out: str | Path | None = None,
+    width: int = 640,
+    height: int = 360,
+) -> Path:
+    """Write `out` (default RUN_DIR/run.gif): one frame per control period, in real time.
+
+    Raises:
+        FileNotFoundError: the run directory lacks summary.json or steps.parquet.
+        ImportError: mujoco is not installed.
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from PIL import Image
+
+    from riskmpc.sim.mujoco_plant import import_mujoco
+
+    mujoco = import_mujoco()
+    run_dir = Path(run_dir)
+    for name in ("summary.json", "steps.parquet"):
+        if not (run_dir / name).exists():
+            raise FileNotFoundError(f"{run_dir}: no {name} (is it a run directory?)")
+    scenario = scenario_from_dict(json.loads((run_dir / "summary.json").read_text())["scenario"])
+    steps = pd.read_parquet(run_dir / "steps.parquet")
+    model = mujoco.MjModel.from_xml_string(
+        scene_mjcf(scenario.agents, FIREFLY_HEX, scenario.world, scenario.sim.plant_dt)
+    )
+    model.vis.global_.offwidth, model.vis.global_.offheight = max(width, 1280), max(height, 720)
+    data = mujoco.MjData(model)
+    poses = {a.id: _poses(steps, a.id) for a in scenario.agents}
+    plans = {a.id: _plans(run_dir, a.id) for a in scenario.agents}
+    qpos_adr = {
+        a.id: int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, a.id)])
+        for a in scenario.agents
+    }
+    ends = np.array([[*a.start] for a in scenario.agents] + [[*a.goal] for a in scenario.agents])
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = ends.mean(axis=0)
+    camera.distance = 0.8 * float(np.ptp(ends[:, :2], axis=0).max()) + 2.0
+    camera.elevation, camera.azimuth = -35.0, 90.0
+    frames = []
+    n_frames = min(len(p) for p in poses.values())
+    with mujoco.Renderer(model, height, width) as renderer:
+        for k in range(n_frames):
+            for a, adr in qpos_adr.items():
+                data.qpos[adr : adr + 7] = poses[a][k]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera)
+            _decorate(mujoco, renderer.scene, k, scenario.agents, poses, plans)
+            frames.append(Image.fromarray(renderer.render()))
+    out = Path(out) if out is not None else run_dir / "run.gif"
+    period_ms = round(1000 * scenario.mpc.dt)
+    frames[0].save(out, save_all=True, append_images=frames[1:], duration=period_ms, loop=0)
+    return out
