@@ -123,7 +123,8 @@ def test_an_out_of_range_command_raises_naming_the_agent():
         plant.step({"a1": np.array([-5.0, 0.0, 0.0, 0.0])})
 
 
-def test_a_bad_physics_state_ends_the_run_as_unstable():
+def test_a_bad_physics_state_ends_the_run_as_unstable(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the warning to MUJOCO_LOG.TXT in the cwd
     plant = _plant([_agent("a1", [0.0, 0.0, 1.0])])
     plant.reset(seed=0)
     before = plant.step({"a1": _hover_command()})[0]["a1"]
