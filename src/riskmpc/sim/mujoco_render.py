@@ -4,7 +4,9 @@ Any run directory works, from either backend: the states come from steps.parquet
 control period), the plans from the audit record, and the scene is the physics backend's MJCF
 (floor and hexacopters). Each robot's shape (the box the others avoid) is drawn translucent, at
 most `_SHAPE_HEIGHT_M` tall so the crossing's 100 m prisms do not hide the scene, and its plan
-as a line. Rendering is offscreen; MUJOCO_GL defaults to egl (Debian's Mesa EGL).
+as a line. Rendering is offscreen through the OpenGL context MUJOCO_GL names (egl by default:
+Debian's Mesa EGL; osmesa needs libosmesa6), created here rather than by `mujoco.Renderer`, which
+fixes its choice when mujoco is first imported (glfw, needing a display, if MUJOCO_GL was unset).
 """
 
 from __future__ import annotations
@@ -94,6 +96,26 @@ def _decorate(mujoco: Any, scene: Any, frame: int, agents, poses, plans) -> None
                 mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _PLAN_WIDTH_M, a, b)
 
 
+def _gl_context(width: int, height: int) -> Any:
+    """An offscreen OpenGL context of the MUJOCO_GL backend (default egl), made current."""
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower() or "egl"
+    try:
+        if backend == "egl":
+            from mujoco.egl import GLContext
+        elif backend == "osmesa":
+            from mujoco.osmesa import GLContext
+        else:
+            from mujoco.glfw import GLContext
+        context = GLContext(width, height)
+        context.make_current()
+    except Exception as exc:  # each backend fails its own way (ImportError, OSError, EGL errors)
+        raise RuntimeError(
+            f"no OpenGL context for MUJOCO_GL={backend} ({exc}); egl needs libegl1, "
+            "libegl-mesa0 and libgl1-mesa-dri, osmesa needs libosmesa6"
+        ) from exc
+    return context
+
+
 def render_run(
     run_dir: str | Path,
     out: str | Path | None = None,
@@ -105,8 +127,8 @@ def render_run(
     Raises:
         FileNotFoundError: the run directory lacks summary.json or steps.parquet.
         ImportError: mujoco is not installed.
+        RuntimeError: no offscreen OpenGL context could be made.
     """
-    os.environ.setdefault("MUJOCO_GL", "egl")
     from PIL import Image
 
     from riskmpc.sim.mujoco_plant import import_mujoco
@@ -136,14 +158,28 @@ def render_run(
     camera.elevation, camera.azimuth = -35.0, 90.0
     frames = []
     n_frames = min(len(p) for p in poses.values())
-    with mujoco.Renderer(model, height, width) as renderer:
+    gl = _gl_context(width, height)
+    try:
+        scene = mujoco.MjvScene(model, maxgeom=10_000)
+        option, perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
+        context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, context)
+        viewport = mujoco.MjrRect(0, 0, width, height)
+        pixels = np.empty((height, width, 3), dtype=np.uint8)
         for k in range(n_frames):
             for a, adr in qpos_adr.items():
                 data.qpos[adr : adr + 7] = poses[a][k]
             mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera)
-            _decorate(mujoco, renderer.scene, k, scenario.agents, poses, plans)
-            frames.append(Image.fromarray(renderer.render()))
+            mujoco.mjv_updateScene(
+                model, data, option, perturb, camera, mujoco.mjtCatBit.mjCAT_ALL, scene
+            )
+            _decorate(mujoco, scene, k, scenario.agents, poses, plans)
+            mujoco.mjr_render(viewport, scene, context)
+            mujoco.mjr_readPixels(pixels, None, viewport, context)
+            frames.append(Image.fromarray(np.flipud(pixels).copy()))  # OpenGL rows run upwards
+        context.free()
+    finally:
+        gl.free()
     out = Path(out) if out is not None else run_dir / "run.gif"
     period_ms = round(1000 * scenario.mpc.dt)
     frames[0].save(out, save_all=True, append_images=frames[1:], duration=period_ms, loop=0)
