@@ -148,7 +148,7 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         c = plant["contacts"]
         console.print(
             f"physics contacts [1 ms steps]: robot-robot {c['robot_robot_steps']}, "
-            f"robot-floor {c['robot_ground_steps']}"
+            f"robot-floor {c['robot_ground_steps']}, robot-obstacle {c['robot_obstacle_steps']}"
         )
     if plant.get("instability"):
         console.print(f"[red]physics unstable: {plant['instability']}[/red]")

@@ -21,6 +21,7 @@ __all__ = [
     "ModelConfig",
     "MPCConfig",
     "NoiseConfig",
+    "ObstacleConfig",
     "PredictionConfig",
     "RiskConfig",
     "ScenarioConfig",
@@ -199,12 +200,47 @@ class SimConfig(_Settings):
     )
 
 
+class ObstacleConfig(_Settings):
+    """A static box: a geom in the physics backend, a shape in the collision metric."""
+
+    center: Vector3 = Field(description="Box centre [m].")
+    size: Vector3 = Field(description="Box side lengths [m].")
+    yaw: float = Field(0.0, allow_inf_nan=False, description="Heading about z [rad].")
+
+    @field_validator("center")
+    @classmethod
+    def _finite(cls, v: Vector3) -> Vector3:
+        if not all(math.isfinite(c) for c in v):
+            raise ValueError("coordinates must be finite numbers")
+        return v
+
+    @field_validator("size")
+    @classmethod
+    def _positive(cls, v: Vector3) -> Vector3:
+        if not all(c > 0 and math.isfinite(c) for c in v):
+            raise ValueError("side lengths must be finite and > 0 m")
+        return v
+
+    def contains(self, point: Vector3) -> bool:
+        """Whether `point` [m] lies inside the box (boundary included)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        dx, dy, dz = (p - q for p, q in zip(point, self.center, strict=True))
+        local = (c * dx + s * dy, -s * dx + c * dy, dz)
+        return all(abs(v) <= h / 2 for v, h in zip(local, self.size, strict=True))
+
+
 class WorldConfig(_Settings):
-    """What surrounds the robots: the floor (a ground plane in the physics backend)."""
+    """What surrounds the robots: the floor (a ground plane in the physics backend), obstacles."""
 
     floor_z: float = Field(0.0, allow_inf_nan=False, description="Floor height z_floor [m].")
     floor_clearance: float = Field(
         0.3, ge=0, allow_inf_nan=False, description="Required height above the floor [m]."
+    )
+    obstacles: list[ObstacleConfig] = Field(
+        default_factory=list,
+        max_length=64,
+        description="Static boxes. Both plants count a robot centre inside one as a collision "
+        "and MuJoCo reports contacts with them; the MPC does not avoid them yet.",
     )
 
 
@@ -251,6 +287,14 @@ class ScenarioConfig(_Settings):
                 "sim.backend 'mujoco' flies hexacopters commanded by thrust and moments; it needs "
                 f"model.kind 'quadrotor' (got '{self.model.kind}')"
             )
+        for a in self.agents:
+            for k, obstacle in enumerate(self.world.obstacles):
+                for where in ("start", "goal"):
+                    if obstacle.contains(getattr(a, where)):
+                        raise ValueError(
+                            f"agents: {where} of '{a.id}' {getattr(a, where)} lies inside "
+                            f"world.obstacles[{k}]"
+                        )
         return self
 
 

@@ -69,7 +69,9 @@ def make_plant(scenario: ScenarioConfig, dynamics: Dynamics) -> Plant:
         return MujocoSimulator(
             dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
         )
-    return NumericalSimulator(dynamics, scenario.agents, scenario.sim, scenario.mpc.dt)
+    return NumericalSimulator(
+        dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
+    )
 
 
 def make_predictor(setting: Setting) -> Predictor:

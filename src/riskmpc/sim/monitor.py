@@ -7,14 +7,14 @@ metric, the goal bookkeeping and the exit status are computed here once for all 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import permutations
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from riskmpc.config import AgentConfig, SimConfig
+from riskmpc.config import AgentConfig, ObstacleConfig, SimConfig
 from riskmpc.dynamics import Dynamics
 from riskmpc.geometry import box, box_point_distance, polytope_distance
 from riskmpc.types import ExitStatus, FloatArray
@@ -22,6 +22,7 @@ from riskmpc.types import ExitStatus, FloatArray
 __all__ = [
     "CommandError",
     "ContactMetrics",
+    "ObstacleMetrics",
     "PairMetrics",
     "RunMonitor",
     "StepInfo",
@@ -57,21 +58,38 @@ class PairMetrics:
 
 
 @dataclass
+class ObstacleMetrics:
+    """Closest approach of one robot's centre to one static obstacle over a run.
+
+    Attributes:
+        point_to_shape: Minimum of dist(z_i, obstacle) [m] (0 inside).
+        collision_time: First time [s] the centre was inside the obstacle, or None.
+    """
+
+    point_to_shape: float = np.inf
+    collision_time: float | None = None
+
+
+@dataclass
 class ContactMetrics:
     """Physical contacts a physics backend detected, counted in plant steps (1 ms each).
 
     Attributes:
         robot_robot_steps: Plant steps with at least one contact between two robots.
         robot_ground_steps: Plant steps with at least one robot touching the floor.
+        robot_obstacle_steps: Plant steps with at least one robot touching an obstacle.
         first_robot_robot_s: Time of the first robot-robot contact [s], or None.
         first_robot_ground_s: Time of the first robot-floor contact [s], or None.
-        by_pair: Plant steps with contact per "a-b" robot pair or "a-floor".
+        first_robot_obstacle_s: Time of the first robot-obstacle contact [s], or None.
+        by_pair: Plant steps with contact per "a-b" robot pair, "a-floor" or "a-obstacle<k>".
     """
 
     robot_robot_steps: int = 0
     robot_ground_steps: int = 0
+    robot_obstacle_steps: int = 0
     first_robot_robot_s: float | None = None
     first_robot_ground_s: float | None = None
+    first_robot_obstacle_s: float | None = None
     by_pair: dict[str, int] = field(default_factory=dict)
 
 
@@ -119,12 +137,21 @@ class RunMonitor:
     """Pair metrics, goal times, path lengths and the exit status of a multi-robot run.
 
     Collision model (shared MISSION.md): "point" — an agent's centre enters another's shape;
-    "shapes" — two agents' boxes intersect (checked at every control period's end).
+    "shapes" — two agents' boxes intersect (checked at every control period's end). An agent's
+    centre inside a static obstacle is a collision under either model.
     """
 
-    def __init__(self, dynamics: Dynamics, agents: list[AgentConfig], sim: SimConfig) -> None:
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        agents: list[AgentConfig],
+        sim: SimConfig,
+        obstacles: Sequence[ObstacleConfig] = (),
+    ) -> None:
         self.dynamics = dynamics
         self.config = sim
+        self._obstacles = list(obstacles)
+        self.obstacles: dict[tuple[str, int], ObstacleMetrics] = {}
         self.ids = [a.id for a in agents]
         self._sizes = {a.id: np.asarray(a.shape_size, float) for a in agents}
         self._goals = {a.id: np.asarray(a.goal, float) for a in agents}
@@ -139,6 +166,9 @@ class RunMonitor:
         }
         self.goal_times = {a: None for a in self.ids}
         self.path_length = {a: 0.0 for a in self.ids}
+        self.obstacles = {
+            (a, k): ObstacleMetrics() for a in self.ids for k in range(len(self._obstacles))
+        }
         self._check({a: np.asarray(x)[None, :] for a, x in states.items()}, np.array([0.0]))
 
     def update(self, trajectories: Mapping[str, FloatArray], times: FloatArray) -> ExitStatus:
@@ -191,7 +221,35 @@ class RunMonitor:
                 collided = True
                 if metrics.collision_time is None:
                     metrics.collision_time = float(times[int(np.argmax(hit))])
+        for (a, k), metrics in self.obstacles.items():
+            obstacle = self._obstacles[k]
+            c, s = np.cos(obstacle.yaw), np.sin(obstacle.yaw)
+            rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            gap = np.atleast_1d(
+                box_point_distance(
+                    trajectories[a][:, pos_index], obstacle.size, obstacle.center, rotation
+                )
+            )
+            metrics.point_to_shape = min(metrics.point_to_shape, float(gap.min()))
+            if np.any(gap <= 0.0):
+                collided = True
+                if metrics.collision_time is None:
+                    metrics.collision_time = float(times[int(np.argmax(gap <= 0.0))])
         return collided
+
+    def report(self) -> dict[str, object]:
+        """Obstacle metrics, JSON-ready ({} without obstacles)."""
+        if not self.obstacles:
+            return {}
+        return {
+            "obstacles": {
+                f"{a}-obstacle{k}": {
+                    "min_point_to_shape_m": m.point_to_shape,
+                    "collision_time_s": m.collision_time,
+                }
+                for (a, k), m in self.obstacles.items()
+            }
+        }
 
     def _point_to_box(self, me: FloatArray, other: FloatArray, size: FloatArray) -> FloatArray:
         """dist(z_me(t), O_other(t)) at every sample; the box turns with the other's yaw."""

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from riskmpc.config import AgentConfig, WorldConfig
+from scipy.spatial.transform import Rotation
+
+from riskmpc.config import AgentConfig, ObstacleConfig, WorldConfig
 from riskmpc.sim.hexacopter import HexacopterParams
 from riskmpc.sim.mujoco_state import free_joint_state
 
@@ -65,11 +67,23 @@ def _motors(agent: AgentConfig, params: HexacopterParams) -> str:
     )
 
 
+def _obstacle(k: int, obstacle: ObstacleConfig) -> str:
+    quat = Rotation.from_euler("z", obstacle.yaw).as_quat()[[3, 0, 1, 2]]
+    half = [v / 2 for v in obstacle.size]
+    return (
+        f'    <geom name="obstacle{k}" type="box" pos="{_num(obstacle.center)}" '
+        f'quat="{_num(quat)}" size="{_num(half)}" rgba="0.55 0.4 0.3 1"/>'
+    )
+
+
 def scene_mjcf(
     agents: Sequence[AgentConfig], params: HexacopterParams, world: WorldConfig, timestep: float
 ) -> str:
-    """The whole scene: options (timestep, gravity, RK4), the floor plane, every robot, motors."""
-    bodies = "\n".join(robot_mjcf(a, params) for a in agents)
+    """The whole scene: options (timestep, gravity, RK4), floor, obstacles, every robot, motors."""
+    bodies = "\n".join(
+        [_obstacle(k, o) for k, o in enumerate(world.obstacles)]
+        + [robot_mjcf(a, params) for a in agents]
+    )
     motors = "\n".join(_motors(a, params) for a in agents)
     return f"""<mujoco model="riskmpc">
   <option timestep="{timestep:.9g}" gravity="0 0 {-params.gravity:.9g}" integrator="RK4"/>

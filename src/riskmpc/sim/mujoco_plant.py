@@ -114,7 +114,7 @@ class MujocoSimulator:
             else None
         )
         self._lag = MotorLag(params, sim.plant_dt, len(self.ids) * params.n_rotors)
-        self._monitor = RunMonitor(dynamics, self.agents, sim)
+        self._monitor = RunMonitor(dynamics, self.agents, sim, self.world.obstacles)
         self._yaw: dict[str, float] = {}
         self.contacts = ContactMetrics()
         self.instability: str | None = None
@@ -136,10 +136,10 @@ class MujocoSimulator:
         self._actuators = np.asarray(self._actuators)
         # qvel indices of every agent's body rates, (n_agents, 3).
         self._rates = np.array([[self._qvel[a] + 3 + i for i in range(3)] for a in self.ids])
-        floor = mj.mj_name2id(m, obj.mjOBJ_GEOM, FLOOR_GEOM)
-        # Which robot (or the floor, "floor") each geom belongs to.
+        # Which robot, "floor" or "obstacle<k>" each geom belongs to (its name for the world's).
         self._owner = [
-            "floor" if g == floor else root_to_agent.get(int(m.body_rootid[m.geom_bodyid[g]]))
+            root_to_agent.get(int(m.body_rootid[m.geom_bodyid[g]]))
+            or (mj.mj_id2name(m, obj.mjOBJ_GEOM, g) if m.geom_bodyid[g] == 0 else None)
             for g in range(m.ngeom)
         ]
 
@@ -244,11 +244,14 @@ class MujocoSimulator:
             "contacts": {
                 "robot_robot_steps": c.robot_robot_steps,
                 "robot_ground_steps": c.robot_ground_steps,
+                "robot_obstacle_steps": c.robot_obstacle_steps,
                 "first_robot_robot_s": c.first_robot_robot_s,
                 "first_robot_ground_s": c.first_robot_ground_s,
+                "first_robot_obstacle_s": c.first_robot_obstacle_s,
                 "by_pair": dict(c.by_pair),
             },
             "instability": self.instability,
+            **self._monitor.report(),
         }
 
     def _states_from(self, qpos: FloatArray, qvel: FloatArray) -> dict[str, FloatArray]:
@@ -273,19 +276,26 @@ class MujocoSimulator:
             a, b = self._owner[g1], self._owner[g2]
             if a is None or b is None or a == b:
                 continue
-            if "floor" in (a, b):
-                robot = b if a == "floor" else a
-                kinds.add(("ground", f"{robot}-floor"))
-            else:
-                first, second = sorted((a, b), key=self.ids.index)
+            robots = [o for o in (a, b) if o in self.ids]
+            if len(robots) == 2:
+                first, second = sorted(robots, key=self.ids.index)
                 kinds.add(("robot", f"{first}-{second}"))
+            elif len(robots) == 1:
+                other = b if a == robots[0] else a
+                kind = "ground" if other == FLOOR_GEOM else "obstacle"
+                kinds.add((kind, f"{robots[0]}-{other}"))
         for _, key in kinds:
             c.by_pair[key] = c.by_pair.get(key, 0) + 1
-        if any(k == "ground" for k, _ in kinds):
+        found = {k for k, _ in kinds}
+        if "ground" in found:
             c.robot_ground_steps += 1
             if c.first_robot_ground_s is None:
                 c.first_robot_ground_s = t
-        if any(k == "robot" for k, _ in kinds):
+        if "robot" in found:
             c.robot_robot_steps += 1
             if c.first_robot_robot_s is None:
                 c.first_robot_robot_s = t
+        if "obstacle" in found:
+            c.robot_obstacle_steps += 1
+            if c.first_robot_obstacle_s is None:
+                c.first_robot_obstacle_s = t

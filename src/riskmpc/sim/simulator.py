@@ -5,9 +5,11 @@ The simulator steps plants and checks geometry; it never calls a solver.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from riskmpc.config import AgentConfig, SimConfig
+from riskmpc.config import AgentConfig, SimConfig, WorldConfig
 from riskmpc.dynamics import Dynamics, simulate_zoh
 from riskmpc.sim.monitor import PairMetrics, RunMonitor, StepInfo, checked_commands
 from riskmpc.types import ExitStatus, FloatArray
@@ -18,7 +20,8 @@ __all__ = ["NumericalSimulator", "PairMetrics", "StepInfo"]
 class NumericalSimulator:
     """Synchronous multi-agent simulator (paper Sec. III: 1 ms plant, 0.1 s ZOH).
 
-    The plant is the MPC's own model; collisions and metrics come from `RunMonitor`.
+    The plant is the MPC's own model; collisions and metrics come from `RunMonitor`. The floor
+    is not a plant here (robots can fly through it); `world` gives the static obstacles.
     """
 
     def __init__(
@@ -27,6 +30,7 @@ class NumericalSimulator:
         agents: list[AgentConfig],
         sim: SimConfig,
         control_dt: float,
+        world: WorldConfig | None = None,
     ) -> None:
         self.dynamics = dynamics
         self.agents = list(agents)
@@ -35,7 +39,7 @@ class NumericalSimulator:
         self.ids = [a.id for a in agents]
         self.states: dict[str, FloatArray] = {}
         self.time = 0.0
-        self._monitor = RunMonitor(dynamics, self.agents, sim)
+        self._monitor = RunMonitor(dynamics, self.agents, sim, (world or WorldConfig()).obstacles)
 
     @property
     def pairs(self) -> dict[tuple[str, str], PairMetrics]:
@@ -48,6 +52,10 @@ class NumericalSimulator:
     @property
     def path_length(self) -> dict[str, float]:
         return self._monitor.path_length
+
+    def report(self) -> dict[str, Any]:
+        """Beyond the contract, JSON-ready: the obstacle metrics, if there are obstacles."""
+        return self._monitor.report()
 
     def reset(self, seed: int | None = None) -> dict[str, FloatArray]:
         """Place every agent at rest at its start; returns the true states.
