@@ -159,6 +159,8 @@ def test_a_row_matches_the_run_summary_and_the_seed_alone_changes_it(local_sweep
     # Same spec in a worker process and here: identical results, not merely close ones.
     assert row["min_center_distance_m"] == summary["min_center_distance_m"]
     assert row["min_point_to_shape_m"] == summary["min_point_to_shape_m"]
+    assert row["min_altitude_m"] == summary["min_altitude_m"]
+    assert row["floor_contact_steps"] is None  # the numerical plant has no contacts
     assert (row["collision"], row["exit_status"]) == (summary["collision"], "time_limit")
     assert (row["fallbacks"], row["duration_s"]) == (summary["fallbacks"], summary["duration_s"])
     assert math.isnan(row["time_to_goal_s"])  # 2 s is too short to cross 12 m
@@ -172,8 +174,10 @@ def _fake_summary(arrivals):
         "collision": np.bool_(False),
         "min_center_distance_m": np.float64(1.5),
         "min_point_to_shape_m": 0.25,
+        "min_altitude_m": 0.9,
         "fallbacks": 3,
         "duration_s": 9.0,
+        "plant": {"contacts": {"robot_robot_steps": 0, "robot_ground_steps": 12}},
         "solve_time": {"median_ms": 2.0, "p95_ms": 7.0, "mean_ms": 3.0, "std_ms": 1, "max_ms": 9},
         "agents": {f"a{n}": {"time_to_goal_s": t} for n, t in enumerate(arrivals)},
     }
@@ -192,6 +196,9 @@ def test_row_metrics_are_taken_from_the_summary(monkeypatch, arrivals, expected)
         "collision": False,
         "min_center_distance_m": 1.5,
         "min_point_to_shape_m": 0.25,
+        "min_altitude_m": 0.9,
+        "robot_contact_steps": 0,
+        "floor_contact_steps": 12,
         "fallbacks": 3,
         "duration_s": 9.0,
         "solve_time_mean_ms": 3.0,

@@ -45,6 +45,9 @@ METRIC_COLUMNS = (
     "collision",
     "min_center_distance_m",
     "min_point_to_shape_m",
+    "min_altitude_m",
+    "robot_contact_steps",
+    "floor_contact_steps",
     "fallbacks",
     "duration_s",
     "solve_time_mean_ms",
@@ -127,7 +130,9 @@ def execute(spec: RunSpec) -> dict[str, Any]:
 
     Returns:
         run_id, scenario (file stem), seed, one column per override (named by its dotted path),
-        then `METRIC_COLUMNS`: exit_status, collision, closest approaches [m], fallbacks,
+        then `METRIC_COLUMNS`: exit_status, collision, closest approaches [m], the lowest
+        altitude at the control instants [m], the physics backend's robot-robot and robot-floor
+        contacts [1 ms steps] (None on plants without contacts), fallbacks,
         simulated duration [s], mean/median/p95 solve time over all agents' solves [ms],
         time_to_goal_s (the last agent's arrival, NaN unless every agent arrived), wall_time_s,
         and error (None, or "ExceptionType: message").
@@ -212,12 +217,16 @@ def run_sweep(
 def _flat_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
     solve = summary["solve_time"]
     arrivals = [a["time_to_goal_s"] for a in summary["agents"].values()]
+    contacts = summary.get("plant", {}).get("contacts", {})
     reached = all(t is not None for t in arrivals)
     return {
         "exit_status": str(summary["exit_status"]),
         "collision": bool(summary["collision"]),
         "min_center_distance_m": float(summary["min_center_distance_m"]),
         "min_point_to_shape_m": float(summary["min_point_to_shape_m"]),
+        "min_altitude_m": float(summary["min_altitude_m"]),
+        "robot_contact_steps": contacts.get("robot_robot_steps"),
+        "floor_contact_steps": contacts.get("robot_ground_steps"),
         "fallbacks": int(summary["fallbacks"]),
         "duration_s": float(summary["duration_s"]),
         "solve_time_mean_ms": float(solve["mean_ms"]),
