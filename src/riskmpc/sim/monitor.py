@@ -29,9 +29,10 @@ __all__ = [
     "checked_commands",
 ]
 
-# A command may exceed its bound by this share of the bound's range (solver tolerances) before
-# it counts as out of range; within it, the command is clipped to the bound.
-_BOUND_SLACK = 1e-3
+# A command may exceed its bound by this share of the bound's range before it counts as out of
+# range (solver tolerances: OSQP's default eps_abs is 1e-3 against a 0.6 N m yaw range); within
+# it, the command is clipped to the bound.
+_BOUND_SLACK = 1e-2
 
 
 class CommandError(ValueError):
@@ -108,7 +109,7 @@ def checked_commands(
 
     Raises:
         CommandError: an agent's command is missing, of the wrong shape, not finite, or beyond
-            a bound by more than 0.1 % of the bound's range.
+            a bound by more than 1 % of the bound's range.
     """
     span = dynamics.u_ub - dynamics.u_lb
     slack = _BOUND_SLACK * np.where(np.isfinite(span), span, 0.0)
