@@ -1,0 +1,32 @@
+"""Commands every plant accepts: finite, of the model's size, within its bounds up to 1 %."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from riskmpc.dynamics import FIREFLY, Quadrotor
+from riskmpc.sim.monitor import CommandError, checked_commands
+
+DYN = Quadrotor(FIREFLY)
+
+
+def test_a_command_just_beyond_a_bound_is_clipped_to_it():
+    top = DYN.u_ub[0]
+    got = checked_commands(DYN, ["a1"], {"a1": np.array([top * 1.005, 0.0, 0.0, -0.301])})
+    np.testing.assert_array_equal(got["a1"], [top, 0.0, 0.0, -0.3])
+
+
+@pytest.mark.parametrize(
+    ("command", "message"),
+    [
+        (np.array([np.nan, 0.0, 0.0, 0.0]), "not finite"),
+        (np.array([10.0, 0.0, 0.0]), "4 elements"),
+        (np.array([10.0, 0.0, 0.0, 0.31]), r"out of range in \['moment_z'\]"),
+    ],
+)
+def test_a_bad_command_is_refused_naming_the_agent(command, message):
+    with pytest.raises(CommandError, match=f"agent 'a2': .*{message}"):
+        checked_commands(DYN, ["a1", "a2"], {"a1": DYN.hover_input(), "a2": command})
+    with pytest.raises(CommandError, match="agent 'a2': no command"):
+        checked_commands(DYN, ["a1", "a2"], {"a1": DYN.hover_input()})
