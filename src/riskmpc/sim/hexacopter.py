@@ -187,7 +187,7 @@ class RateLoop:
     Args:
         model_inertia: I_m (3,) [kg m^2].
         plant_inertia: I_p (3,) [kg m^2].
-        gain: K [1/s]; well below 1/tau of the motors would be slow, far above it unstable.
+        gain: K [1/s] (the choice: `_RATE_GAIN` in riskmpc.sim.mujoco_plant).
         dt: Plant step [s].
     """
 

@@ -65,12 +65,12 @@ class MujocoSimulator:
         agents: The robots; each becomes a hexacopter body named by its id.
         sim: Plant settings (plant_dt is MuJoCo's timestep; t_final, goal tolerance, collision).
         control_dt: Control period [s], a whole number of plant steps.
-        world: The floor.
+        world: The floor and the static obstacles.
         params: The hexacopter.
 
     Attributes:
         model, data: MuJoCo's MjModel and MjData of the scene.
-        contacts: Robot-robot and robot-floor contacts since the reset.
+        contacts: Robot-robot, robot-floor and robot-obstacle contacts since the reset.
         instability: MuJoCo's warning that ended the run ("mjWARN_BADQACC at t = ... s"), or None.
     """
 
