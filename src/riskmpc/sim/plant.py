@@ -11,7 +11,10 @@ The contract is Gymnasium's reset/step, for a team of robots keyed by agent id:
             break
 
 A backend owns collision detection and the per-pair metrics, because only it sees the robots
-between control instants (every plant step, 1 ms).
+between control instants (every plant step, 1 ms); both built-in backends compute them with
+`riskmpc.sim.monitor.RunMonitor`. Beyond the contract, a backend may offer `report() -> dict`
+(JSON-ready: physics contacts, obstacle distances, instability), which the lockstep loop keeps
+in `Rollout.plant_report` and the run summary under "plant".
 """
 
 from __future__ import annotations
