@@ -14,6 +14,7 @@ from typing import Annotated, Any
 import typer
 import yaml
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -47,7 +48,8 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def _fail(exc: Exception) -> typer.Exit:
-    err_console.print(f"[bold red]error:[/] {exc}")
+    # Escaped: messages hold brackets ("riskmpc[mujoco]", "world.obstacles[0]") rich would eat.
+    err_console.print(f"[bold red]error:[/] {escape(str(exc))}")
     return typer.Exit(code=2)
 
 
@@ -108,7 +110,7 @@ def run(
         with bar:
             task = bar.add_task(config.name, total=config.sim.t_final)
             result = run_scenario(config, on_step=lambda k, t: bar.update(task, completed=t))
-    except ValueError as exc:  # e.g. a linear solver IPOPT cannot load on this machine
+    except (ValueError, ImportError) as exc:  # an unloadable linear solver, a missing extra
         raise _fail(exc) from None
     summary = summarize(result.rollout)
     summary["wall_time_s"] = result.wall_time_s

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,3 +162,19 @@ def test_the_rate_loop_makes_the_airframe_roll_as_the_model_predicts():
     assert errors["rate"] < 0.02 * expected
     # Without the loop the motor lag delays the moment: the rate falls short.
     assert errors["direct"] > 5 * errors["rate"]
+
+
+def test_without_mujoco_the_cli_says_which_extra_to_install(monkeypatch, tmp_path):
+    import sys
+
+    from typer.testing import CliRunner
+
+    from riskmpc.cli import app
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
+    crossing = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
+    result = CliRunner().invoke(
+        app, ["run", str(crossing), "--set", "sim.backend=mujoco", "--out", str(tmp_path)]
+    )
+    assert result.exit_code == 2
+    assert "riskmpc[mujoco]" in result.output
