@@ -154,6 +154,18 @@ class ModelConfig(_Settings):
     max_speed: float = Field(3.0, gt=0, description="Speed bound per axis [m/s].")
 
 
+def _finite_vector(v: Vector3) -> Vector3:
+    if not all(math.isfinite(c) for c in v):
+        raise ValueError("coordinates must be finite numbers")
+    return v
+
+
+def _side_lengths(v: Vector3) -> Vector3:
+    if not all(c > 0 and math.isfinite(c) for c in v):
+        raise ValueError("side lengths must be finite and > 0 m")
+    return v
+
+
 class AgentConfig(_Settings):
     """One robot: where it starts, where it goes, the shape the others see."""
 
@@ -166,16 +178,12 @@ class AgentConfig(_Settings):
     @field_validator("start", "goal")
     @classmethod
     def _finite(cls, v: Vector3) -> Vector3:
-        if not all(math.isfinite(c) for c in v):
-            raise ValueError("coordinates must be finite numbers")
-        return v
+        return _finite_vector(v)
 
     @field_validator("shape_size")
     @classmethod
     def _positive(cls, v: Vector3) -> Vector3:
-        if not all(c > 0 and math.isfinite(c) for c in v):
-            raise ValueError("side lengths must be finite and > 0 m")
-        return v
+        return _side_lengths(v)
 
 
 class SimConfig(_Settings):
@@ -210,16 +218,12 @@ class ObstacleConfig(_Settings):
     @field_validator("center")
     @classmethod
     def _finite(cls, v: Vector3) -> Vector3:
-        if not all(math.isfinite(c) for c in v):
-            raise ValueError("coordinates must be finite numbers")
-        return v
+        return _finite_vector(v)
 
     @field_validator("size")
     @classmethod
     def _positive(cls, v: Vector3) -> Vector3:
-        if not all(c > 0 and math.isfinite(c) for c in v):
-            raise ValueError("side lengths must be finite and > 0 m")
-        return v
+        return _side_lengths(v)
 
     def contains(self, point: Vector3) -> bool:
         """Whether `point` [m] lies inside the box (boundary included)."""

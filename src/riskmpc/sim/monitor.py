@@ -22,6 +22,7 @@ from riskmpc.types import ExitStatus, FloatArray
 __all__ = [
     "CommandError",
     "ContactMetrics",
+    "MonitoredPlant",
     "ObstacleMetrics",
     "PairMetrics",
     "RunMonitor",
@@ -267,3 +268,21 @@ class RunMonitor:
         shape_a = box(self._sizes[a], xa[pos], yaw=dyn.yaw(xa))
         shape_b = box(self._sizes[b], xb[pos], yaw=dyn.yaw(xb))
         return polytope_distance(shape_a, shape_b) <= 0.0
+
+
+class MonitoredPlant:
+    """The `Plant` contract's metric attributes, read from the plant's `RunMonitor`."""
+
+    _monitor: RunMonitor
+
+    @property
+    def pairs(self) -> dict[tuple[str, str], PairMetrics]:
+        return self._monitor.pairs
+
+    @property
+    def goal_times(self) -> dict[str, float | None]:
+        return self._monitor.goal_times
+
+    @property
+    def path_length(self) -> dict[str, float]:
+        return self._monitor.path_length

@@ -29,7 +29,7 @@ from riskmpc.sim.hexacopter import (
 )
 from riskmpc.sim.monitor import (
     ContactMetrics,
-    PairMetrics,
+    MonitoredPlant,
     RunMonitor,
     StepInfo,
     checked_commands,
@@ -57,7 +57,7 @@ def import_mujoco() -> Any:
     return mujoco
 
 
-class MujocoSimulator:
+class MujocoSimulator(MonitoredPlant):
     """Multi-robot MuJoCo plant stepped at the control period under zero-order-hold commands.
 
     Args:
@@ -142,18 +142,6 @@ class MujocoSimulator:
             or (mj.mj_id2name(m, obj.mjOBJ_GEOM, g) if m.geom_bodyid[g] == 0 else None)
             for g in range(m.ngeom)
         ]
-
-    @property
-    def pairs(self) -> dict[tuple[str, str], PairMetrics]:
-        return self._monitor.pairs
-
-    @property
-    def goal_times(self) -> dict[str, float | None]:
-        return self._monitor.goal_times
-
-    @property
-    def path_length(self) -> dict[str, float]:
-        return self._monitor.path_length
 
     @property
     def rotor_speeds(self) -> FloatArray:

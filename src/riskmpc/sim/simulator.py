@@ -11,13 +11,19 @@ import numpy as np
 
 from riskmpc.config import AgentConfig, SimConfig, WorldConfig
 from riskmpc.dynamics import Dynamics, simulate_zoh
-from riskmpc.sim.monitor import PairMetrics, RunMonitor, StepInfo, checked_commands
+from riskmpc.sim.monitor import (
+    MonitoredPlant,
+    PairMetrics,
+    RunMonitor,
+    StepInfo,
+    checked_commands,
+)
 from riskmpc.types import ExitStatus, FloatArray
 
 __all__ = ["NumericalSimulator", "PairMetrics", "StepInfo"]
 
 
-class NumericalSimulator:
+class NumericalSimulator(MonitoredPlant):
     """Synchronous multi-agent simulator (paper Sec. III: 1 ms plant, 0.1 s ZOH).
 
     The plant is the MPC's own model; collisions and metrics come from `RunMonitor`. The floor
@@ -40,18 +46,6 @@ class NumericalSimulator:
         self.states: dict[str, FloatArray] = {}
         self.time = 0.0
         self._monitor = RunMonitor(dynamics, self.agents, sim, (world or WorldConfig()).obstacles)
-
-    @property
-    def pairs(self) -> dict[tuple[str, str], PairMetrics]:
-        return self._monitor.pairs
-
-    @property
-    def goal_times(self) -> dict[str, float | None]:
-        return self._monitor.goal_times
-
-    @property
-    def path_length(self) -> dict[str, float]:
-        return self._monitor.path_length
 
     def report(self) -> dict[str, Any]:
         """Beyond the contract, JSON-ready: the obstacle metrics, if there are obstacles."""
