@@ -34,7 +34,7 @@ _PLAN_WIDTH_M = 0.04
 
 
 def _poses(steps: pd.DataFrame, agent: str) -> FloatArray:
-    """Per recorded step, the free-joint qpos (7,) of one agent, shape (n, 7)."""
+    """Per recorded step, the free-joint qpos (7,) and the heading psi of one agent, (n, 8)."""
     rows = steps[steps["agent"] == agent].sort_values("step")
     states = np.zeros((len(rows), 12))
     states[:, :3] = rows[["px", "py", "pz"]].to_numpy(float)
@@ -42,7 +42,7 @@ def _poses(steps: pd.DataFrame, agent: str) -> FloatArray:
     for column, index in (("phi", 6), ("theta", 7)):  # quadrotor runs record the attitude
         if column in rows:
             states[:, index] = rows[column].to_numpy(float)
-    return np.array([free_joint_state(x)[0] for x in states])
+    return np.array([[*free_joint_state(x)[0], x[8]] for x in states])
 
 
 def _plans(run_dir: Path, agent: str) -> FloatArray | None:
@@ -72,9 +72,8 @@ def _add_geom(mujoco: Any, scene: Any, kind: Any, size, pos, mat, rgba) -> Any:
 
 def _decorate(mujoco: Any, scene: Any, frame: int, agents, poses, plans) -> None:
     for spec in agents:
-        pos = poses[spec.id][frame, :3]
-        yaw = 2.0 * np.arctan2(poses[spec.id][frame, 6], poses[spec.id][frame, 3])
-        c, s = np.cos(yaw), np.sin(yaw)
+        pos, yaw = poses[spec.id][frame, :3], poses[spec.id][frame, 7]
+        c, s = np.cos(yaw), np.sin(yaw)  # the shape turns with the heading only, as in the metric
         mat = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         half = np.array(spec.shape_size, float) / 2
         half[2] = min(half[2], _SHAPE_HEIGHT_M / 2)
@@ -168,7 +167,7 @@ def render_run(
         pixels = np.empty((height, width, 3), dtype=np.uint8)
         for k in range(n_frames):
             for a, adr in qpos_adr.items():
-                data.qpos[adr : adr + 7] = poses[a][k]
+                data.qpos[adr : adr + 7] = poses[a][k, :7]
             mujoco.mj_forward(model, data)
             mujoco.mjv_updateScene(
                 model, data, option, perturb, camera, mujoco.mjtCatBit.mjCAT_ALL, scene
