@@ -14,6 +14,7 @@ from typing import Annotated, Any
 import typer
 import yaml
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -47,7 +48,8 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def _fail(exc: Exception) -> typer.Exit:
-    err_console.print(f"[bold red]error:[/] {exc}")
+    # Escaped: messages hold brackets ("riskmpc[mujoco]", "world.obstacles[0]") rich would eat.
+    err_console.print(f"[bold red]error:[/] {escape(str(exc))}")
     return typer.Exit(code=2)
 
 
@@ -108,7 +110,7 @@ def run(
         with bar:
             task = bar.add_task(config.name, total=config.sim.t_final)
             result = run_scenario(config, on_step=lambda k, t: bar.update(task, completed=t))
-    except ValueError as exc:  # e.g. a linear solver IPOPT cannot load on this machine
+    except (ValueError, ImportError) as exc:  # an unloadable linear solver, a missing extra
         raise _fail(exc) from None
     summary = summarize(result.rollout)
     summary["wall_time_s"] = result.wall_time_s
@@ -142,6 +144,16 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         f"min centre-to-centre: {summary['min_center_distance_m']:.3f} m   "
         f"wall time: {summary['wall_time_s']:.1f} s"
     )
+    console.print(f"min altitude (control instants): {summary['min_altitude_m']:.3f} m")
+    plant = summary.get("plant") or {}
+    if "contacts" in plant:
+        c = plant["contacts"]
+        console.print(
+            f"physics contacts [1 ms steps]: robot-robot {c['robot_robot_steps']}, "
+            f"robot-floor {c['robot_ground_steps']}, robot-obstacle {c['robot_obstacle_steps']}"
+        )
+    if plant.get("instability"):
+        console.print(f"[red]physics unstable: {plant['instability']}[/red]")
 
 
 @app.command()
@@ -171,6 +183,24 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A run directory.")]) -> N
         raise _fail(exc) from None
     for files in figures.values():
         console.print(f"figure: {files[0]}")
+
+
+@app.command()
+def render(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory (either backend).")],
+    out: Annotated[Path | None, typer.Option(help="GIF to write; default RUN_DIR/run.gif.")] = None,
+    width: Annotated[int, typer.Option(min=16, max=3840, help="Frame width [px].")] = 640,
+    height: Annotated[int, typer.Option(min=16, max=2160, help="Frame height [px].")] = 360,
+) -> None:
+    """Animate a run in the MuJoCo scene (robots, shapes, plans, floor): one frame per period."""
+    from riskmpc.sim.mujoco_render import render_run
+
+    try:
+        path = render_run(run_dir, out, width, height)
+    except (FileNotFoundError, ImportError, ValueError, RuntimeError) as exc:
+        # RuntimeError: no OpenGL for MUJOCO_GL (egl needs libegl1 libegl-mesa0 libgl1-mesa-dri).
+        raise _fail(exc) from None
+    console.print(f"video: {path}")
 
 
 class SweepBackend(StrEnum):

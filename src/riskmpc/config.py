@@ -21,6 +21,7 @@ __all__ = [
     "ModelConfig",
     "MPCConfig",
     "NoiseConfig",
+    "ObstacleConfig",
     "PredictionConfig",
     "RiskConfig",
     "ScenarioConfig",
@@ -28,6 +29,7 @@ __all__ = [
     "SimConfig",
     "SolverConfig",
     "SupportConfig",
+    "WorldConfig",
     "apply_overrides",
     "solver_path",
     "load_scenario",
@@ -188,6 +190,18 @@ class ModelConfig(_Settings):
     max_speed: float = Field(3.0, gt=0, description="Speed bound per axis [m/s].")
 
 
+def _finite_vector(v: Vector3) -> Vector3:
+    if not all(math.isfinite(c) for c in v):
+        raise ValueError("coordinates must be finite numbers")
+    return v
+
+
+def _side_lengths(v: Vector3) -> Vector3:
+    if not all(c > 0 and math.isfinite(c) for c in v):
+        raise ValueError("side lengths must be finite and > 0 m")
+    return v
+
+
 class AgentConfig(_Settings):
     """One robot: where it starts, where it goes, the shape the others see."""
 
@@ -200,16 +214,12 @@ class AgentConfig(_Settings):
     @field_validator("start", "goal")
     @classmethod
     def _finite(cls, v: Vector3) -> Vector3:
-        if not all(math.isfinite(c) for c in v):
-            raise ValueError("coordinates must be finite numbers")
-        return v
+        return _finite_vector(v)
 
     @field_validator("shape_size")
     @classmethod
     def _positive(cls, v: Vector3) -> Vector3:
-        if not all(c > 0 and math.isfinite(c) for c in v):
-            raise ValueError("side lengths must be finite and > 0 m")
-        return v
+        return _side_lengths(v)
 
 
 class SimConfig(_Settings):
@@ -220,6 +230,58 @@ class SimConfig(_Settings):
     goal_tolerance: float = Field(0.25, gt=0, description="Goal reached within this [m].")
     collision: Literal["point", "shapes"] = Field(
         "point", description="point: a centre enters another's shape; shapes: boxes intersect."
+    )
+    backend: Literal["numerical", "mujoco"] = Field(
+        "numerical",
+        description="Plant: numerical (the MPC's own model at plant_dt) or mujoco (a Firefly-like "
+        "hexacopter with rotors, motor lag, a floor and contacts; the riskmpc[mujoco] extra).",
+    )
+    low_level: Literal["rate", "direct"] = Field(
+        "rate",
+        description="mujoco: how the MPC's thrust and moments reach the rotors. rate: a 1 kHz "
+        "body-rate loop follows the model's response to the held moments; direct: the "
+        "allocation alone (the motor lag then acts on the MPC's moments unchecked).",
+    )
+
+
+class ObstacleConfig(_Settings):
+    """A static box: a geom in the physics backend, a shape in the collision metric."""
+
+    center: Vector3 = Field(description="Box centre [m].")
+    size: Vector3 = Field(description="Box side lengths [m].")
+    yaw: float = Field(0.0, allow_inf_nan=False, description="Heading about z [rad].")
+
+    @field_validator("center")
+    @classmethod
+    def _finite(cls, v: Vector3) -> Vector3:
+        return _finite_vector(v)
+
+    @field_validator("size")
+    @classmethod
+    def _positive(cls, v: Vector3) -> Vector3:
+        return _side_lengths(v)
+
+    def contains(self, point: Vector3) -> bool:
+        """Whether `point` [m] lies inside the box (boundary included)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        dx, dy, dz = (p - q for p, q in zip(point, self.center, strict=True))
+        local = (c * dx + s * dy, -s * dx + c * dy, dz)
+        return all(abs(v) <= h / 2 for v, h in zip(local, self.size, strict=True))
+
+
+class WorldConfig(_Settings):
+    """What surrounds the robots: the floor (a ground plane in the physics backend), obstacles."""
+
+    floor_z: float = Field(0.0, allow_inf_nan=False, description="Floor height z_floor [m].")
+    floor_clearance: float = Field(
+        0.3, ge=0, allow_inf_nan=False, description="Required height above the floor [m]."
+    )
+    obstacles: list[ObstacleConfig] = Field(
+        default_factory=list,
+        max_length=64,
+        description="Static boxes. Both plants count a robot centre inside one as a collision "
+        "and MuJoCo reports contacts with them; the halfspace path avoids them with the "
+        "deterministic distance constraint (the NLP path does not).",
     )
 
 
@@ -237,6 +299,7 @@ class ScenarioConfig(_Settings):
     prediction: PredictionConfig = Field(default_factory=PredictionConfig)
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
+    world: WorldConfig = Field(default_factory=WorldConfig)
 
     @model_validator(mode="after")
     def _consistent(self) -> ScenarioConfig:
@@ -265,6 +328,23 @@ class ScenarioConfig(_Settings):
                     raise ValueError(
                         f"agents: start of '{a.id}' {a.start} lies inside the shape of '{b.id}'"
                     )
+        return self
+
+    @model_validator(mode="after")
+    def _physics_consistent(self) -> ScenarioConfig:
+        if self.sim.backend == "mujoco" and self.model.kind != "quadrotor":
+            raise ValueError(
+                "sim.backend 'mujoco' flies hexacopters commanded by thrust and moments; it needs "
+                f"model.kind 'quadrotor' (got '{self.model.kind}')"
+            )
+        for a in self.agents:
+            for k, obstacle in enumerate(self.world.obstacles):
+                for where in ("start", "goal"):
+                    if obstacle.contains(getattr(a, where)):
+                        raise ValueError(
+                            f"agents: {where} of '{a.id}' {getattr(a, where)} lies inside "
+                            f"world.obstacles[{k}]"
+                        )
         return self
 
 

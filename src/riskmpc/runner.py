@@ -10,17 +10,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from riskmpc.agent import Agent
-from riskmpc.config import ModelConfig, RiskConfig, ScenarioConfig, solver_path
+from riskmpc.config import ModelConfig, ObstacleConfig, RiskConfig, ScenarioConfig, solver_path
 from riskmpc.constraints import (
     CollisionConstraint,
     DeterministicConstraint,
     DRCVaRConstraint,
+    NeighbourForecast,
     PolyhedralDRCVaRConstraint,
 )
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.mpc import MPCController
 from riskmpc.control.pruning import PrunedController
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
+from riskmpc.geometry import box
 from riskmpc.prediction import (
     ConstantVelocityPredictor,
     GaussianNoise,
@@ -29,6 +31,7 @@ from riskmpc.prediction import (
     SharedPlanPredictor,
 )
 from riskmpc.sim.loop import Rollout, run_closed_loop
+from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator
 from riskmpc.types import Mode, Setting
 
@@ -39,7 +42,9 @@ __all__ = [
     "make_agent_controller",
     "make_controller",
     "make_dynamics",
+    "make_plant",
     "make_predictor",
+    "obstacle_forecast",
     "run_scenario",
 ]
 
@@ -58,6 +63,32 @@ def make_constraint(risk: RiskConfig) -> CollisionConstraint:
     if risk.support is not None:
         return PolyhedralDRCVaRConstraint(risk.n_samples, risk.support, risk.lambda_sharing)
     return DRCVaRConstraint(risk.n_samples, risk.lambda_sharing)
+
+
+def make_plant(scenario: ScenarioConfig, dynamics: Dynamics) -> Plant:
+    """The plant `sim.backend` names: the numerical model or MuJoCo hexacopters (an extra)."""
+    if scenario.sim.backend == "mujoco":
+        from riskmpc.sim.mujoco_plant import MujocoSimulator
+
+        return MujocoSimulator(
+            dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
+        )
+    return NumericalSimulator(
+        dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
+    )
+
+
+def obstacle_forecast(obstacle: ObstacleConfig, horizon: int, n_samples: int) -> NeighbourForecast:
+    """A static box as a neighbour that stays put and has no error samples (the warm-up rule
+    then imposes the deterministic distance constraint, margin d_min)."""
+    shape = box(obstacle.size, yaw=obstacle.yaw)
+    return NeighbourForecast(
+        np.tile(obstacle.center, (horizon, 1)),
+        shape.A,
+        shape.b,
+        np.zeros((horizon, n_samples, 3)),
+        np.zeros((horizon, n_samples)),
+    )
 
 
 def make_predictor(setting: Setting) -> Predictor:
@@ -94,12 +125,17 @@ def make_agent_controller(
     """
     mpc = scenario.mpc
     if solver_path(scenario) == "halfspace":
+        world = scenario.world
         return HalfspaceController(
             dynamics,
             mpc,
             scenario.solver,
             len(scenario.agents) - 1,
             robust=scenario.risk.mode is Mode.DRCVAR,
+            floor_z=world.floor_z + world.floor_clearance,
+            obstacles=tuple(
+                obstacle_forecast(o, mpc.horizon, scenario.risk.n_samples) for o in world.obstacles
+            ),
         )
     reach = np.sqrt(3.0) * scenario.model.max_speed * mpc.horizon * mpc.dt
     return PrunedController(
@@ -162,7 +198,7 @@ def run_scenario(
     start = time.perf_counter()
     dynamics = make_dynamics(scenario.model)
     agents, observation_noise = build_agents(scenario, dynamics)
-    sim = NumericalSimulator(dynamics, scenario.agents, scenario.sim, scenario.mpc.dt)
+    sim = make_plant(scenario, dynamics)
     rollout = run_closed_loop(
         sim,
         agents,
