@@ -51,6 +51,25 @@ def _fail(exc: Exception) -> typer.Exit:
     return typer.Exit(code=2)
 
 
+class RuntimeKind(StrEnum):
+    """Who carries observations and commands in `riskmpc run`."""
+
+    LOCKSTEP = "lockstep"
+    ZENOH = "zenoh"
+
+
+def _run_zenoh(config: Any, fault_items: list[str], on_step: Any) -> Any:
+    try:
+        from riskmpc.runtime.faults import parse_faults
+        from riskmpc.runtime.launch import run_zenoh
+    except ImportError as exc:
+        raise ImportError(
+            f"--runtime zenoh needs the runtime extra: pip install 'riskmpc[runtime]' ({exc})"
+        ) from None
+    faults = parse_faults(fault_items, [a.id for a in config.agents])
+    return run_zenoh(config, faults, on_step=on_step)
+
+
 @app.command()
 def run(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
@@ -70,6 +89,16 @@ def run(
         typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    runtime: Annotated[
+        RuntimeKind, typer.Option(help="lockstep (in-process) or zenoh (a process per agent).")
+    ] = RuntimeKind.LOCKSTEP,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--fault",
+            help="zenoh only, repeatable: drop:0.3, delay:80ms, kill:a2@3.0, restart:a2@4.0.",
+        ),
+    ] = None,
 ) -> None:
     """Run one closed-loop scenario and write its figures, summary and audit record."""
     from riskmpc.plotting import plot_run
@@ -104,14 +133,23 @@ def run(
         disable=not progress or not err_console.is_terminal,
         transient=True,
     )
+    if fault and runtime is not RuntimeKind.ZENOH:
+        raise _fail(ValueError("--fault: only with --runtime zenoh"))
     try:
         with bar:
             task = bar.add_task(config.name, total=config.sim.t_final)
-            result = run_scenario(config, on_step=lambda k, t: bar.update(task, completed=t))
-    except ValueError as exc:  # e.g. a linear solver IPOPT cannot load on this machine
+            on_step = lambda k, t: bar.update(task, completed=t)  # noqa: E731
+            if runtime is RuntimeKind.ZENOH:
+                result = _run_zenoh(config, fault or [], on_step)
+            else:
+                result = run_scenario(config, on_step=on_step)
+    # ValueError: e.g. a bad --fault or a linear solver IPOPT cannot load on this machine;
+    # RuntimeError: the world process ended without a result.
+    except (ValueError, ImportError, RuntimeError) as exc:
         raise _fail(exc) from None
     summary = summarize(result.rollout)
     summary["wall_time_s"] = result.wall_time_s
+    summary["runtime"] = getattr(result, "runtime", {"runtime": "lockstep"})
     summary["command"] = shlex.join(["riskmpc", *sys.argv[1:]])
     save_run(out, config, result.rollout, result.controllers, summary)
     figures = plot_run(out)

@@ -23,6 +23,7 @@ __all__ = [
     "NoiseConfig",
     "PredictionConfig",
     "RiskConfig",
+    "RuntimeConfig",
     "ScenarioConfig",
     "ScenarioError",
     "SimConfig",
@@ -185,6 +186,33 @@ class SimConfig(_Settings):
     collision: Literal["point", "shapes"] = Field(
         "point", description="point: a centre enters another's shape; shapes: boxes intersect."
     )
+    real_time_factor: float = Field(
+        1.0,
+        ge=0,
+        le=10,
+        description="Zenoh runtime clock: plant seconds per wall second; 1 = real time, "
+        "smaller = slower, 0 = barrier (every period waits for every command: deterministic). "
+        "The lockstep runtime ignores it.",
+    )
+
+
+class RuntimeConfig(_Settings):
+    """Multi-process runtime over Zenoh: network, message and liveness settings."""
+
+    listen_host: str = Field(
+        "127.0.0.1",
+        pattern=r"^[0-9A-Za-z.\-:\[\]]{1,64}$",
+        description="Address every process listens on; loopback unless told otherwise.",
+    )
+    max_message_bytes: int = Field(
+        65536, ge=1024, le=1 << 20, description="Largest riskmpc message accepted [bytes]."
+    )
+    stale_periods: float = Field(
+        3.5, gt=0, le=100, description="A neighbour's odometry or plan older than this is stale."
+    )
+    barrier_timeout_s: float = Field(
+        60.0, gt=0, le=3600, description="Barrier mode: wall time to wait for a live command [s]."
+    )
 
 
 class ScenarioConfig(_Settings):
@@ -201,6 +229,7 @@ class ScenarioConfig(_Settings):
     prediction: PredictionConfig = Field(default_factory=PredictionConfig)
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
+    runtime: RuntimeConfig = Field(default_factory=RuntimeConfig)
 
     @model_validator(mode="after")
     def _consistent(self) -> ScenarioConfig:

@@ -128,7 +128,7 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: PrunedController) 
         "lambda_sharing": np.array(
             getattr(getattr(controller.constraint, "lambda_sharing", None), "value", "")
         ),
-        "time": np.array(rollout.times[: len(steps)]),
+        "time": np.array([rollout.times[s.plan.step] for s in steps]),
         "state": np.array([play.get(p, "x0") for p in params]),
         "goal_state": np.array([play.get(p, "x_ref") for p in params]),
         "alpha": alpha,
@@ -160,8 +160,12 @@ def _step_table(rollout: Rollout, controllers: dict[str, PrunedController]) -> p
     rows = []
     for agent_id, steps in rollout.steps.items():
         dyn = controllers[agent_id].dynamics
+        # A step belongs to the period of its observation; the multi-process runtime can leave
+        # periods without one (a late, dead or restarting controller): "missing".
+        by_period = {s.plan.step: s for s in steps}
+        last = len(rollout.states[agent_id]) - 1
         for k, x in enumerate(rollout.states[agent_id]):
-            s = steps[k] if k < len(steps) else None
+            s = by_period.get(k)
             row = {
                 "agent": agent_id,
                 "step": k,
@@ -170,7 +174,7 @@ def _step_table(rollout: Rollout, controllers: dict[str, PrunedController]) -> p
                 "py": x[1],
                 "pz": x[2],
                 "yaw": dyn.yaw(x),
-                "status": s.result.status.value if s else "final",
+                "status": s.result.status.value if s else ("final" if k == last else "missing"),
                 "solver_status": s.result.solver_status if s else "",
                 "solve_time_s": s.result.solve_time_s if s else np.nan,
                 "iterations": s.result.iterations if s else -1,

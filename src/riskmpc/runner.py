@@ -33,6 +33,7 @@ from riskmpc.types import Mode, Setting
 
 __all__ = [
     "RunResult",
+    "build_agent",
     "build_agents",
     "make_constraint",
     "make_agent_controller",
@@ -96,35 +97,48 @@ def make_agent_controller(scenario: ScenarioConfig, dynamics: Dynamics) -> Prune
     )
 
 
+def build_agent(
+    scenario: ScenarioConfig, dynamics: Dynamics, agent_id: str
+) -> tuple[Agent, object]:
+    """One agent and its observation-noise object, with the streams `build_agents` gives it.
+
+    Agent n (in scenario order) draws observation noise from child 2n and prediction noise from
+    child 2n+1 of `SeedSequence(scenario.seed)`, so an agent built alone (in its own process)
+    draws exactly what it draws in the in-process loop.
+    """
+    ids = [a.id for a in scenario.agents]
+    n = ids.index(agent_id)
+    spec = scenario.agents[n]
+    seed = scenario.seed
+    obs_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2 * n,)))
+    pred_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2 * n + 1,)))
+    noise = scenario.noise
+    observation_noise = (
+        GaussianNoise(noise.observation_std, obs_rng) if noise.observation_std > 0 else NoNoise()
+    )
+    prediction_noise = (
+        GaussianNoise(noise.prediction_std, pred_rng) if noise.prediction_std > 0 else NoNoise()
+    )
+    agent = Agent(
+        spec.id,
+        make_agent_controller(scenario, dynamics),
+        dynamics.hover_state(np.asarray(spec.goal, float), spec.start_yaw),
+        [j for j in ids if j != spec.id],
+        make_predictor(scenario.prediction.setting),
+        scenario.risk,
+        prediction_noise,
+        learn_without_plan=scenario.prediction.setting is not Setting.DISTRIBUTED,
+    )
+    return agent, observation_noise
+
+
 def build_agents(
     scenario: ScenarioConfig, dynamics: Dynamics
 ) -> tuple[dict[str, Agent], dict[str, object]]:
     """Agents and their observation-noise objects, with independent seeded streams."""
-    streams = np.random.SeedSequence(scenario.seed).spawn(2 * len(scenario.agents))
     agents, observation_noise = {}, {}
-    ids = [a.id for a in scenario.agents]
-    for n, spec in enumerate(scenario.agents):
-        obs_rng = np.random.default_rng(streams[2 * n])
-        pred_rng = np.random.default_rng(streams[2 * n + 1])
-        noise = scenario.noise
-        observation_noise[spec.id] = (
-            GaussianNoise(noise.observation_std, obs_rng)
-            if noise.observation_std > 0
-            else NoNoise()
-        )
-        prediction_noise = (
-            GaussianNoise(noise.prediction_std, pred_rng) if noise.prediction_std > 0 else NoNoise()
-        )
-        agents[spec.id] = Agent(
-            spec.id,
-            make_agent_controller(scenario, dynamics),
-            dynamics.hover_state(np.asarray(spec.goal, float), spec.start_yaw),
-            [j for j in ids if j != spec.id],
-            make_predictor(scenario.prediction.setting),
-            scenario.risk,
-            prediction_noise,
-            learn_without_plan=scenario.prediction.setting is not Setting.DISTRIBUTED,
-        )
+    for spec in scenario.agents:
+        agents[spec.id], observation_noise[spec.id] = build_agent(scenario, dynamics, spec.id)
     return agents, observation_noise
 
 

@@ -1,0 +1,285 @@
+"""Launch a run over Zenoh: one world process and one process per agent; ports, faults, shutdown.
+
+Processes start with the `spawn` method (a process forked after `zenoh.open` hangs). The
+launcher itself opens no Zenoh session: it reads the plant time from shared memory to time the
+kill/restart faults, and collects the run record from each child over a local
+`multiprocessing` pipe (parent and child on one machine; nothing crosses a network but the
+msgspec messages). A killed controller only ends its own pipe: the world and the run go on.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import secrets
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from riskmpc.agent import Agent
+from riskmpc.config import ScenarioConfig
+from riskmpc.runner import build_agents, make_dynamics
+from riskmpc.runtime.faults import Faults, ProcessFault
+from riskmpc.runtime.node import NodeReport, NodeSpec, StepReport, node_main
+from riskmpc.runtime.transport import free_ports
+from riskmpc.runtime.world import WorldReport, WorldSpec, world_main
+from riskmpc.sim.loop import Rollout
+
+__all__ = ["ZenohRun", "run_zenoh"]
+
+_JOIN_S = 20.0  # wall time a child gets to exit after the run before it is killed
+
+
+@dataclass
+class _Child:
+    """One spawned process and what it sent back."""
+
+    process: Any
+    conn: Any
+    received: list[Any] = field(default_factory=list)
+    reader: threading.Thread | None = None
+
+    def start_reading(self) -> None:
+        def read() -> None:
+            while True:
+                try:
+                    self.received.append(self.conn.recv())
+                except (EOFError, OSError):  # the child exited or was killed
+                    return
+                except Exception:  # a message cut off by SIGKILL cannot be decoded
+                    return
+
+        self.reader = threading.Thread(target=read, daemon=True)
+        self.reader.start()
+
+
+@dataclass
+class ZenohRun:
+    """A finished multi-process run: the rollout as the world saw it, agents, runtime record."""
+
+    scenario: ScenarioConfig
+    rollout: Rollout
+    agents: dict[str, Agent]
+    runtime: dict[str, Any]
+    wall_time_s: float
+
+    @property
+    def controllers(self) -> dict[str, Any]:
+        return {a: agent.controller for a, agent in self.agents.items()}
+
+
+class _Launcher:
+    def __init__(self, scenario: ScenarioConfig, faults: Faults) -> None:
+        self.scenario, self.faults = scenario, faults
+        self.ctx = mp.get_context("spawn")
+        self.ids = [a.id for a in scenario.agents]
+        self.host = scenario.runtime.listen_host
+        self.run_id = secrets.token_hex(4)
+        self.world_endpoint = f"tcp/{self.host}:{free_ports(1, self.host)[0]}"
+        self.plant_time = self.ctx.Value("d", 0.0)
+        self.alive = self.ctx.Array("b", [1] * len(self.ids))
+        self.stop = self.ctx.Event()
+        self.data = scenario.model_dump(mode="json")
+        self.agents: dict[str, list[_Child]] = {a: [] for a in self.ids}
+        self.applied: list[dict[str, Any]] = []
+
+    def start_world(self) -> _Child:
+        spec = WorldSpec(self.data, self.run_id, self.world_endpoint, self.faults)
+        return self._spawn(world_main, spec, self.plant_time, self.alive)
+
+    def start_agent(self, agent_id: str) -> None:
+        port = free_ports(1, self.host)[0]
+        spec = NodeSpec(
+            self.data,
+            agent_id,
+            self.run_id,
+            f"tcp/{self.host}:{port}",
+            (self.world_endpoint,),
+            self.faults,
+            incarnation=len(self.agents[agent_id]),
+        )
+        self.agents[agent_id].append(self._spawn(node_main, spec, self.stop))
+        self.alive[self.ids.index(agent_id)] = 1
+
+    def _spawn(self, target: Callable[..., None], *args: Any) -> _Child:
+        parent, child = self.ctx.Pipe(duplex=False)
+        process = self.ctx.Process(target=target, args=(args[0], child, *args[1:]), daemon=True)
+        process.start()
+        child.close()
+        out = _Child(process, parent)
+        out.start_reading()
+        return out
+
+    def apply(self, fault: ProcessFault) -> None:
+        current = self.agents[fault.agent][-1].process
+        record = {**fault.as_dict(), "applied_at_s": self.plant_time.value, "pid": current.pid}
+        if current.is_alive():
+            self.alive[self.ids.index(fault.agent)] = 0
+            os.kill(current.pid, signal.SIGKILL)
+            current.join(5.0)
+            record["killed"] = True
+        if fault.restart:
+            self.start_agent(fault.agent)
+            record["new_pid"] = self.agents[fault.agent][-1].process.pid
+        self.applied.append(record)
+
+    def shutdown(self, world: _Child) -> None:
+        self.stop.set()
+        children = [world, *(c for cs in self.agents.values() for c in cs)]
+        deadline = time.monotonic() + _JOIN_S
+        for child in children:
+            child.process.join(max(0.0, deadline - time.monotonic()))
+            if child.process.is_alive():
+                child.process.kill()
+                child.process.join(5.0)
+            if child.reader is not None:
+                child.reader.join(5.0)
+
+
+def run_zenoh(
+    scenario: ScenarioConfig,
+    faults: Faults | None = None,
+    on_step: Callable[[int, float], None] | None = None,
+) -> ZenohRun:
+    """Run a scenario with the world and every agent in its own process, over Zenoh.
+
+    Args:
+        scenario: The validated scenario; `sim.real_time_factor` sets the clock.
+        faults: Faults to inject (none by default).
+        on_step: Called with (period, plant time) as the plant advances (progress bars).
+    """
+    start = time.perf_counter()
+    faults = faults or Faults()
+    launcher = _Launcher(scenario, faults)
+    world = launcher.start_world()
+    for agent_id in launcher.ids:
+        launcher.start_agent(agent_id)
+    # The launcher's own agents (never stepped) supply the controllers for the audit record.
+    agents, _ = build_agents(scenario, make_dynamics(scenario.model))
+    pending = list(faults.processes)
+    dt, k = scenario.mpc.dt, 0
+    try:
+        # The reader ends when the world's pipe closes: after its report, or when it died.
+        while world.reader is not None and world.reader.is_alive():
+            now = launcher.plant_time.value
+            while pending and now >= pending[0].at_s:
+                launcher.apply(pending.pop(0))
+            if on_step is not None and round(now / dt) > k:
+                k = round(now / dt)
+                on_step(k, now)
+            time.sleep(0.01)
+    finally:
+        launcher.shutdown(world)
+    reports = [r for r in world.received if isinstance(r, WorldReport)]
+    if not reports or not reports[0].started:
+        raise RuntimeError(
+            "the world process ended without a result (agents did not come up in "
+            f"{scenario.runtime.barrier_timeout_s} s, or it crashed; exit code "
+            f"{world.process.exitcode})"
+        )
+    report = reports[0]
+    rollout = _rollout(report, launcher)
+    runtime = _runtime_record(scenario, faults, launcher, world, report)
+    return ZenohRun(scenario, rollout, agents, runtime, time.perf_counter() - start)
+
+
+def _rollout(report: WorldReport, launcher: _Launcher) -> Rollout:
+    """The world's trajectory with each agent's steps (by period; gaps where none came)."""
+    rollout = Rollout(times=list(report.times), states=report.states)
+    rollout.exit_status = report.exit_status
+    rollout.pairs, rollout.goal_times = report.pairs, report.goal_times
+    rollout.path_length = report.path_length
+    n_periods = len(report.times) - 1
+    for agent_id, children in launcher.agents.items():
+        steps = {
+            r.step.plan.step: r.step
+            for child in children
+            for r in child.received
+            if isinstance(r, StepReport) and r.step.plan.step < n_periods
+        }
+        rollout.steps[agent_id] = [steps[k] for k in sorted(steps)]
+    return rollout
+
+
+def _percentiles(samples: list[float]) -> dict[str, float | None]:
+    if not samples:
+        return {"p50_ms": None, "p99_ms": None, "max_ms": None}
+    values = np.asarray(samples, float)
+    return {
+        "p50_ms": float(np.percentile(values, 50)),
+        "p99_ms": float(np.percentile(values, 99)),
+        "max_ms": float(values.max()),
+    }
+
+
+def _runtime_record(
+    scenario: ScenarioConfig,
+    faults: Faults,
+    launcher: _Launcher,
+    world: _Child,
+    report: WorldReport,
+) -> dict[str, Any]:
+    """The summary's `runtime` section (see README, "Runtime")."""
+    node_reports = {
+        a: [r for c in children for r in c.received if isinstance(r, NodeReport)]
+        for a, children in launcher.agents.items()
+    }
+    topic_reports = [report.topics] + [r.topics for rs in node_reports.values() for r in rs]
+    topics: dict[str, dict[str, Any]] = {}
+    latencies: list[float] = []
+    for per_process in topic_reports:
+        for name, s in per_process.items():
+            t = topics.setdefault(
+                name, {"sent": 0, "received": 0, "dropped_fault": 0, "dropped_bad": {}, "lat": []}
+            )
+            t["sent"] += s["sent"]
+            t["received"] += s["received"]
+            t["dropped_fault"] += s["dropped_fault"]
+            for reason, n in s["dropped_bad"].items():
+                t["dropped_bad"][reason] = t["dropped_bad"].get(reason, 0) + n
+            t["lat"].extend(s["latency_ms"])
+            latencies.extend(s["latency_ms"])
+    for t in topics.values():
+        t["latency"] = _percentiles(t.pop("lat"))
+    agents = {}
+    for a in launcher.ids:
+        clock = report.clocks[a]
+        stale: dict[str, int] = {}
+        for r in node_reports[a]:
+            for j, n in r.stale_periods.items():
+                stale[j] = stale.get(j, 0) + n
+        agents[a] = {
+            "pids": [c.process.pid for c in launcher.agents[a]],
+            "exit_codes": [c.process.exitcode for c in launcher.agents[a]],
+            "steps": sum(r.steps for r in node_reports[a]),
+            "commands_received": clock.commands,
+            "deadline_misses": clock.deadline_misses,
+            "late_commands": clock.late_commands,
+            "worst_lateness_s": clock.worst_lateness_s,
+            "hold_periods": clock.hold_periods,
+            "barrier_timeouts": clock.barrier_timeouts
+            + sum(r.barrier_timeouts for r in node_reports[a]),
+            "stale_neighbour_periods": stale,
+            "reports_complete": len(node_reports[a]) == len(launcher.agents[a]),
+        }
+    return {
+        "runtime": "zenoh",
+        "real_time_factor": scenario.sim.real_time_factor,
+        "clock": "barrier" if scenario.sim.real_time_factor == 0 else "paced",
+        "key_prefix": f"riskmpc/{launcher.run_id}",
+        "world_endpoint": launcher.world_endpoint,
+        "processes": {
+            "launcher": os.getpid(),
+            "world": world.process.pid,
+            "agents": {a: agents[a]["pids"] for a in launcher.ids},
+        },
+        "topics": topics,
+        "latency": _percentiles(latencies),
+        "agents": agents,
+        "faults": {**faults.as_dict(), "applied": launcher.applied},
+    }

@@ -1,0 +1,139 @@
+"""Typed wire messages of the multi-process runtime: msgspec Structs encoded as MessagePack.
+
+Every message names its sender, a sequence number (the control period k it belongs to) and a
+plant-time stamp, plus the sender's wall clock in nanoseconds for latency measurement. A
+receiver decodes into one expected type: a payload that is not valid MessagePack, has another
+message's tag, a wrong field type, non-finite numbers or more bytes than the cap raises
+`BadMessage` and is dropped by the caller. Nothing is ever unpickled.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Annotated, TypeVar
+
+import msgspec
+
+__all__ = [
+    "BadMessage",
+    "Command",
+    "Heartbeat",
+    "Message",
+    "Odometry",
+    "Plan",
+    "decode",
+    "encode",
+    "now_ns",
+]
+
+AgentName = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_\-]{1,32}$")]
+Period = Annotated[int, msgspec.Meta(ge=0)]
+
+
+def now_ns() -> int:
+    """Wall clock [ns] stamped on every message (latency = receive - send, same host)."""
+    return time.time_ns()
+
+
+def _check_finite(values: Sequence[float], name: str) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} must contain only finite numbers")
+
+
+class Message(msgspec.Struct, frozen=True, tag=True, forbid_unknown_fields=True):
+    """Common header: sender, period k, plant time [s], wall send time [ns]."""
+
+    agent: AgentName
+    seq: Period
+    stamp: float
+    sent_ns: int
+
+    def __post_init__(self) -> None:
+        _check_finite([self.stamp], "stamp")
+
+
+class Odometry(Message, frozen=True, tag="odom"):
+    """The world's true state of one robot at period k (published at t_k).
+
+    Attributes:
+        state: Full state x in the model's layout (position 0..2, velocity 3..5), (n_x,).
+        commanded: Whether the world received this agent's command for period k-1 in time.
+    """
+
+    state: tuple[float, ...]
+    commanded: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 6 <= len(self.state) <= 64:
+            raise ValueError("state must have 6..64 entries")
+        _check_finite(self.state, "state")
+
+
+class Plan(Message, frozen=True, tag="plan"):
+    """An agent's shared plan computed at period k: positions z(k+l|k), l = 0..T [m]."""
+
+    positions: tuple[tuple[float, float, float], ...]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 1 <= len(self.positions) <= 1000:
+            raise ValueError("positions must have 1..1000 rows")
+        for row in self.positions:
+            _check_finite(row, "positions")
+
+
+class Command(Message, frozen=True, tag="cmd"):
+    """The input an agent computed from the period-k observation, (n_u,)."""
+
+    command: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 1 <= len(self.command) <= 64:
+            raise ValueError("command must have 1..64 entries")
+        _check_finite(self.command, "command")
+
+
+class Heartbeat(Message, frozen=True, tag="heartbeat"):
+    """An agent process is alive and subscribed; `incarnation` counts its restarts."""
+
+    incarnation: Period = 0
+
+
+class BadMessage(ValueError):
+    """A payload that is not a valid message of the expected type; `reason` classifies it."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        self.reason = reason
+        super().__init__(f"{reason}: {detail}")
+
+
+_ENCODER = msgspec.msgpack.Encoder()
+_DECODERS: dict[type, msgspec.msgpack.Decoder] = {}
+M = TypeVar("M", bound=Message)
+
+
+def encode(message: Message) -> bytes:
+    """MessagePack bytes of a message (its tag names its type)."""
+    return _ENCODER.encode(message)
+
+
+def decode(payload: bytes, kind: type[M], max_bytes: int) -> M:
+    """Decode a payload as message type `kind`, validating every field.
+
+    Raises:
+        BadMessage: reason "oversized" (more than max_bytes), "malformed" (not MessagePack or
+            not a valid `kind`: wrong tag, wrong field types, out-of-range values).
+    """
+    if len(payload) > max_bytes:
+        raise BadMessage("oversized", f"{len(payload)} bytes > {max_bytes}")
+    decoder = _DECODERS.get(kind)
+    if decoder is None:
+        decoder = _DECODERS[kind] = msgspec.msgpack.Decoder(kind)
+    try:
+        return decoder.decode(payload)
+    except (msgspec.DecodeError, ValueError) as exc:
+        raise BadMessage("malformed", str(exc)) from None

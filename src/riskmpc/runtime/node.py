@@ -1,0 +1,206 @@
+"""The agent process: odometry and plans in over Zenoh, `Agent.step`, command and plan out.
+
+The node steps once per odometry message of its own robot (the newest one; a slow controller
+skips periods rather than falling behind). In barrier mode (real-time factor 0) it first waits
+for the neighbours' odometry of the same period and for the plans they computed in the previous
+one, so it sees exactly what the lockstep loop shows an agent. Otherwise it never waits on a
+neighbour: a neighbour whose odometry or plan is older than `runtime.stale_periods` control
+periods is stale, and its prediction falls back to constant velocity from its last odometry.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from riskmpc.agent import AgentStep, NeighbourObservation, Observation
+from riskmpc.config import ScenarioConfig
+from riskmpc.prediction import SharedPlan
+from riskmpc.runner import build_agent, make_dynamics
+from riskmpc.runtime.faults import Faults
+from riskmpc.runtime.messages import Command, Heartbeat, Odometry, Plan, now_ns
+from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
+from riskmpc.types import Setting
+
+__all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main"]
+
+_HEARTBEAT_S = 0.2  # wall period of heartbeats while waiting for odometry
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """Everything an agent process needs; plain data (the scenario as JSON-ready dict)."""
+
+    scenario: dict[str, Any]
+    agent_id: str
+    run: str
+    listen: str
+    connect: tuple[str, ...]
+    faults: Faults
+    incarnation: int = 0
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """One control period of an agent, sent to the launcher for the run record."""
+
+    agent_id: str
+    step: AgentStep
+    stale: tuple[str, ...]  # neighbours whose prediction fell back to constant velocity
+
+
+@dataclass
+class NodeReport:
+    """An agent process's counters at exit."""
+
+    agent_id: str
+    pid: int
+    incarnation: int
+    steps: int = 0
+    stale_periods: dict[str, int] = field(default_factory=dict)
+    barrier_timeouts: int = 0
+    topics: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def _fault_rng(scenario: ScenarioConfig, agent_id: str, incarnation: int) -> np.random.Generator:
+    """Drop decisions: a stream of its own, apart from the 2n noise streams of `build_agents`."""
+    n = [a.id for a in scenario.agents].index(agent_id)
+    key = (2 * len(scenario.agents) + n, incarnation)
+    return np.random.default_rng(np.random.SeedSequence(scenario.seed, spawn_key=key))
+
+
+class _Node:
+    """The receive -> observe -> step -> publish loop of one agent (runs in `node_main`)."""
+
+    def __init__(self, spec: NodeSpec, session: Any) -> None:
+        self.scenario = scenario = ScenarioConfig.model_validate(spec.scenario)
+        self.me, self.spec = spec.agent_id, spec
+        self.dynamics = make_dynamics(scenario.model)
+        self.agent, self.noise = build_agent(scenario, self.dynamics, self.me)
+        self.dt = scenario.mpc.dt
+        self.barrier = scenario.sim.real_time_factor == 0
+        self.stale_after_s = scenario.runtime.stale_periods * self.dt
+        self.neighbours = [a for a in scenario.agents if a.id != self.me]
+        self.distributed = scenario.prediction.setting is Setting.DISTRIBUTED
+        keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
+        rng = _fault_rng(scenario, self.me, spec.incarnation)
+        others = lambda agent: agent != self.me  # noqa: E731  (own odometry is onboard)
+        faults = spec.faults
+        self.out = Outbox(session, keys)
+        self.odom = Inbox(
+            session, keys, "odom", Odometry, cap, faults.drop, faults.delay_s, rng, faulty=others
+        )
+        self.plans = Inbox(
+            session, keys, "plan", Plan, cap, faults.drop, faults.delay_s, rng, faulty=others
+        )
+        self.report = NodeReport(self.me, os.getpid(), spec.incarnation)
+        self.report.stale_periods = {a.id: 0 for a in self.neighbours}
+
+    def heartbeat(self, seq: int, stamp: float) -> None:
+        self.out.put("heartbeat", Heartbeat(self.me, seq, stamp, now_ns(), self.spec.incarnation))
+
+    def next_odometry(self, last: int, stop: Any) -> Odometry | None:
+        """Wait for own odometry newer than period `last`; None once `stop` is set."""
+        while not stop.is_set():
+            mine = self.odom.latest(self.me)
+            if mine is not None and mine.seq > last:
+                return mine
+            self.odom.wait(lambda: self._newer(last), _HEARTBEAT_S)
+            if last < 0 and not self._newer(last):
+                self.heartbeat(0, 0.0)
+        return None
+
+    def _newer(self, last: int) -> bool:
+        mine = self.odom.latest(self.me)
+        return mine is not None and mine.seq > last
+
+    def wait_for_barrier(self, mine: Odometry) -> None:
+        """Barrier mode: neighbours' odometry of period k and the plans due from period k-1."""
+        k, timeout = mine.seq, self.scenario.runtime.barrier_timeout_s
+
+        def ready() -> bool:
+            for a in self.neighbours:
+                odom = self.odom.latest(a.id)
+                if odom is None or odom.seq < k:
+                    return False
+                if self.distributed and odom.commanded and k > 0:
+                    plan = self.plans.latest(a.id)
+                    if plan is None or plan.seq < k - 1:
+                        return False
+            return True
+
+        if not self.odom.wait(ready, timeout):
+            self.report.barrier_timeouts += 1
+
+    def observe(self, mine: Odometry) -> tuple[Observation, tuple[str, ...]]:
+        """The lockstep loop's observation, from the messages at hand; stale neighbours listed."""
+        k, t, dyn = mine.seq, mine.stamp, self.dynamics
+        neighbours, stale = [], []
+        for a in self.neighbours:
+            odom = self.odom.latest(a.id, max_seq=k)
+            if odom is None:  # nothing heard yet: at rest at its start, as the scenario says
+                x = dyn.hover_state(np.asarray(a.start, float), a.start_yaw)
+                age = np.inf
+            else:
+                x, age = np.asarray(odom.state, float), t - odom.stamp
+            position, velocity = x[dyn.position_index], x[dyn.velocity_index]
+            plan = self.plans.latest(a.id, max_seq=k) if self.distributed else None
+            is_stale = age > self.stale_after_s or (
+                self.distributed and k > 0 and (plan is None or t - plan.stamp > self.stale_after_s)
+            )
+            if is_stale:
+                stale.append(a.id)
+                self.report.stale_periods[a.id] += 1
+                plan = None
+                if np.isfinite(age):  # constant velocity from the last odometry
+                    position = position + age * velocity
+            neighbours.append(
+                NeighbourObservation(
+                    id=a.id,
+                    position=self.noise.perturb(position),
+                    velocity=self.noise.perturb(velocity),
+                    yaw=dyn.yaw(x),
+                    shape_size=np.asarray(a.shape_size, float),
+                    plan=None if plan is None else SharedPlan(plan.seq, np.asarray(plan.positions)),
+                )
+            )
+        return Observation(k, np.asarray(mine.state, float), tuple(neighbours)), tuple(stale)
+
+    def step(self, mine: Odometry) -> StepReport:
+        obs, stale = self.observe(mine)
+        out = self.agent.step(obs)
+        k, t = mine.seq, mine.stamp
+        positions = tuple(tuple(map(float, row)) for row in out.plan.positions)
+        self.out.put("plan", Plan(self.me, k, t, now_ns(), positions))
+        command = tuple(map(float, out.result.command))
+        self.out.put("cmd", Command(self.me, k, t, now_ns(), command))
+        self.heartbeat(k, t)
+        self.report.steps += 1
+        return StepReport(self.me, out, stale)
+
+    def close_report(self) -> NodeReport:
+        topics = {"odom": self.odom.stats, "plan": self.plans.stats}
+        for name, stats in self.out.stats.items():
+            topics.setdefault(name, stats)
+            topics[name].sent = stats.sent
+        self.report.topics = {name: s.as_dict() for name, s in topics.items()}
+        return self.report
+
+
+def node_main(spec: NodeSpec, conn: Any, stop: Any) -> None:
+    """Process entry: run one agent until `stop` is set; reports go to `conn`."""
+    scenario = ScenarioConfig.model_validate(spec.scenario)
+    config = session_config(spec.listen, list(spec.connect), scenario.runtime.max_message_bytes)
+    with open_session(config) as session:
+        node = _Node(spec, session)
+        last = -1
+        while (mine := node.next_odometry(last, stop)) is not None:
+            if node.barrier:
+                node.wait_for_barrier(mine)
+            conn.send(node.step(mine))
+            last = mine.seq
+        conn.send(node.close_report())
+    conn.close()

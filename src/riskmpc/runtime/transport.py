@@ -1,0 +1,238 @@
+"""Zenoh sessions configured for safety, key names, and counted typed publish/subscribe.
+
+Every process is a Zenoh peer that listens on one explicit endpoint (`tcp/<host>:<port>`,
+loopback by default) and connects to the world's. Multicast scouting is off; gossip scouting is
+on, because peers that only connect to the world hub reach each other only through gossip
+(shared FACTS.md). Sessions are only ever opened as context managers: a process that exits with
+a declared callback subscriber and an open session hangs (zenoh-python#434).
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
+
+import numpy as np
+
+from riskmpc.runtime.messages import BadMessage, Message, decode, encode, now_ns
+
+__all__ = [
+    "Inbox",
+    "Keys",
+    "Outbox",
+    "TopicStats",
+    "free_ports",
+    "open_session",
+    "session_config",
+]
+
+M = TypeVar("M", bound=Message)
+# Zenoh itself drops anything larger at the link (silently); between our cap and this one the
+# message reaches us and is counted as oversized.
+_TRANSPORT_CAP_FACTOR = 16
+
+
+def free_ports(n: int, host: str = "127.0.0.1") -> list[int]:
+    """n distinct TCP ports that were free on `host` a moment ago (the OS picks them)."""
+    sockets = []
+    try:
+        for _ in range(n):
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            s.bind((host, 0))
+            sockets.append(s)
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
+def session_config(listen: str, connect: list[str], max_message_bytes: int) -> Any:
+    """A peer-mode Zenoh config: one listen endpoint, explicit connects, no multicast.
+
+    Args:
+        listen: Endpoint this process listens on, e.g. "tcp/127.0.0.1:7447".
+        connect: Endpoints to connect to (the world's, for an agent; none for the world).
+        max_message_bytes: The riskmpc message cap; Zenoh's own link cap is a multiple of it.
+    """
+    import zenoh
+
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps("peer"))
+    config.insert_json5("listen/endpoints", json.dumps([listen]))
+    config.insert_json5("connect/endpoints", json.dumps(connect))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("scouting/gossip/enabled", "true")
+    config.insert_json5(
+        "transport/link/rx/max_message_size", str(_TRANSPORT_CAP_FACTOR * max_message_bytes)
+    )
+    return config
+
+
+@contextmanager
+def open_session(config: Any) -> Iterator[Any]:
+    """Open a Zenoh session and always close it (undeclaring its subscribers) on exit."""
+    import zenoh
+
+    session = zenoh.open(config)
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+@dataclass(frozen=True)
+class Keys:
+    """Key expressions of one run: riskmpc/<run>/<agent>/<topic>."""
+
+    run: str
+
+    def of(self, agent: str, topic: str) -> str:
+        return f"riskmpc/{self.run}/{agent}/{topic}"
+
+    def all(self, topic: str) -> str:
+        return f"riskmpc/{self.run}/*/{topic}"
+
+    def agent_of(self, key: str) -> str:
+        """The agent segment of a key of this run."""
+        return key.split("/")[2]
+
+
+@dataclass
+class TopicStats:
+    """Counts of one topic in one process; latencies are receive - send wall times [ms]."""
+
+    sent: int = 0
+    received: int = 0
+    dropped_fault: int = 0
+    dropped_bad: dict[str, int] = field(default_factory=dict)
+    latency_ms: list[float] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "sent": self.sent,
+            "received": self.received,
+            "dropped_fault": self.dropped_fault,
+            "dropped_bad": dict(self.dropped_bad),
+            "latency_ms": list(self.latency_ms),
+        }
+
+
+class Outbox:
+    """Typed publishers of one process, one per (agent, topic), with send counts."""
+
+    def __init__(self, session: Any, keys: Keys) -> None:
+        self._session, self._keys = session, keys
+        self._publishers: dict[str, Any] = {}
+        self.stats: dict[str, TopicStats] = {}
+
+    def put(self, topic: str, message: Message) -> None:
+        key = self._keys.of(message.agent, topic)
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            publisher = self._publishers[key] = self._session.declare_publisher(key, express=True)
+        publisher.put(encode(message))
+        self.stats.setdefault(topic, TopicStats()).sent += 1
+
+
+@dataclass(frozen=True)
+class _Received(Generic[M]):
+    message: M
+    visible_ns: int  # wall time from which the receiver may use it (injected delay)
+
+
+class Inbox(Generic[M]):
+    """The latest messages of one topic from every agent, decoded, validated and counted.
+
+    Bad payloads (oversized, malformed, wrong type, key/sender mismatch) are dropped and
+    counted by reason, never raised into Zenoh's thread. `drop` and `delay_s` inject faults
+    for the senders `faulty` accepts.
+
+    Args:
+        session: The open Zenoh session.
+        keys: The run's keys.
+        topic: "odom", "plan", "cmd" or "heartbeat".
+        kind: The message type expected on the topic.
+        max_bytes: Payload cap.
+        drop: Probability of discarding a message, with the generator `rng`.
+        delay_s: Wall time a message is held before the receiver sees it [s].
+        faulty: Which senders the faults apply to (default: all).
+        keep: Messages kept per sender.
+    """
+
+    def __init__(
+        self,
+        session: Any,
+        keys: Keys,
+        topic: str,
+        kind: type[M],
+        max_bytes: int,
+        drop: float = 0.0,
+        delay_s: float = 0.0,
+        rng: np.random.Generator | None = None,
+        faulty: Callable[[str], bool] = lambda agent: True,
+        keep: int = 16,
+    ) -> None:
+        self.topic, self.kind, self.max_bytes = topic, kind, max_bytes
+        self._keys, self._keep = keys, keep
+        self._drop, self._delay_ns = drop, int(delay_s * 1e9)
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._faulty = faulty
+        self._by_agent: dict[str, deque[_Received[M]]] = {}
+        self._changed = threading.Condition()
+        self.stats = TopicStats()
+        self._subscriber = session.declare_subscriber(keys.all(topic), self._on_sample)
+
+    def _on_sample(self, sample: Any) -> None:
+        payload = sample.payload.to_bytes()
+        received_ns = now_ns()
+        with self._changed:
+            try:
+                message = decode(payload, self.kind, self.max_bytes)
+                if message.agent != self._keys.agent_of(str(sample.key_expr)):
+                    raise BadMessage("sender_mismatch", f"{message.agent} on {sample.key_expr}")
+            except BadMessage as exc:
+                self.stats.dropped_bad[exc.reason] = self.stats.dropped_bad.get(exc.reason, 0) + 1
+                return
+            if self._faulty(message.agent) and self._drop > 0 and self._rng.random() < self._drop:
+                self.stats.dropped_fault += 1
+                return
+            self.stats.received += 1
+            self.stats.latency_ms.append(1e-6 * (received_ns - message.sent_ns))
+            delay = self._delay_ns if self._faulty(message.agent) else 0
+            queue = self._by_agent.setdefault(message.agent, deque(maxlen=self._keep))
+            queue.append(_Received(message, received_ns + delay))
+            self._changed.notify_all()
+
+    def latest(self, agent: str, max_seq: int | None = None) -> M | None:
+        """The newest visible message from `agent` (highest seq, at most max_seq), or None."""
+        found = self.latest_arrival(agent, max_seq)
+        return None if found is None else found[0]
+
+    def latest_arrival(self, agent: str, max_seq: int | None = None) -> tuple[M, int] | None:
+        """`latest` with the wall time [ns] from which it was visible to the receiver."""
+        now = now_ns()
+        with self._changed:
+            visible = [
+                (r.message, r.visible_ns)
+                for r in self._by_agent.get(agent, ())
+                if r.visible_ns <= now and (max_seq is None or r.message.seq <= max_seq)
+            ]
+        return max(visible, key=lambda pair: pair[0].seq, default=None)
+
+    def wait(self, ready: Callable[[], bool], timeout_s: float) -> bool:
+        """Block until `ready()` (re-checked on every arrival and every 10 ms) or timeout."""
+        deadline = time.monotonic() + timeout_s
+        while not ready():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            with self._changed:
+                self._changed.wait(min(remaining, 0.01))
+        return True
