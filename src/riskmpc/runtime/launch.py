@@ -159,8 +159,6 @@ def run_zenoh(
     world = launcher.start_world()
     for agent_id in launcher.ids:
         launcher.start_agent(agent_id)
-    # The launcher's own agents (never stepped) supply the controllers for the audit record.
-    agents, _ = build_agents(scenario, make_dynamics(scenario.model))
     pending = list(faults.processes)
     dt, k = scenario.mpc.dt, 0
     try:
@@ -183,8 +181,11 @@ def run_zenoh(
             f"{world.process.exitcode})"
         )
     report = reports[0]
+    # The launcher's own agents (never stepped) supply the controllers for the audit record;
+    # built after the run, so that they do not take CPU from the processes.
+    agents, _ = build_agents(scenario, make_dynamics(scenario.model))
     rollout = _rollout(report, launcher)
-    runtime = _runtime_record(scenario, faults, launcher, world, report)
+    runtime = _runtime_record(scenario, faults, launcher, world, report, rollout)
     return ZenohRun(scenario, rollout, agents, runtime, time.perf_counter() - start)
 
 
@@ -223,6 +224,7 @@ def _runtime_record(
     launcher: _Launcher,
     world: _Child,
     report: WorldReport,
+    rollout: Rollout,
 ) -> dict[str, Any]:
     """The summary's `runtime` section (see README, "Runtime")."""
     node_reports = {
@@ -256,7 +258,7 @@ def _runtime_record(
         agents[a] = {
             "pids": [c.process.pid for c in launcher.agents[a]],
             "exit_codes": [c.process.exitcode for c in launcher.agents[a]],
-            "steps": sum(r.steps for r in node_reports[a]),
+            "steps": len(rollout.steps[a]),
             "commands_received": clock.commands,
             "deadline_misses": clock.deadline_misses,
             "late_commands": clock.late_commands,

@@ -117,19 +117,24 @@ class _Node:
         mine = self.odom.latest(self.me)
         return mine is not None and mine.seq > last
 
-    def wait_for_barrier(self, mine: Odometry) -> None:
-        """Barrier mode: neighbours' odometry of period k and the plans due from period k-1."""
+    def wait_for_barrier(self, mine: Odometry, first: bool) -> None:
+        """Barrier mode: neighbours' odometry of period k and the plans due from period k-1.
+
+        A process that joins late (a restart) cannot have received the plans of the period
+        before it subscribed, so on its first step it waits for odometry only.
+        """
         k, timeout = mine.seq, self.scenario.runtime.barrier_timeout_s
 
+        # A message lost to an injected drop counts as come: nothing more will arrive.
         def ready() -> bool:
             for a in self.neighbours:
-                odom = self.odom.latest(a.id)
-                if odom is None or odom.seq < k:
+                if self.odom.seen(a.id) < k:
                     return False
-                if self.distributed and odom.commanded and k > 0:
-                    plan = self.plans.latest(a.id)
-                    if plan is None or plan.seq < k - 1:
-                        return False
+                odom = self.odom.latest(a.id)
+                plan_due = self.distributed and k > 0 and not first
+                plan_due = plan_due and odom is not None and odom.commanded
+                if plan_due and odom.seq == k and self.plans.seen(a.id) < k - 1:
+                    return False
             return True
 
         if not self.odom.wait(ready, timeout):
@@ -199,7 +204,7 @@ def node_main(spec: NodeSpec, conn: Any, stop: Any) -> None:
         last = -1
         while (mine := node.next_odometry(last, stop)) is not None:
             if node.barrier:
-                node.wait_for_barrier(mine)
+                node.wait_for_barrier(mine, first=last < 0)
             conn.send(node.step(mine))
             last = mine.seq
         conn.send(node.close_report())

@@ -185,6 +185,7 @@ class Inbox(Generic[M]):
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._faulty = faulty
         self._by_agent: dict[str, deque[_Received[M]]] = {}
+        self._dropped_seq: dict[str, int] = {}
         self._changed = threading.Condition()
         self.stats = TopicStats()
         self._subscriber = session.declare_subscriber(keys.all(topic), self._on_sample)
@@ -202,6 +203,9 @@ class Inbox(Generic[M]):
                 return
             if self._faulty(message.agent) and self._drop > 0 and self._rng.random() < self._drop:
                 self.stats.dropped_fault += 1
+                seen = self._dropped_seq.get(message.agent, -1)
+                self._dropped_seq[message.agent] = max(seen, message.seq)
+                self._changed.notify_all()
                 return
             self.stats.received += 1
             self.stats.latency_ms.append(1e-6 * (received_ns - message.sent_ns))
@@ -225,6 +229,13 @@ class Inbox(Generic[M]):
                 if r.visible_ns <= now and (max_seq is None or r.message.seq <= max_seq)
             ]
         return max(visible, key=lambda pair: pair[0].seq, default=None)
+
+    def seen(self, agent: str) -> int:
+        """Highest seq from `agent` that is visible or was dropped by a fault (-1: none)."""
+        latest = self.latest(agent)
+        with self._changed:
+            dropped = self._dropped_seq.get(agent, -1)
+        return max(dropped, -1 if latest is None else latest.seq)
 
     def wait(self, ready: Callable[[], bool], timeout_s: float) -> bool:
         """Block until `ready()` (re-checked on every arrival and every 10 ms) or timeout."""
