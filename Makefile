@@ -11,7 +11,7 @@ export MPLBACKEND := Agg
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test,paper-stack,ray]"
+	$(BIN)/python -m pip install --quiet -e ".[test,paper-stack,ray,runtime]"
 	touch $(STAMP)
 
 demo: $(STAMP)

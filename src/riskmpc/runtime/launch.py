@@ -145,6 +145,7 @@ def run_zenoh(
     scenario: ScenarioConfig,
     faults: Faults | None = None,
     on_step: Callable[[int, float], None] | None = None,
+    on_start: Callable[[str, str], None] | None = None,
 ) -> ZenohRun:
     """Run a scenario with the world and every agent in its own process, over Zenoh.
 
@@ -152,16 +153,20 @@ def run_zenoh(
         scenario: The validated scenario; `sim.real_time_factor` sets the clock.
         faults: Faults to inject (none by default).
         on_step: Called with (period, plant time) as the plant advances (progress bars).
+        on_start: Called with (world endpoint, key prefix) once the processes are started,
+            e.g. to attach another Zenoh peer (a recorder, a bridge, a test).
     """
     start = time.perf_counter()
     faults = faults or Faults()
     launcher = _Launcher(scenario, faults)
     world = launcher.start_world()
-    for agent_id in launcher.ids:
-        launcher.start_agent(agent_id)
     pending = list(faults.processes)
     dt, k = scenario.mpc.dt, 0
     try:
+        for agent_id in launcher.ids:
+            launcher.start_agent(agent_id)
+        if on_start is not None:
+            on_start(launcher.world_endpoint, f"riskmpc/{launcher.run_id}")
         # The reader ends when the world's pipe closes: after its report, or when it died.
         while world.reader is not None and world.reader.is_alive():
             now = launcher.plant_time.value

@@ -87,14 +87,15 @@ class _Node:
         self.distributed = scenario.prediction.setting is Setting.DISTRIBUTED
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
         rng = _fault_rng(scenario, self.me, spec.incarnation)
-        others = lambda agent: agent != self.me  # noqa: E731  (own odometry is onboard)
+        # The robot's own odometry is its onboard estimate: delayed like all, never lost.
+        others = lambda agent: agent != self.me  # noqa: E731
         faults = spec.faults
         self.out = Outbox(session, keys)
         self.odom = Inbox(
-            session, keys, "odom", Odometry, cap, faults.drop, faults.delay_s, rng, faulty=others
+            session, keys, "odom", Odometry, cap, faults.drop, faults.delay_s, rng, droppable=others
         )
         self.plans = Inbox(
-            session, keys, "plan", Plan, cap, faults.drop, faults.delay_s, rng, faulty=others
+            session, keys, "plan", Plan, cap, faults.drop, faults.delay_s, rng, droppable=others
         )
         self.report = NodeReport(self.me, os.getpid(), spec.incarnation)
         self.report.stale_periods = {a.id: 0 for a in self.neighbours}

@@ -67,6 +67,14 @@ def session_config(listen: str, connect: list[str], max_message_bytes: int) -> A
     config.insert_json5("mode", json.dumps("peer"))
     config.insert_json5("listen/endpoints", json.dumps([listen]))
     config.insert_json5("connect/endpoints", json.dumps(connect))
+    # A peer started before the world listens would otherwise retry only every 1..4 s; open()
+    # waits for the first connection (up to 30 s) and retries fast.
+    config.insert_json5("connect/timeout_ms", "30000")
+    config.insert_json5("connect/exit_on_failure", "false")
+    config.insert_json5(
+        "connect/retry",
+        json.dumps({"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}),
+    )
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("scouting/gossip/enabled", "true")
     config.insert_json5(
@@ -151,8 +159,8 @@ class Inbox(Generic[M]):
     """The latest messages of one topic from every agent, decoded, validated and counted.
 
     Bad payloads (oversized, malformed, wrong type, key/sender mismatch) are dropped and
-    counted by reason, never raised into Zenoh's thread. `drop` and `delay_s` inject faults
-    for the senders `faulty` accepts.
+    counted by reason, never raised into Zenoh's thread. `drop` and `delay_s` inject faults:
+    drops only for the senders `droppable` accepts, delays for every sender.
 
     Args:
         session: The open Zenoh session.
@@ -162,7 +170,7 @@ class Inbox(Generic[M]):
         max_bytes: Payload cap.
         drop: Probability of discarding a message, with the generator `rng`.
         delay_s: Wall time a message is held before the receiver sees it [s].
-        faulty: Which senders the faults apply to (default: all).
+        droppable: Which senders' messages may be dropped (default: all).
         keep: Messages kept per sender.
     """
 
@@ -176,14 +184,14 @@ class Inbox(Generic[M]):
         drop: float = 0.0,
         delay_s: float = 0.0,
         rng: np.random.Generator | None = None,
-        faulty: Callable[[str], bool] = lambda agent: True,
+        droppable: Callable[[str], bool] = lambda agent: True,
         keep: int = 16,
     ) -> None:
         self.topic, self.kind, self.max_bytes = topic, kind, max_bytes
         self._keys, self._keep = keys, keep
         self._drop, self._delay_ns = drop, int(delay_s * 1e9)
         self._rng = rng if rng is not None else np.random.default_rng(0)
-        self._faulty = faulty
+        self._droppable = droppable
         self._by_agent: dict[str, deque[_Received[M]]] = {}
         self._dropped_seq: dict[str, int] = {}
         self._changed = threading.Condition()
@@ -201,7 +209,8 @@ class Inbox(Generic[M]):
             except BadMessage as exc:
                 self.stats.dropped_bad[exc.reason] = self.stats.dropped_bad.get(exc.reason, 0) + 1
                 return
-            if self._faulty(message.agent) and self._drop > 0 and self._rng.random() < self._drop:
+            lost = self._drop > 0 and self._droppable(message.agent)
+            if lost and self._rng.random() < self._drop:
                 self.stats.dropped_fault += 1
                 seen = self._dropped_seq.get(message.agent, -1)
                 self._dropped_seq[message.agent] = max(seen, message.seq)
@@ -209,9 +218,8 @@ class Inbox(Generic[M]):
                 return
             self.stats.received += 1
             self.stats.latency_ms.append(1e-6 * (received_ns - message.sent_ns))
-            delay = self._delay_ns if self._faulty(message.agent) else 0
             queue = self._by_agent.setdefault(message.agent, deque(maxlen=self._keep))
-            queue.append(_Received(message, received_ns + delay))
+            queue.append(_Received(message, received_ns + self._delay_ns))
             self._changed.notify_all()
 
     def latest(self, agent: str, max_seq: int | None = None) -> M | None:

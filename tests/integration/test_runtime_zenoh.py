@@ -1,0 +1,216 @@
+"""The multi-process runtime over Zenoh, end to end: one world process and one per agent.
+
+Every run is the double-integrator crossing with a short horizon, so each takes seconds.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import os
+import threading
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("zenoh", reason="the runtime extra (eclipse-zenoh) is not installed")
+psutil = pytest.importorskip("psutil", reason="the runtime extra (psutil) is not installed")
+
+from riskmpc.cli import app  # noqa: E402
+from riskmpc.config import load_scenario  # noqa: E402
+from riskmpc.runtime.faults import Faults  # noqa: E402
+from riskmpc.runtime.launch import run_zenoh  # noqa: E402
+from riskmpc.runtime.messages import Command, Odometry, Plan, encode  # noqa: E402
+from riskmpc.runtime.transport import free_ports, open_session, session_config  # noqa: E402
+from riskmpc.types import ExitStatus  # noqa: E402
+
+CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
+FAST = {"model.kind": "double_integrator", "mpc.horizon": 10, "risk.n_samples": 5}
+FAST_SET = [f"--set={k}={v}" for k, v in FAST.items()]
+STATE = ["px", "py", "pz", "vx", "vy", "vz"]
+
+
+def _cli(*args: str) -> None:
+    result = CliRunner().invoke(app, ["run", str(CROSSING), *FAST_SET, "--no-progress", *args])
+    assert result.exit_code == 0, result.output
+
+
+@pytest.fixture(scope="module")
+def lockstep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lockstep")
+    _cli("--out", str(out))
+    return pd.read_parquet(out / "steps.parquet")
+
+
+def test_barrier_mode_reproduces_lockstep_across_processes(lockstep, tmp_path):
+    _cli("--out", str(tmp_path), "--runtime", "zenoh", "--set", "sim.real_time_factor=0")
+    zenoh_steps = pd.read_parquet(tmp_path / "steps.parquet")
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["exit_status"] == "goal_reached"
+    assert len(zenoh_steps) == len(lockstep)
+    np.testing.assert_allclose(zenoh_steps[STATE], lockstep[STATE], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        zenoh_steps[["ax", "ay", "az"]].dropna(), lockstep[["ax", "ay", "az"]].dropna(), atol=1e-9
+    )
+    runtime = summary["runtime"]
+    processes = runtime["processes"]
+    pids = {processes["launcher"], processes["world"]}
+    for agent_pids in processes["agents"].values():
+        pids.update(agent_pids)
+    assert len(pids) >= 4 and os.getpid() == processes["launcher"]  # launcher, world, a1, a2
+    for agent in runtime["agents"].values():
+        assert agent["exit_codes"] == [0]
+        assert agent["steps"] == len(lockstep) // 2 - 1  # every period stepped in its process
+        assert agent["stale_neighbour_periods"] == {next(iter(agent["stale_neighbour_periods"])): 0}
+    assert runtime["topics"]["cmd"]["received"] == runtime["topics"]["cmd"]["sent"]
+
+
+def _listening(pids: set[int]) -> list[tuple[int, str, str]]:
+    """(pid, kind, address) of every listening TCP and bound UDP socket of these processes."""
+    found = []
+    for pid in pids:
+        try:
+            connections = psutil.Process(pid).net_connections(kind="inet")
+        except psutil.Error:
+            continue
+        for c in connections:
+            if c.type == 2 or c.status == psutil.CONN_LISTEN:  # SOCK_DGRAM or listening TCP
+                found.append((pid, "udp" if c.type == 2 else "tcp", c.laddr.ip))
+    return found
+
+
+def _rogue(endpoint: str, prefix: str, stop: threading.Event) -> None:
+    """A peer on the run's keys that publishes only bad messages until `stop`."""
+    big = b"\x00" * 70_000  # over the 64 KiB message cap, under Zenoh's link cap
+    nan_cmd = msgspec.msgpack.encode(
+        {
+            "type": "cmd",
+            "agent": "a1",
+            "seq": 1,
+            "stamp": 0.0,
+            "sent_ns": 0,
+            "command": [float("nan")] * 3,
+        }
+    )
+    bad = {
+        f"{prefix}/a1/odom": [
+            b"\xc1garbage",
+            big,
+            encode(Plan("a1", 1, 0.1, 0, ((0.0, 0.0, 0.0),))),
+        ],
+        f"{prefix}/a2/plan": [encode(Odometry("a2", 1, 0.1, 0, (0.0,) * 6)), b"[]"],
+        f"{prefix}/a1/cmd": [encode(Command("a2", 1, 0.1, 0, (9.0, 9.0, 9.0))), nan_cmd],
+    }
+    listen = f"tcp/127.0.0.1:{free_ports(1)[0]}"
+    with open_session(session_config(listen, [endpoint], 65536)) as session:
+        publishers = {key: session.declare_publisher(key) for key in bad}
+        while not stop.wait(0.05):
+            for key, payloads in bad.items():
+                for payload in payloads:
+                    publishers[key].put(payload)
+
+
+@pytest.fixture(scope="module")
+def attacked_run():
+    """A barrier run with a rogue peer, while the listening sockets are sampled."""
+    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 0})
+    stop, threads, sockets = threading.Event(), [], []
+
+    def sample() -> None:
+        while not stop.wait(0.2):
+            children = {p.pid for p in psutil.Process().children(recursive=True)}
+            sockets.extend(_listening(children))
+
+    def on_start(endpoint: str, prefix: str) -> None:
+        threads.append(threading.Thread(target=_rogue, args=(endpoint, prefix, stop)))
+        threads.append(threading.Thread(target=sample))
+        for t in threads:
+            t.start()
+
+    try:
+        run = run_zenoh(scenario, on_start=on_start)
+    finally:
+        stop.set()
+        for t in threads:
+            t.join(10)
+    return run, sockets
+
+
+def test_every_process_listens_on_loopback_only(attacked_run):
+    run, sockets = attacked_run
+    tcp_pids = {pid for pid, kind, _ in sockets if kind == "tcp"}
+    expected = {
+        run.runtime["processes"]["world"],
+        *(p[0] for p in run.runtime["processes"]["agents"].values()),
+    }
+    assert expected <= tcp_pids  # each process was seen listening
+    outside = [s for s in sockets if not ipaddress.ip_address(s[2]).is_loopback]
+    assert outside == []
+
+
+def test_bad_messages_are_dropped_counted_and_change_nothing(attacked_run, lockstep):
+    run, _ = attacked_run
+    topics = run.runtime["topics"]
+    assert topics["odom"]["dropped_bad"].get("malformed", 0) > 0
+    assert topics["odom"]["dropped_bad"].get("oversized", 0) > 0
+    assert topics["plan"]["dropped_bad"].get("malformed", 0) > 0
+    assert topics["cmd"]["dropped_bad"].get("sender_mismatch", 0) > 0
+    assert topics["cmd"]["dropped_bad"].get("malformed", 0) > 0
+    assert run.rollout.exit_status is ExitStatus.GOAL_REACHED
+    assert all(a["exit_codes"] == [0] for a in run.runtime["agents"].values())
+    for agent in ("a1", "a2"):
+        ours = run.rollout.state_array(agent)[:, :6]
+        theirs = lockstep[lockstep.agent == agent][STATE].to_numpy()
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
+
+
+def test_sigkilled_agent_ends_neither_the_world_nor_the_run(tmp_path):
+    _cli(
+        "--out",
+        str(tmp_path),
+        "--runtime",
+        "zenoh",
+        "--set",
+        "sim.real_time_factor=0",
+        "--set",
+        "sim.t_final=4.0",
+        "--fault",
+        "kill:a2@1.0",
+    )
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    steps = pd.read_parquet(tmp_path / "steps.parquet")
+    runtime = summary["runtime"]
+    assert summary["exit_status"] == "time_limit" and not summary["collision"]
+    (applied,) = runtime["faults"]["applied"]
+    assert applied["kind"] == "kill" and applied["killed"] and applied["applied_at_s"] >= 1.0
+    assert runtime["agents"]["a2"]["exit_codes"] == [-9]
+    assert runtime["agents"]["a1"]["exit_codes"] == [0]
+    periods = len(steps) // 2 - 1
+    assert runtime["agents"]["a1"]["steps"] == periods  # the survivor stepped every period
+    assert runtime["agents"]["a1"]["stale_neighbour_periods"]["a2"] > 0
+    killed_at = round(applied["applied_at_s"] / 0.1)
+    assert runtime["agents"]["a2"]["hold_periods"] == periods - killed_at
+    a2 = steps[steps.agent == "a2"]
+    assert (a2["status"].iloc[killed_at + 1 : -1] == "missing").all()
+    # Without its controller the robot brakes to rest and stays there (position hold).
+    assert np.linalg.norm(a2[["vx", "vy", "vz"]].iloc[-1]) < 0.05
+    moved = np.linalg.norm(a2[["px", "py", "pz"]].iloc[-1] - a2[["px", "py", "pz"]].iloc[-6])
+    assert moved < 0.05
+
+
+def test_paced_clock_counts_every_command_late_under_a_long_delay():
+    # 150 ms each way (odometry out, command back) > the 100 ms period: no deadline can be met.
+    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 1.0, "sim.t_final": 1.5})
+    run = run_zenoh(scenario, Faults(delay_s=0.15))
+    periods = len(run.rollout.times) - 1
+    for agent in run.runtime["agents"].values():
+        assert agent["commands_received"] > 0
+        assert agent["late_commands"] == agent["commands_received"]
+        assert agent["deadline_misses"] == periods
+        assert agent["worst_lateness_s"] >= 0.2 - 0.01
+    assert run.runtime["clock"] == "paced"
+    assert run.runtime["faults"]["delay_s"] == 0.15
