@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import re
@@ -58,16 +59,23 @@ class RuntimeKind(StrEnum):
     ZENOH = "zenoh"
 
 
-def _run_zenoh(config: Any, fault_items: list[str], on_step: Any) -> Any:
+def _runtime_extra() -> None:
     try:
-        from riskmpc.runtime.faults import parse_faults
-        from riskmpc.runtime.launch import run_zenoh
+        import msgspec  # noqa: F401
+        import zenoh  # noqa: F401
     except ImportError as exc:
         raise ImportError(
-            f"--runtime zenoh needs the runtime extra: pip install 'riskmpc[runtime]' ({exc})"
+            f"the zenoh runtime needs its extra: pip install 'riskmpc[runtime]' ({exc})"
         ) from None
+
+
+def _run_zenoh(config: Any, fault_items: list[str], remote: list[str], on_step: Any) -> Any:
+    _runtime_extra()
+    from riskmpc.runtime.faults import parse_faults
+    from riskmpc.runtime.launch import run_zenoh
+
     faults = parse_faults(fault_items, [a.id for a in config.agents])
-    return run_zenoh(config, faults, on_step=on_step)
+    return run_zenoh(config, faults, on_step=on_step, remote=tuple(remote))
 
 
 @app.command()
@@ -97,6 +105,13 @@ def run(
         typer.Option(
             "--fault",
             help="zenoh only, repeatable: drop:0.3, delay:80ms, kill:a2@3.0, restart:a2@4.0.",
+        ),
+    ] = None,
+    remote: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--remote",
+            help="zenoh only, repeatable: an agent started elsewhere with `riskmpc agent`.",
         ),
     ] = None,
 ) -> None:
@@ -133,14 +148,14 @@ def run(
         disable=not progress or not err_console.is_terminal,
         transient=True,
     )
-    if fault and runtime is not RuntimeKind.ZENOH:
-        raise _fail(ValueError("--fault: only with --runtime zenoh"))
+    if (fault or remote) and runtime is not RuntimeKind.ZENOH:
+        raise _fail(ValueError("--fault, --remote: only with --runtime zenoh"))
     try:
         with bar:
             task = bar.add_task(config.name, total=config.sim.t_final)
             on_step = lambda k, t: bar.update(task, completed=t)  # noqa: E731
             if runtime is RuntimeKind.ZENOH:
-                result = _run_zenoh(config, fault or [], on_step)
+                result = _run_zenoh(config, fault or [], remote or [], on_step)
             else:
                 result = run_scenario(config, on_step=on_step)
     # ValueError: e.g. a bad --fault or a linear solver IPOPT cannot load on this machine;
@@ -180,6 +195,50 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         f"min centre-to-centre: {summary['min_center_distance_m']:.3f} m   "
         f"wall time: {summary['wall_time_s']:.1f} s"
     )
+
+
+@app.command()
+def agent(
+    scenario: Annotated[Path, typer.Argument(help="The scenario the world runs (same --set).")],
+    agent_id: Annotated[str, typer.Option("--id", help="Which agent of the scenario.")],
+    connect: Annotated[str, typer.Option(help="The world's endpoint, e.g. tcp/10.0.0.1:7447.")],
+    run_name: Annotated[str, typer.Option("--run", help="The run's runtime.run_name.")],
+    listen: Annotated[
+        str, typer.Option(help="Endpoint this agent listens on (peers connect to it).")
+    ] = "tcp/127.0.0.1:0",
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
+    ] = None,
+) -> None:
+    """Run one agent of a zenoh run in this process, e.g. on another machine (see --remote)."""
+    try:
+        _runtime_extra()
+        from riskmpc.runtime.faults import Faults
+        from riskmpc.runtime.node import NodeSpec, run_standalone
+
+        overrides = {**_parse_set(set_ or []), "runtime.run_name": run_name}
+        config = load_scenario(scenario, overrides)
+        ids = [a.id for a in config.agents]
+        if not config.runtime.run_name:
+            raise ValueError("--run: the run's name must not be empty")
+        if agent_id not in ids:
+            raise ValueError(f"--id: unknown agent '{agent_id}' (agents: {ids})")
+        spec = NodeSpec(
+            config.model_dump(mode="json"),
+            agent_id,
+            config.runtime.run_name,
+            listen,
+            (connect,),
+            Faults(),
+        )
+        report = dataclasses.asdict(run_standalone(spec))
+    except (ValueError, ImportError, RuntimeError) as exc:
+        raise _fail(exc) from None
+    for topic in report["topics"].values():
+        latency = topic.pop("latency_ms")
+        topic["latency_p50_ms"] = sorted(latency)[len(latency) // 2] if latency else None
+    console.print_json(json.dumps(report))
 
 
 @app.command()

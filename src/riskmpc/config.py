@@ -204,6 +204,14 @@ class RuntimeConfig(_Settings):
         pattern=r"^[0-9A-Za-z.\-:\[\]]{1,64}$",
         description="Address every process listens on; loopback unless told otherwise.",
     )
+    world_port: int = Field(
+        0, ge=0, le=65535, description="TCP port of the world's endpoint; 0 = a free one."
+    )
+    run_name: str = Field(
+        "",
+        pattern=r"^[A-Za-z0-9_\-]{0,32}$",
+        description="Key prefix riskmpc/<run_name>/...; empty = a random one per run.",
+    )
     max_message_bytes: int = Field(
         65536, ge=1024, le=1 << 20, description="Largest riskmpc message accepted [bytes]."
     )

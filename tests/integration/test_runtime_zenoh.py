@@ -8,6 +8,9 @@ from __future__ import annotations
 import ipaddress
 import json
 import os
+import signal
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -214,3 +217,35 @@ def test_paced_clock_counts_every_command_late_under_a_long_delay():
         assert agent["worst_lateness_s"] >= 0.2 - 0.01
     assert run.runtime["clock"] == "paced"
     assert run.runtime["faults"]["delay_s"] == 0.15
+
+
+def test_an_agent_started_on_its_own_joins_the_run_and_reproduces_lockstep(lockstep):
+    """`riskmpc agent` (as on a second machine) connects to the world's endpoint by itself."""
+    port = free_ports(1)[0]
+    settings = {"sim.real_time_factor": 0, "runtime.world_port": port}
+    scenario = load_scenario(CROSSING, {**FAST, **settings, "runtime.run_name": "remote-test"})
+    command = [sys.executable, "-m", "riskmpc.cli", "agent", str(CROSSING), "--id", "a2"]
+    command += ["--connect", f"tcp/127.0.0.1:{port}", "--run", "remote-test"]
+    command += [f"--set={k}={v}" for k, v in FAST.items()]
+    command += ["--set=sim.real_time_factor=0"]
+    agents = []
+    try:
+        run = run_zenoh(
+            scenario,
+            remote=("a2",),
+            on_start=lambda *_: agents.append(
+                subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            ),
+        )
+    finally:
+        for p in agents:
+            p.send_signal(signal.SIGTERM)
+    out, err = agents[0].communicate(timeout=30)
+    assert agents[0].returncode == 0, err
+    assert json.loads(out)["steps"] == len(run.rollout.times) - 1
+    assert run.rollout.exit_status is ExitStatus.GOAL_REACHED
+    assert run.runtime["agents"]["a2"]["remote"] and run.rollout.steps["a2"] == []
+    for agent in ("a1", "a2"):
+        ours = run.rollout.state_array(agent)[:, :6]
+        theirs = lockstep[lockstep.agent == agent][STATE].to_numpy()
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)

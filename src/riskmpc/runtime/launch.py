@@ -74,13 +74,15 @@ class ZenohRun:
 
 
 class _Launcher:
-    def __init__(self, scenario: ScenarioConfig, faults: Faults) -> None:
-        self.scenario, self.faults = scenario, faults
+    def __init__(self, scenario: ScenarioConfig, faults: Faults, remote: tuple[str, ...]) -> None:
+        self.scenario, self.faults, self.remote = scenario, faults, remote
         self.ctx = mp.get_context("spawn")
         self.ids = [a.id for a in scenario.agents]
-        self.host = scenario.runtime.listen_host
-        self.run_id = secrets.token_hex(4)
-        self.world_endpoint = f"tcp/{self.host}:{free_ports(1, self.host)[0]}"
+        settings = scenario.runtime
+        self.host = settings.listen_host
+        self.run_id = settings.run_name or secrets.token_hex(4)
+        port = settings.world_port or free_ports(1, self.host)[0]
+        self.world_endpoint = f"tcp/{self.host}:{port}"
         self.plant_time = self.ctx.Value("d", 0.0)
         self.alive = self.ctx.Array("b", [1] * len(self.ids))
         self.stop = self.ctx.Event()
@@ -146,6 +148,7 @@ def run_zenoh(
     faults: Faults | None = None,
     on_step: Callable[[int, float], None] | None = None,
     on_start: Callable[[str, str], None] | None = None,
+    remote: tuple[str, ...] = (),
 ) -> ZenohRun:
     """Run a scenario with the world and every agent in its own process, over Zenoh.
 
@@ -155,16 +158,30 @@ def run_zenoh(
         on_step: Called with (period, plant time) as the plant advances (progress bars).
         on_start: Called with (world endpoint, key prefix) once the processes are started,
             e.g. to attach another Zenoh peer (a recorder, a bridge, a test).
+        remote: Agents not started here: their processes (`riskmpc agent`, e.g. on another
+            machine) connect to the world's endpoint; their steps stay with them.
     """
     start = time.perf_counter()
     faults = faults or Faults()
-    launcher = _Launcher(scenario, faults)
+    ids = [a.id for a in scenario.agents]
+    unknown = [a for a in remote if a not in ids]
+    if unknown:
+        raise ValueError(f"--remote: unknown agents {unknown} (agents: {ids})")
+    if remote and not (scenario.runtime.run_name and scenario.runtime.world_port):
+        raise ValueError(
+            "--remote: set runtime.run_name and runtime.world_port, so that the remote "
+            "agents know where to connect and which keys to use"
+        )
+    if any(p.agent in remote for p in faults.processes):
+        raise ValueError("--fault kill/restart: only for agents started here, not --remote ones")
+    launcher = _Launcher(scenario, faults, tuple(remote))
     world = launcher.start_world()
     pending = list(faults.processes)
     dt, k = scenario.mpc.dt, 0
     try:
         for agent_id in launcher.ids:
-            launcher.start_agent(agent_id)
+            if agent_id not in remote:
+                launcher.start_agent(agent_id)
         if on_start is not None:
             on_start(launcher.world_endpoint, f"riskmpc/{launcher.run_id}")
         # The reader ends when the world's pipe closes: after its report, or when it died.
@@ -273,6 +290,7 @@ def _runtime_record(
             + sum(r.barrier_timeouts for r in node_reports[a]),
             "stale_neighbour_periods": stale,
             "reports_complete": len(node_reports[a]) == len(launcher.agents[a]),
+            "remote": a in launcher.remote,
         }
     return {
         "runtime": "zenoh",

@@ -98,9 +98,13 @@ class Command(Message, frozen=True, tag="cmd"):
 
 
 class Heartbeat(Message, frozen=True, tag="heartbeat"):
-    """An agent process is alive and subscribed; `incarnation` counts its restarts."""
+    """An agent process is alive and subscribed; `incarnation` counts its restarts.
+
+    `ready`: it has heard every other agent, so their plans and its own reach each other.
+    """
 
     incarnation: Period = 0
+    ready: bool = False
 
 
 class BadMessage(ValueError):

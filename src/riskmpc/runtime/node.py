@@ -11,6 +11,9 @@ periods is stale, and its prediction falls back to constant velocity from its la
 from __future__ import annotations
 
 import os
+import signal
+import threading
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,7 +28,7 @@ from riskmpc.runtime.messages import Command, Heartbeat, Odometry, Plan, now_ns
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
 from riskmpc.types import Setting
 
-__all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main"]
+__all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main", "run_standalone"]
 
 _HEARTBEAT_S = 0.2  # wall period of heartbeats while waiting for odometry
 
@@ -97,14 +100,23 @@ class _Node:
         self.plans = Inbox(
             session, keys, "plan", Plan, cap, faults.drop, faults.delay_s, rng, droppable=others
         )
+        self.beats = Inbox(session, keys, "heartbeat", Heartbeat, cap)
         self.report = NodeReport(self.me, os.getpid(), spec.incarnation)
         self.report.stale_periods = {a.id: 0 for a in self.neighbours}
 
     def heartbeat(self, seq: int, stamp: float) -> None:
-        self.out.put("heartbeat", Heartbeat(self.me, seq, stamp, now_ns(), self.spec.incarnation))
+        ready = all(self.beats.latest(a.id) is not None for a in self.neighbours)
+        beat = Heartbeat(self.me, seq, stamp, now_ns(), self.spec.incarnation, ready)
+        self.out.put("heartbeat", beat)
 
     def next_odometry(self, last: int, stop: Any) -> Odometry | None:
-        """Wait for own odometry newer than period `last`; None once `stop` is set."""
+        """Wait for own odometry newer than period `last`.
+
+        None once `stop` is set, or when the world has been silent for longer than it ever
+        waits itself (the barrier timeout): the run is over.
+        """
+        idle_s = self.scenario.runtime.barrier_timeout_s + 1.0
+        silent_since = time.monotonic()
         while not stop.is_set():
             mine = self.odom.latest(self.me)
             if mine is not None and mine.seq > last:
@@ -112,6 +124,8 @@ class _Node:
             self.odom.wait(lambda: self._newer(last), _HEARTBEAT_S)
             if last < 0 and not self._newer(last):
                 self.heartbeat(0, 0.0)
+            elif last >= 0 and time.monotonic() - silent_since > idle_s:
+                return None
         return None
 
     def _newer(self, last: int) -> bool:
@@ -188,12 +202,45 @@ class _Node:
         return StepReport(self.me, out, stale)
 
     def close_report(self) -> NodeReport:
-        topics = {"odom": self.odom.stats, "plan": self.plans.stats}
+        topics = {"odom": self.odom.stats, "plan": self.plans.stats, "heartbeat": self.beats.stats}
         for name, stats in self.out.stats.items():
             topics.setdefault(name, stats)
             topics[name].sent = stats.sent
         self.report.topics = {name: s.as_dict() for name, s in topics.items()}
         return self.report
+
+
+class _LastReport:
+    """Stands in for the launcher's pipe in a node started on its own: keeps the final report."""
+
+    def __init__(self) -> None:
+        self.report: NodeReport | None = None
+
+    def send(self, item: object) -> None:
+        if isinstance(item, NodeReport):
+            self.report = item
+
+    def close(self) -> None:
+        pass
+
+
+def run_standalone(spec: NodeSpec) -> NodeReport:
+    """Run one agent in this process (`riskmpc agent`) until the world falls silent or SIGTERM.
+
+    Its steps are not collected (the launcher on the world's machine records the plant);
+    the returned counters say what this node sent, received, dropped and found stale.
+    """
+    stop, sink = threading.Event(), _LastReport()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        node_main(spec, sink, stop)
+    except KeyboardInterrupt:
+        stop.set()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if sink.report is None:
+        raise RuntimeError(f"agent {spec.agent_id} stopped before it could report")
+    return sink.report
 
 
 def node_main(spec: NodeSpec, conn: Any, stop: Any) -> None:

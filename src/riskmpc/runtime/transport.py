@@ -236,7 +236,8 @@ class Inbox(Generic[M]):
                 for r in self._by_agent.get(agent, ())
                 if r.visible_ns <= now and (max_seq is None or r.message.seq <= max_seq)
             ]
-        return max(visible, key=lambda pair: pair[0].seq, default=None)
+        # Of equal sequence numbers the later arrival wins (max keeps the first it meets).
+        return max(reversed(visible), key=lambda pair: pair[0].seq, default=None)
 
     def seen(self, agent: str) -> int:
         """Highest seq from `agent` that is visible or was dropped by a fault (-1: none)."""

@@ -129,7 +129,12 @@ class _World:
             self.out.put("odom", odom)
 
     def wait_for_agents(self) -> bool:
-        ready = lambda: all(self.beats.latest(a) is not None for a in self.ids)  # noqa: E731
+        """Until every agent reports that it hears all the others (or the barrier timeout)."""
+
+        def ready() -> bool:
+            beats = [self.beats.latest(a) for a in self.ids]
+            return all(b is not None and b.ready for b in beats)
+
         return self.beats.wait(ready, self.scenario.runtime.barrier_timeout_s)
 
     def run(self, report: WorldReport) -> None:
