@@ -167,11 +167,26 @@ def run(
     summary["runtime"] = getattr(result, "runtime", {"runtime": "lockstep"})
     summary["command"] = shlex.join(["riskmpc", *sys.argv[1:]])
     save_run(out, config, result.rollout, result.controllers, summary)
+    flight = _write_flight(out, config, result)
     figures = plot_run(out)
     _print_summary(config.name, summary)
-    console.print(f"wrote {out}/: summary.json, steps.parquet, audit_<agent>.npz")
+    console.print(f"wrote {out}/: summary.json, steps.parquet, audit_<agent>.npz{flight}")
     for files in figures.values():
         console.print(f"figure: {files[0]}")
+
+
+def _write_flight(out: Path, config: Any, result: Any) -> str:
+    """flight.mcap when the runtime extra is installed; the note to print either way."""
+    try:
+        import mcap  # noqa: F401
+        import msgspec  # noqa: F401
+    except ImportError:
+        return " (no flight.mcap: pip install 'riskmpc[runtime]')"
+    from riskmpc.flight import write_flight
+
+    dynamics = next(iter(result.controllers.values())).dynamics
+    write_flight(out / "flight.mcap", config, result.rollout, dynamics)
+    return ", flight.mcap"
 
 
 def _print_summary(name: str, summary: dict[str, Any]) -> None:
