@@ -104,9 +104,14 @@ def _rogue(endpoint: str, prefix: str, stop: threading.Event) -> None:
             b"\xc1garbage",
             big,
             encode(Plan("a1", 1, 0.1, 0, ((0.0, 0.0, 0.0),))),
+            encode(Odometry("a1", 1, 0.1, 0, (0.0,) * 7)),  # the model has 6 states
         ],
         f"{prefix}/a2/plan": [encode(Odometry("a2", 1, 0.1, 0, (0.0,) * 6)), b"[]"],
-        f"{prefix}/a1/cmd": [encode(Command("a2", 1, 0.1, 0, (9.0, 9.0, 9.0))), nan_cmd],
+        f"{prefix}/a1/cmd": [
+            encode(Command("a2", 1, 0.1, 0, (9.0, 9.0, 9.0))),
+            encode(Command("a1", 1, 0.1, 0, (9.0, 9.0))),  # the model has 3 inputs
+            nan_cmd,
+        ],
     }
     listen = f"tcp/127.0.0.1:{free_ports(1)[0]}"
     with open_session(session_config(listen, [endpoint], 65536)) as session:
@@ -163,6 +168,8 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(attacked_run, locks
     assert topics["plan"]["dropped_bad"].get("malformed", 0) > 0
     assert topics["cmd"]["dropped_bad"].get("sender_mismatch", 0) > 0
     assert topics["cmd"]["dropped_bad"].get("malformed", 0) > 0
+    assert topics["cmd"]["dropped_bad"].get("wrong_shape", 0) > 0
+    assert topics["odom"]["dropped_bad"].get("wrong_shape", 0) > 0
     assert run.rollout.exit_status is ExitStatus.GOAL_REACHED
     assert all(a["exit_codes"] == [0] for a in run.runtime["agents"].values())
     for agent in ("a1", "a2"):

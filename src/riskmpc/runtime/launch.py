@@ -43,6 +43,7 @@ class _Child:
     conn: Any
     received: list[Any] = field(default_factory=list)
     reader: threading.Thread | None = None
+    lost: str | None = None  # why the last report could not be read (cut off by SIGKILL)
 
     def start_reading(self) -> None:
         def read() -> None:
@@ -51,7 +52,8 @@ class _Child:
                     self.received.append(self.conn.recv())
                 except (EOFError, OSError):  # the child exited or was killed
                     return
-                except Exception:  # a message cut off by SIGKILL cannot be decoded
+                except Exception as exc:  # a report cut off mid-send cannot be decoded
+                    self.lost = f"{type(exc).__name__}: {exc}"
                     return
 
         self.reader = threading.Thread(target=read, daemon=True)
@@ -290,6 +292,7 @@ def _runtime_record(
             + sum(r.barrier_timeouts for r in node_reports[a]),
             "stale_neighbour_periods": stale,
             "reports_complete": len(node_reports[a]) == len(launcher.agents[a]),
+            "reports_lost": [c.lost for c in launcher.agents[a] if c.lost is not None],
             "remote": a in launcher.remote,
         }
     return {

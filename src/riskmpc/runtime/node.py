@@ -24,7 +24,7 @@ from riskmpc.config import ScenarioConfig
 from riskmpc.prediction import SharedPlan
 from riskmpc.runner import build_agent, make_dynamics
 from riskmpc.runtime.faults import Faults
-from riskmpc.runtime.messages import Command, Heartbeat, Odometry, Plan, now_ns
+from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, Plan, now_ns
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
 from riskmpc.types import Setting
 
@@ -68,11 +68,17 @@ class NodeReport:
     topics: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
-def _fault_rng(scenario: ScenarioConfig, agent_id: str, incarnation: int) -> np.random.Generator:
-    """Drop decisions: a stream of its own, apart from the 2n noise streams of `build_agents`."""
+def _fault_rngs(
+    scenario: ScenarioConfig, agent_id: str, incarnation: int
+) -> list[np.random.Generator]:
+    """Drop decisions for odometry and plans: streams apart from `build_agents`' 2n noise ones.
+
+    One per receiving topic, because each is drawn on its own Zenoh callback thread.
+    """
     n = [a.id for a in scenario.agents].index(agent_id)
     key = (2 * len(scenario.agents) + n, incarnation)
-    return np.random.default_rng(np.random.SeedSequence(scenario.seed, spawn_key=key))
+    children = np.random.SeedSequence(scenario.seed, spawn_key=key).spawn(2)
+    return [np.random.default_rng(c) for c in children]
 
 
 class _Node:
@@ -89,16 +95,39 @@ class _Node:
         self.neighbours = [a for a in scenario.agents if a.id != self.me]
         self.distributed = scenario.prediction.setting is Setting.DISTRIBUTED
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
-        rng = _fault_rng(scenario, self.me, spec.incarnation)
+        odom_rng, plan_rng = _fault_rngs(scenario, self.me, spec.incarnation)
         # The robot's own odometry is its onboard estimate: delayed like all, never lost.
         others = lambda agent: agent != self.me  # noqa: E731
         faults = spec.faults
         self.out = Outbox(session, keys)
+        n_x = self.dynamics.n_x
+
+        def check(odom: Odometry) -> None:
+            if len(odom.state) != n_x:
+                raise BadMessage("wrong_shape", f"{len(odom.state)} states, the model has {n_x}")
+
         self.odom = Inbox(
-            session, keys, "odom", Odometry, cap, faults.drop, faults.delay_s, rng, droppable=others
+            session,
+            keys,
+            "odom",
+            Odometry,
+            cap,
+            faults.drop,
+            faults.delay_s,
+            odom_rng,
+            droppable=others,
+            check=check,
         )
         self.plans = Inbox(
-            session, keys, "plan", Plan, cap, faults.drop, faults.delay_s, rng, droppable=others
+            session,
+            keys,
+            "plan",
+            Plan,
+            cap,
+            faults.drop,
+            faults.delay_s,
+            plan_rng,
+            droppable=others,
         )
         self.beats = Inbox(session, keys, "heartbeat", Heartbeat, cap)
         self.report = NodeReport(self.me, os.getpid(), spec.incarnation)

@@ -171,6 +171,8 @@ class Inbox(Generic[M]):
         drop: Probability of discarding a message, with the generator `rng`.
         delay_s: Wall time a message is held before the receiver sees it [s].
         droppable: Which senders' messages may be dropped (default: all).
+        check: Raises BadMessage for a well-formed message this receiver cannot use (e.g.
+            a command of the wrong length).
         keep: Messages kept per sender.
     """
 
@@ -185,13 +187,14 @@ class Inbox(Generic[M]):
         delay_s: float = 0.0,
         rng: np.random.Generator | None = None,
         droppable: Callable[[str], bool] = lambda agent: True,
+        check: Callable[[M], None] = lambda message: None,
         keep: int = 16,
     ) -> None:
         self.topic, self.kind, self.max_bytes = topic, kind, max_bytes
         self._keys, self._keep = keys, keep
         self._drop, self._delay_ns = drop, int(delay_s * 1e9)
         self._rng = rng if rng is not None else np.random.default_rng(0)
-        self._droppable = droppable
+        self._droppable, self._check = droppable, check
         self._by_agent: dict[str, deque[_Received[M]]] = {}
         self._dropped_seq: dict[str, int] = {}
         self._changed = threading.Condition()
@@ -206,6 +209,7 @@ class Inbox(Generic[M]):
                 message = decode(payload, self.kind, self.max_bytes)
                 if message.agent != self._keys.agent_of(str(sample.key_expr)):
                     raise BadMessage("sender_mismatch", f"{message.agent} on {sample.key_expr}")
+                self._check(message)
             except BadMessage as exc:
                 self.stats.dropped_bad[exc.reason] = self.stats.dropped_bad.get(exc.reason, 0) + 1
                 return

@@ -4,7 +4,7 @@ Clock (`sim.real_time_factor`, rtf):
 - rtf = 0, barrier: the plant steps one control period once every live agent's command for it
   has arrived, exactly like the lockstep loop (so a run is deterministic).
 - rtf > 0, paced: plant time advances at rtf plant seconds per wall second, in ticks of about
-  10 ms. The command an agent computes from the odometry of period k must arrive before the
+  20 ms. The command an agent computes from the odometry of period k must arrive before the
   plant reaches t_k + dt (its deadline); whatever arrives is applied from the next tick on, and
   until then the plant holds the last command. An agent whose newest command is older than
   `runtime.stale_periods` periods (a dead or cut-off controller) gets the robot's brake input:
@@ -25,7 +25,7 @@ import numpy as np
 from riskmpc.config import ScenarioConfig
 from riskmpc.runner import make_dynamics
 from riskmpc.runtime.faults import Faults
-from riskmpc.runtime.messages import Command, Heartbeat, Odometry, now_ns
+from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, now_ns
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
 from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator, PairMetrics
@@ -33,7 +33,7 @@ from riskmpc.types import ExitStatus, FloatArray
 
 __all__ = ["AgentClock", "WorldReport", "WorldSpec", "make_plant", "world_main"]
 
-_TICK_S = 0.01  # paced mode: plant time between command checks [s]
+_TICK_S = 0.02  # paced mode: plant time between command checks [s] (the plant step costs CPU)
 _REPUBLISH_S = 0.5  # barrier mode: odometry is re-sent while waiting (late joiners, losses)
 
 
@@ -112,7 +112,15 @@ class _World:
         self.plant_time, self.alive = plant_time, alive
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
         self.out = Outbox(session, keys)
-        self.commands = Inbox(session, keys, "cmd", Command, cap, delay_s=spec.faults.delay_s)
+        n_u = self.dynamics.n_u
+
+        def check(c: Command) -> None:
+            if len(c.command) != n_u:
+                raise BadMessage("wrong_shape", f"{len(c.command)} inputs, the model has {n_u}")
+
+        self.commands = Inbox(
+            session, keys, "cmd", Command, cap, delay_s=spec.faults.delay_s, check=check
+        )
         self.beats = Inbox(session, keys, "heartbeat", Heartbeat, cap)
         self.clocks = {a: AgentClock() for a in self.ids}
         self.held: dict[str, Command | None] = {a: None for a in self.ids}
@@ -198,7 +206,7 @@ class _World:
         for _ in range(self.ticks):
             commands = {}
             for a in self.ids:
-                self._take_newest(a, start_ns)
+                self._take_newest(a, k, start_ns)
                 c = self.held[a]
                 if c is None or self.plant.time - c.stamp > stale_s:
                     commands[a] = self.dynamics.brake_input(self.states[a])
@@ -210,7 +218,7 @@ class _World:
             if status.is_terminal:
                 break
         for a in self.ids:
-            self._take_newest(a, start_ns)
+            self._take_newest(a, k, start_ns)
             c = self.held[a]
             on_time = c is not None and c.seq >= k
             self.commanded[a] = on_time
@@ -219,9 +227,9 @@ class _World:
             self.clocks[a].hold_periods += held_brake[a]
         return status
 
-    def _take_newest(self, a: str, start_ns: int) -> None:
-        """Adopt the newest arrived command of agent a and account its lateness."""
-        found = self.commands.latest_arrival(a)
+    def _take_newest(self, a: str, k: int, start_ns: int) -> None:
+        """Adopt agent a's newest command (for a period <= k) and account its lateness."""
+        found = self.commands.latest_arrival(a, max_seq=k)
         if found is None:
             return
         c, visible_ns = found
