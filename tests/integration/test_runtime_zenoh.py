@@ -14,13 +14,13 @@ import sys
 import threading
 from pathlib import Path
 
-import msgspec
 import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
 pytest.importorskip("zenoh", reason="the runtime extra (eclipse-zenoh) is not installed")
+msgspec = pytest.importorskip("msgspec", reason="the runtime extra (msgspec) is not installed")
 psutil = pytest.importorskip("psutil", reason="the runtime extra (psutil) is not installed")
 
 from riskmpc.cli import app  # noqa: E402

@@ -5,7 +5,8 @@ Clock (`sim.real_time_factor`, rtf):
   has arrived, exactly like the lockstep loop (so a run is deterministic).
 - rtf > 0, paced: plant time advances at rtf plant seconds per wall second, in ticks of about
   20 ms. The command an agent computes from the odometry of period k must arrive before the
-  plant reaches t_k + dt (its deadline); whatever arrives is applied from the next tick on, and
+  paced clock reaches t_k + dt (its deadline, at wall time start + (t_k + dt) / rtf); whatever
+  arrives is applied from the next tick on, and
   until then the plant holds the last command. An agent whose newest command is older than
   `runtime.stale_periods` periods (a dead or cut-off controller) gets the robot's brake input:
   its robot comes to rest and hovers where it is, like an autopilot that loses its offboard link
@@ -217,10 +218,13 @@ class _World:
             _sleep_until(start + self.plant.time / self.rtf)
             if status.is_terminal:
                 break
+        # The deadline is wall-clock: t_k + dt on the paced clock, whether or not the world
+        # itself kept up (a lagging world must not make late commands look punctual).
+        deadline_ns = start_ns + round((k + 1) * self.dt / self.rtf * 1e9)
         for a in self.ids:
             self._take_newest(a, k, start_ns)
-            c = self.held[a]
-            on_time = c is not None and c.seq >= k
+            found = self.commands.latest_arrival(a, max_seq=k)
+            on_time = found is not None and found[0].seq == k and found[1] <= deadline_ns
             self.commanded[a] = on_time
             if not on_time and self.is_alive(a):
                 self.clocks[a].deadline_misses += 1
