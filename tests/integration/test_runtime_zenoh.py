@@ -256,3 +256,19 @@ def test_an_agent_started_on_its_own_joins_the_run_and_reproduces_lockstep(locks
         ours = run.rollout.state_array(agent)[:, :6]
         theirs = lockstep[lockstep.agent == agent][STATE].to_numpy()
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("args", "text"),
+    [
+        (["--fault", "kill:a2@1.0"], "only with --runtime zenoh"),
+        (["--runtime", "zenoh", "--fault", "kill:a9@1.0"], "unknown agent"),
+        (["--runtime", "zenoh", "--fault", "drop:2"], "[0, 1)"),
+        (["--runtime", "zenoh", "--remote", "a2"], "runtime.run_name and runtime.world_port"),
+    ],
+)
+def test_cli_rejects_bad_runtime_flags_before_starting_anything(args, text, tmp_path):
+    result = CliRunner().invoke(app, ["run", str(CROSSING), "--out", str(tmp_path), *args])
+    assert result.exit_code == 2
+    assert text in result.output
+    assert not (tmp_path / "summary.json").exists()
