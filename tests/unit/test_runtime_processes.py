@@ -1,11 +1,13 @@
-"""The agent node's receive side without a network: counting, staleness and the fallback.
+"""The world's and the agent node's logic without a network.
 
-A stand-in session records the callbacks the node declares; the tests feed it encoded samples
-as Zenoh's thread would.
+A stand-in session records the callbacks a process declares; the tests feed it encoded samples
+as Zenoh's thread would: counting of bad messages, staleness and its fallback, held commands,
+the brake of a robot without a controller, deadline misses.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -20,6 +22,7 @@ from riskmpc.runtime.faults import Faults  # noqa: E402
 from riskmpc.runtime.messages import Command, Odometry, Plan, encode  # noqa: E402
 from riskmpc.runtime.node import NodeSpec, _Node  # noqa: E402
 from riskmpc.runtime.transport import Inbox, Keys  # noqa: E402
+from riskmpc.runtime.world import WorldSpec, _World  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {"model.kind": "double_integrator", "mpc.horizon": 10, "risk.n_samples": 5}
@@ -137,3 +140,27 @@ def test_stale_neighbour_falls_back_to_constant_velocity_from_its_last_odometry(
     n.step(_odom("a1", 15, (-2.5, -0.2, 1.0), (1.0, 0, 0)))
     topics = [key.rsplit("/", 1)[1] for key, _ in session.sent[sent_before:]]
     assert topics == ["plan", "cmd", "heartbeat"]
+
+
+def test_paced_world_holds_the_last_command_then_brakes_and_counts_misses():
+    # rtf 10: a 0.1 s period lasts 10 ms of wall time.
+    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 10.0})
+    spec = WorldSpec(scenario.model_dump(mode="json"), "r1", "tcp/127.0.0.1:1", Faults())
+    session, keys = FakeSession(), Keys("r1")
+    world = _World(spec, session, SimpleNamespace(value=0.0), [1, 1])
+    world.states = world.plant.reset(seed=0)
+    for agent, ax in (("a1", 2.0), ("a2", 0.0)):
+        session.deliver(keys.of(agent, "cmd"), encode(Command(agent, 0, 0.0, 0, (ax, 0.0, 0.0))))
+    start, start_ns = time.monotonic(), time.time_ns()
+    velocity = []
+    for k in range(8):
+        world._paced_period(k, start, start_ns)
+        velocity.append(world.states["a1"][3])
+    # Period 0 on time: a = 2 m/s^2 for 0.1 s. Periods 1-2: nothing new, the command is held.
+    np.testing.assert_allclose(velocity[:3], [0.2, 0.4, 0.6], atol=1e-9)
+    # From 3.5 periods after its stamp the command is stale: the robot brakes towards rest.
+    assert velocity[3] < 2.0 * 0.4 and np.all(np.diff(velocity[4:]) < 0)
+    clock = world.clocks["a1"]
+    assert clock.commands == 1 and clock.late_commands == 0
+    assert clock.deadline_misses == 7  # periods 1..7 never got a command
+    assert clock.hold_periods == 5  # periods 3..7 spent (partly) on the brake
