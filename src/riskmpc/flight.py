@@ -4,7 +4,8 @@ Channels (JSON messages with JSON schemas, times in plant nanoseconds):
 - `/tf` (foxglove.FrameTransform): world -> <agent> at every control instant;
 - `/scene` (foxglove.SceneUpdate): each robot's shape as a cube and its plan as a line;
 - `/riskmpc/<agent>/odom`, `/plan`, `/cmd`: the runtime's own messages (the msgspec structs of
-  `riskmpc.runtime.messages`, JSON-encoded; schemas generated from them).
+  `riskmpc.runtime.messages`, JSON-encoded; schemas generated from them; in the log their
+  `sent_ns` is the plant time, like the log times).
 
 Both runtimes write it from the run's `Rollout`, so a lockstep run and a Zenoh run of the same
 scenario give the same channels. Needs the `mcap` and `msgspec` packages (the runtime extra).
