@@ -158,7 +158,7 @@ def test_paced_world_holds_the_last_command_then_brakes_and_counts_misses():
         velocity.append(world.states["a1"][3])
     # Period 0 on time: a = 2 m/s^2 for 0.1 s. Periods 1-2: nothing new, the command is held.
     np.testing.assert_allclose(velocity[:3], [0.2, 0.4, 0.6], atol=1e-9)
-    # From 3.5 periods after its stamp the command is stale: the robot brakes towards rest.
+    # 3.5 periods after the command came without a newer one, the robot brakes towards rest.
     assert velocity[3] < 2.0 * 0.4 and np.all(np.diff(velocity[4:]) < 0)
     clock = world.clocks["a1"]
     assert clock.commands == 1 and clock.late_commands == 0

@@ -301,6 +301,7 @@ def _runtime_record(
         "clock": "barrier" if scenario.sim.real_time_factor == 0 else "paced",
         "key_prefix": f"riskmpc/{launcher.run_id}",
         "world_endpoint": launcher.world_endpoint,
+        "world_max_lag_s": report.max_lag_s,
         "processes": {
             "launcher": os.getpid(),
             "world": world.process.pid,

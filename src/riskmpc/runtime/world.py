@@ -7,7 +7,7 @@ Clock (`sim.real_time_factor`, rtf):
   20 ms. The command an agent computes from the odometry of period k must arrive before the
   paced clock reaches t_k + dt (its deadline, at wall time start + (t_k + dt) / rtf); whatever
   arrives is applied from the next tick on, and
-  until then the plant holds the last command. An agent whose newest command is older than
+  until then the plant holds the last command. An agent from which no command has come for
   `runtime.stale_periods` periods (a dead or cut-off controller) gets the robot's brake input:
   its robot comes to rest and hovers where it is, like an autopilot that loses its offboard link
   and switches to position hold (PX4's offboard-loss failsafe). Holding the last command
@@ -82,6 +82,7 @@ class WorldReport:
     clocks: dict[str, AgentClock]
     topics: dict[str, dict[str, Any]] = field(default_factory=dict)
     started: bool = True
+    max_lag_s: float = 0.0  # paced mode: how far the plant fell behind the paced clock [s]
 
 
 def make_plant(scenario: ScenarioConfig, control_dt: float) -> Plant:
@@ -125,8 +126,10 @@ class _World:
         self.beats = Inbox(session, keys, "heartbeat", Heartbeat, cap)
         self.clocks = {a: AgentClock() for a in self.ids}
         self.held: dict[str, Command | None] = {a: None for a in self.ids}
+        self.held_since = {a: 0.0 for a in self.ids}  # plant time the held command came [s]
         self.states: dict[str, FloatArray] = {}
         self.commanded = {a: False for a in self.ids}
+        self.max_lag_s = 0.0
 
     def is_alive(self, agent: str) -> bool:
         return bool(self.alive[self.ids.index(agent)])
@@ -209,12 +212,14 @@ class _World:
             for a in self.ids:
                 self._take_newest(a, k, start_ns)
                 c = self.held[a]
-                if c is None or self.plant.time - c.stamp > stale_s:
+                if c is None or self.plant.time - self.held_since[a] > stale_s:
                     commands[a] = self.dynamics.brake_input(self.states[a])
                     held_brake[a] = True
                 else:
                     commands[a] = np.asarray(c.command, float)
             self.states, status, _ = self.plant.step(commands)
+            lag = (time.monotonic() - start) * self.rtf - self.plant.time
+            self.max_lag_s = max(self.max_lag_s, lag)
             _sleep_until(start + self.plant.time / self.rtf)
             if status.is_terminal:
                 break
@@ -240,7 +245,7 @@ class _World:
         held = self.held[a]
         if held is not None and c.seq <= held.seq:
             return
-        self.held[a] = c
+        self.held[a], self.held_since[a] = c, self.plant.time
         clock = self.clocks[a]
         clock.commands += 1
         arrival_s = 1e-9 * (visible_ns - start_ns) * self.rtf
@@ -278,6 +283,7 @@ def world_main(spec: WorldSpec, conn: Any, plant_time: Any, alive: Any) -> None:
         plant = world.plant
         report.pairs, report.goal_times = dict(plant.pairs), dict(plant.goal_times)
         report.path_length = dict(plant.path_length)
+        report.max_lag_s = world.max_lag_s
         topics = {"cmd": world.commands.stats, "heartbeat": world.beats.stats}
         topics.update(world.out.stats)
         report.topics = {name: s.as_dict() for name, s in topics.items()}
