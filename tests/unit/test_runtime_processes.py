@@ -164,3 +164,16 @@ def test_paced_world_holds_the_last_command_then_brakes_and_counts_misses():
     assert clock.commands == 1 and clock.late_commands == 0
     assert clock.deadline_misses == 7  # periods 1..7 never got a command
     assert clock.hold_periods == 5  # periods 3..7 spent (partly) on the brake
+
+
+def test_barrier_node_sees_the_plans_of_the_previous_period_as_lockstep_does():
+    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 0})
+    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r2", "tcp/127.0.0.1:1", (), Faults())
+    session, keys = FakeSession(), Keys("r2")
+    n = _Node(spec, session)
+    session.deliver(keys.of("a2", "odom"), encode(_odom("a2", 10, (3.0, 0.2, 1.0), (-1.0, 0, 0))))
+    for k in (9, 10):  # a2 was faster and has already planned period 10
+        rows = tuple((3.0 - 0.1 * (k + l), 0.2, 1.0) for l in range(11))
+        session.deliver(keys.of("a2", "plan"), encode(Plan("a2", k, 0.1 * k, 0, rows)))
+    obs, stale = n.observe(_odom("a1", 10, (-3.0, -0.2, 1.0), (1.0, 0, 0)))
+    assert stale == () and obs.neighbours[0].plan.step == 9

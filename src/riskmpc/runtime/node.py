@@ -187,6 +187,9 @@ class _Node:
     def observe(self, mine: Odometry) -> tuple[Observation, tuple[str, ...]]:
         """The lockstep loop's observation, from the messages at hand; stale neighbours listed."""
         k, t, dyn = mine.seq, mine.stamp, self.dynamics
+        # Barrier mode sees what lockstep shows: the plans of period k-1, even when a faster
+        # neighbour has already sent its plan of period k.
+        newest_plan = k - 1 if self.barrier else k
         neighbours, stale = [], []
         for a in self.neighbours:
             odom = self.odom.latest(a.id, max_seq=k)
@@ -196,7 +199,7 @@ class _Node:
             else:
                 x, age = np.asarray(odom.state, float), t - odom.stamp
             position, velocity = x[dyn.position_index], x[dyn.velocity_index]
-            plan = self.plans.latest(a.id, max_seq=k) if self.distributed else None
+            plan = self.plans.latest(a.id, max_seq=newest_plan) if self.distributed else None
             is_stale = age > self.stale_after_s or (
                 self.distributed and k > 0 and (plan is None or t - plan.stamp > self.stale_after_s)
             )
