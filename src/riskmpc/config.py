@@ -201,8 +201,8 @@ class RuntimeConfig(_Settings):
 
     listen_host: str = Field(
         "127.0.0.1",
-        pattern=r"^[0-9A-Za-z.\-:\[\]]{1,64}$",
-        description="Address every process listens on; loopback unless told otherwise.",
+        pattern=r"^[0-9A-Za-z.\-]{1,64}$",
+        description="IPv4 address or host name every process listens on; loopback by default.",
     )
     world_port: int = Field(
         0, ge=0, le=65535, description="TCP port of the world's endpoint; 0 = a free one."

@@ -32,7 +32,14 @@ from riskmpc.runtime.transport import free_ports, open_session, session_config  
 from riskmpc.types import ExitStatus  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
-FAST = {"model.kind": "double_integrator", "mpc.horizon": 10, "risk.n_samples": 5}
+# Noise on perception and prediction: the barrier runs must draw the lockstep loop's streams.
+FAST = {
+    "model.kind": "double_integrator",
+    "mpc.horizon": 10,
+    "risk.n_samples": 5,
+    "noise.observation_std": 0.02,
+    "noise.prediction_std": 0.02,
+}
 FAST_SET = [f"--set={k}={v}" for k, v in FAST.items()]
 STATE = ["px", "py", "pz", "vx", "vy", "vz"]
 
