@@ -24,6 +24,7 @@ __all__ = [
     "ObstacleConfig",
     "PredictionConfig",
     "RiskConfig",
+    "RuntimeConfig",
     "ScenarioConfig",
     "ScenarioError",
     "SimConfig",
@@ -243,6 +244,15 @@ class SimConfig(_Settings):
         "allocation alone (the motor lag then acts on the MPC's moments unchecked).",
     )
 
+    real_time_factor: float = Field(
+        1.0,
+        ge=0,
+        le=10,
+        description="Zenoh runtime clock: plant seconds per wall second; 1 = real time, "
+        "smaller = slower, 0 = barrier (every period waits for every command: deterministic). "
+        "The lockstep runtime ignores it.",
+    )
+
 
 class ObstacleConfig(_Settings):
     """A static box: a geom in the physics backend, a shape in the collision metric."""
@@ -285,6 +295,33 @@ class WorldConfig(_Settings):
     )
 
 
+class RuntimeConfig(_Settings):
+    """Multi-process runtime over Zenoh: network, message and liveness settings."""
+
+    listen_host: str = Field(
+        "127.0.0.1",
+        pattern=r"^[0-9A-Za-z.\-]{1,64}$",
+        description="IPv4 address or host name every process listens on; loopback by default.",
+    )
+    world_port: int = Field(
+        0, ge=0, le=65535, description="TCP port of the world's endpoint; 0 = a free one."
+    )
+    run_name: str = Field(
+        "",
+        pattern=r"^[A-Za-z0-9_\-]{0,32}$",
+        description="Key prefix riskmpc/<run_name>/...; empty = a random one per run.",
+    )
+    max_message_bytes: int = Field(
+        65536, ge=1024, le=1 << 20, description="Largest riskmpc message accepted [bytes]."
+    )
+    stale_periods: float = Field(
+        3.5, gt=0, le=100, description="A neighbour's odometry or plan older than this is stale."
+    )
+    barrier_timeout_s: float = Field(
+        60.0, gt=0, le=3600, description="Barrier mode: wall time to wait for a live command [s]."
+    )
+
+
 class ScenarioConfig(_Settings):
     """A whole run: model, agents and every layer's settings."""
 
@@ -300,6 +337,7 @@ class ScenarioConfig(_Settings):
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
     world: WorldConfig = Field(default_factory=WorldConfig)
+    runtime: RuntimeConfig = Field(default_factory=RuntimeConfig)
 
     @model_validator(mode="after")
     def _consistent(self) -> ScenarioConfig:
