@@ -210,9 +210,11 @@ def test_sigkilled_agent_ends_neither_the_world_nor_the_run(tmp_path):
     assert runtime["agents"]["a1"]["steps"] == periods  # the survivor stepped every period
     assert runtime["agents"]["a1"]["stale_neighbour_periods"]["a2"] > 0
     killed_at = round(applied["applied_at_s"] / 0.1)
-    assert runtime["agents"]["a2"]["hold_periods"] == periods - killed_at
+    # The kill lands at a wall-clock instant: a2's command for that period may or may not
+    # have left before it, so the world held the last command for one period more or not.
+    assert periods - killed_at - 1 <= runtime["agents"]["a2"]["hold_periods"] <= periods - killed_at
     a2 = steps[steps.agent == "a2"]
-    assert (a2["status"].iloc[killed_at + 1 : -1] == "missing").all()
+    assert (a2["status"].iloc[killed_at + 2 : -1] == "missing").all()
     # Without its controller the robot brakes to rest and stays there (position hold).
     assert np.linalg.norm(a2[["vx", "vy", "vz"]].iloc[-1]) < 0.05
     moved = np.linalg.norm(a2[["px", "py", "pz"]].iloc[-1] - a2[["px", "py", "pz"]].iloc[-6])

@@ -16,6 +16,7 @@ import pytest
 from riskmpc.config import AgentConfig, SimConfig
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor
 from riskmpc.sim import NumericalSimulator
+from riskmpc.sim.monitor import CommandError
 from riskmpc.types import ExitStatus
 
 YAW = math.radians(30.0)
@@ -63,7 +64,7 @@ def _check(sim, me_positions, other_positions=None, me_yaw=0.0, other_yaw=YAW, t
         other_positions = np.zeros((len(me), 3))
     other = _states(other_positions, other_yaw)
     times = t0 + 1e-3 * np.arange(len(me))
-    hit = sim._check({"me": me, "other": other}, times)
+    hit = sim._monitor._check({"me": me, "other": other}, times)
     return hit, sim.pairs[("me", "other")]
 
 
@@ -292,9 +293,12 @@ def test_reset_places_every_agent_at_rest_at_its_start_and_heading_and_checks_it
 def test_path_length_adds_up_the_1ms_steps_and_commands_are_clipped_to_the_bounds():
     sim = _di_simulator()
     sim.reset()
-    # 10 m/s^2 asked, 2 m/s^2 allowed: x = -3 + t^2 as under a 2 m/s^2 push; the other one
-    # is pulled down at -10 m/s^2, clipped to -2 m/s^2: z = -t^2.
-    push = {"me": np.array([10.0, 0.0, 0.0]), "other": np.array([0.0, 0.0, -10.0])}
+    # 2.02 m/s^2 asked (within 1 % of the range past the bound), 2 m/s^2 allowed:
+    # x = -3 + t^2 as under a 2 m/s^2 push; the other one is pulled down at -2.02 m/s^2,
+    # clipped to -2 m/s^2: z = -t^2. Further out, a command is refused naming the agent.
+    push = {"me": np.array([2.02, 0.0, 0.0]), "other": np.array([0.0, 0.0, -2.02])}
+    with pytest.raises(CommandError, match="agent 'me'"):
+        _di_simulator().step({"me": np.array([10.0, 0, 0]), "other": np.zeros(3)})
     for _ in range(10):
         states, status, _ = sim.step(push)
     assert status is ExitStatus.RUNNING

@@ -212,7 +212,9 @@ def formation6(
             "model.kind": "double_integrator",
             "mpc.horizon": 10,
             "risk.n_samples": 5,
-            "sim.t_final": 6.0,
+            "sim.t_final": 12.0,
+            # No wall-clock cut: the quick run must not depend on how busy the machine is.
+            "mpc.time_budget_s": 10.0,
         }
     run_dir, summary = ws.single_run(load_scenario(ws.scenario("formation6"), overrides))
     figures = plot_run(run_dir)
