@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import re
@@ -14,6 +15,7 @@ from typing import Annotated, Any
 import typer
 import yaml
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -47,8 +49,35 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def _fail(exc: Exception) -> typer.Exit:
-    err_console.print(f"[bold red]error:[/] {exc}")
+    # Escaped: messages hold brackets ("riskmpc[mujoco]", "world.obstacles[0]") rich would eat.
+    err_console.print(f"[bold red]error:[/] {escape(str(exc))}")
     return typer.Exit(code=2)
+
+
+class RuntimeKind(StrEnum):
+    """Who carries observations and commands in `riskmpc run`."""
+
+    LOCKSTEP = "lockstep"
+    ZENOH = "zenoh"
+
+
+def _runtime_extra() -> None:
+    try:
+        import msgspec  # noqa: F401
+        import zenoh  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(
+            f"the zenoh runtime needs its extra: pip install 'riskmpc[runtime]' ({exc})"
+        ) from None
+
+
+def _run_zenoh(config: Any, fault_items: list[str], remote: list[str], on_step: Any) -> Any:
+    _runtime_extra()
+    from riskmpc.runtime.faults import parse_faults
+    from riskmpc.runtime.launch import run_zenoh
+
+    faults = parse_faults(fault_items, [a.id for a in config.agents])
+    return run_zenoh(config, faults, on_step=on_step, remote=tuple(remote))
 
 
 @app.command()
@@ -70,6 +99,23 @@ def run(
         typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    runtime: Annotated[
+        RuntimeKind, typer.Option(help="lockstep (in-process) or zenoh (a process per agent).")
+    ] = RuntimeKind.LOCKSTEP,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--fault",
+            help="zenoh only, repeatable: drop:0.3, delay:80ms, kill:a2@3.0, restart:a2@4.0.",
+        ),
+    ] = None,
+    remote: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--remote",
+            help="zenoh only, repeatable: an agent started elsewhere with `riskmpc agent`.",
+        ),
+    ] = None,
 ) -> None:
     """Run one closed-loop scenario and write its figures, summary and audit record."""
     from riskmpc.plotting import plot_run
@@ -104,21 +150,45 @@ def run(
         disable=not progress or not err_console.is_terminal,
         transient=True,
     )
+    if (fault or remote) and runtime is not RuntimeKind.ZENOH:
+        raise _fail(ValueError("--fault, --remote: only with --runtime zenoh"))
     try:
         with bar:
             task = bar.add_task(config.name, total=config.sim.t_final)
-            result = run_scenario(config, on_step=lambda k, t: bar.update(task, completed=t))
-    except ValueError as exc:  # e.g. a linear solver IPOPT cannot load on this machine
+            on_step = lambda k, t: bar.update(task, completed=t)  # noqa: E731
+            if runtime is RuntimeKind.ZENOH:
+                result = _run_zenoh(config, fault or [], remote or [], on_step)
+            else:
+                result = run_scenario(config, on_step=on_step)
+    # ValueError: e.g. a bad --fault or a linear solver IPOPT cannot load on this machine;
+    # RuntimeError: the world process ended without a result.
+    except (ValueError, ImportError, RuntimeError) as exc:  # also a missing extra
         raise _fail(exc) from None
     summary = summarize(result.rollout)
     summary["wall_time_s"] = result.wall_time_s
+    summary["runtime"] = getattr(result, "runtime", {"runtime": "lockstep"})
     summary["command"] = shlex.join(["riskmpc", *sys.argv[1:]])
     save_run(out, config, result.rollout, result.controllers, summary)
+    flight = _write_flight(out, config, result)
     figures = plot_run(out)
     _print_summary(config.name, summary)
-    console.print(f"wrote {out}/: summary.json, steps.parquet, audit_<agent>.npz")
+    console.print(f"wrote {out}/: summary.json, steps.parquet, audit_<agent>.npz{flight}")
     for files in figures.values():
         console.print(f"figure: {files[0]}")
+
+
+def _write_flight(out: Path, config: Any, result: Any) -> str:
+    """flight.mcap when the runtime extra is installed; the note to print either way."""
+    try:
+        import mcap  # noqa: F401
+        import msgspec  # noqa: F401
+    except ImportError:
+        return " (no flight.mcap: pip install 'riskmpc[runtime]')"
+    from riskmpc.flight import write_flight
+
+    dynamics = next(iter(result.controllers.values())).dynamics
+    write_flight(out / "flight.mcap", config, result.rollout, dynamics)
+    return ", flight.mcap"
 
 
 def _print_summary(name: str, summary: dict[str, Any]) -> None:
@@ -142,6 +212,60 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         f"min centre-to-centre: {summary['min_center_distance_m']:.3f} m   "
         f"wall time: {summary['wall_time_s']:.1f} s"
     )
+    console.print(f"min altitude (control instants): {summary['min_altitude_m']:.3f} m")
+    plant = summary.get("plant") or {}
+    if "contacts" in plant:
+        c = plant["contacts"]
+        console.print(
+            f"physics contacts [1 ms steps]: robot-robot {c['robot_robot_steps']}, "
+            f"robot-floor {c['robot_ground_steps']}, robot-obstacle {c['robot_obstacle_steps']}"
+        )
+    if plant.get("instability"):
+        console.print(f"[red]physics unstable: {plant['instability']}[/red]")
+
+
+@app.command()
+def agent(
+    scenario: Annotated[Path, typer.Argument(help="The scenario the world runs (same --set).")],
+    agent_id: Annotated[str, typer.Option("--id", help="Which agent of the scenario.")],
+    connect: Annotated[str, typer.Option(help="The world's endpoint, e.g. tcp/10.0.0.1:7447.")],
+    run_name: Annotated[str, typer.Option("--run", help="The run's runtime.run_name.")],
+    listen: Annotated[
+        str, typer.Option(help="Endpoint this agent listens on (peers connect to it).")
+    ] = "tcp/127.0.0.1:0",
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
+    ] = None,
+) -> None:
+    """Run one agent of a zenoh run in this process, e.g. on another machine (see --remote)."""
+    try:
+        _runtime_extra()
+        from riskmpc.runtime.faults import Faults
+        from riskmpc.runtime.node import NodeSpec, run_standalone
+
+        overrides = {**_parse_set(set_ or []), "runtime.run_name": run_name}
+        config = load_scenario(scenario, overrides)
+        ids = [a.id for a in config.agents]
+        if not config.runtime.run_name:
+            raise ValueError("--run: the run's name must not be empty")
+        if agent_id not in ids:
+            raise ValueError(f"--id: unknown agent '{agent_id}' (agents: {ids})")
+        spec = NodeSpec(
+            config.model_dump(mode="json"),
+            agent_id,
+            config.runtime.run_name,
+            listen,
+            (connect,),
+            Faults(),
+        )
+        report = dataclasses.asdict(run_standalone(spec))
+    except (ValueError, ImportError, RuntimeError) as exc:
+        raise _fail(exc) from None
+    for topic in report["topics"].values():
+        latency = topic.pop("latency_ms")
+        topic["latency_p50_ms"] = sorted(latency)[len(latency) // 2] if latency else None
+    console.print_json(json.dumps(report))
 
 
 @app.command()
@@ -171,6 +295,24 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A run directory.")]) -> N
         raise _fail(exc) from None
     for files in figures.values():
         console.print(f"figure: {files[0]}")
+
+
+@app.command()
+def render(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory (either backend).")],
+    out: Annotated[Path | None, typer.Option(help="GIF to write; default RUN_DIR/run.gif.")] = None,
+    width: Annotated[int, typer.Option(min=16, max=3840, help="Frame width [px].")] = 640,
+    height: Annotated[int, typer.Option(min=16, max=2160, help="Frame height [px].")] = 360,
+) -> None:
+    """Animate a run in the MuJoCo scene (robots, shapes, plans, floor): one frame per period."""
+    from riskmpc.sim.mujoco_render import render_run
+
+    try:
+        path = render_run(run_dir, out, width, height)
+    except (FileNotFoundError, ImportError, ValueError, RuntimeError) as exc:
+        # RuntimeError: no OpenGL for MUJOCO_GL (egl needs libegl1 libegl-mesa0 libgl1-mesa-dri).
+        raise _fail(exc) from None
+    console.print(f"video: {path}")
 
 
 class SweepBackend(StrEnum):

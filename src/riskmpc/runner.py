@@ -10,17 +10,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from riskmpc.agent import Agent
-from riskmpc.config import ModelConfig, RiskConfig, ScenarioConfig, solver_path
+from riskmpc.config import ModelConfig, ObstacleConfig, RiskConfig, ScenarioConfig, solver_path
 from riskmpc.constraints import (
     CollisionConstraint,
     DeterministicConstraint,
     DRCVaRConstraint,
+    NeighbourForecast,
     PolyhedralDRCVaRConstraint,
 )
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.mpc import MPCController
 from riskmpc.control.pruning import PrunedController
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
+from riskmpc.geometry import box
 from riskmpc.prediction import (
     ConstantVelocityPredictor,
     GaussianNoise,
@@ -29,17 +31,21 @@ from riskmpc.prediction import (
     SharedPlanPredictor,
 )
 from riskmpc.sim.loop import Rollout, run_closed_loop
+from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator
 from riskmpc.types import Mode, Setting
 
 __all__ = [
     "RunResult",
+    "build_agent",
     "build_agents",
     "make_constraint",
     "make_agent_controller",
     "make_controller",
     "make_dynamics",
+    "make_plant",
     "make_predictor",
+    "obstacle_forecast",
     "run_scenario",
 ]
 
@@ -58,6 +64,32 @@ def make_constraint(risk: RiskConfig) -> CollisionConstraint:
     if risk.support is not None:
         return PolyhedralDRCVaRConstraint(risk.n_samples, risk.support, risk.lambda_sharing)
     return DRCVaRConstraint(risk.n_samples, risk.lambda_sharing)
+
+
+def make_plant(scenario: ScenarioConfig, dynamics: Dynamics) -> Plant:
+    """The plant `sim.backend` names: the numerical model or MuJoCo hexacopters (an extra)."""
+    if scenario.sim.backend == "mujoco":
+        from riskmpc.sim.mujoco_plant import MujocoSimulator
+
+        return MujocoSimulator(
+            dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
+        )
+    return NumericalSimulator(
+        dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
+    )
+
+
+def obstacle_forecast(obstacle: ObstacleConfig, horizon: int, n_samples: int) -> NeighbourForecast:
+    """A static box as a neighbour that stays put and has no error samples (the warm-up rule
+    then imposes the deterministic distance constraint, margin d_min)."""
+    shape = box(obstacle.size, yaw=obstacle.yaw)
+    return NeighbourForecast(
+        np.tile(obstacle.center, (horizon, 1)),
+        shape.A,
+        shape.b,
+        np.zeros((horizon, n_samples, 3)),
+        np.zeros((horizon, n_samples)),
+    )
 
 
 def make_predictor(setting: Setting) -> Predictor:
@@ -94,12 +126,17 @@ def make_agent_controller(
     """
     mpc = scenario.mpc
     if solver_path(scenario) == "halfspace":
+        world = scenario.world
         return HalfspaceController(
             dynamics,
             mpc,
             scenario.solver,
             len(scenario.agents) - 1,
             robust=scenario.risk.mode is Mode.DRCVAR,
+            floor_z=world.floor_z + world.floor_clearance,
+            obstacles=tuple(
+                obstacle_forecast(o, mpc.horizon, scenario.risk.n_samples) for o in world.obstacles
+            ),
         )
     reach = np.sqrt(3.0) * scenario.model.max_speed * mpc.horizon * mpc.dt
     return PrunedController(
@@ -109,35 +146,48 @@ def make_agent_controller(
     )
 
 
+def build_agent(
+    scenario: ScenarioConfig, dynamics: Dynamics, agent_id: str
+) -> tuple[Agent, object]:
+    """One agent and its observation-noise object, with the streams `build_agents` gives it.
+
+    Agent n (in scenario order) draws observation noise from child 2n and prediction noise from
+    child 2n+1 of `SeedSequence(scenario.seed)`, so an agent built alone (in its own process)
+    draws exactly what it draws in the in-process loop.
+    """
+    ids = [a.id for a in scenario.agents]
+    n = ids.index(agent_id)
+    spec = scenario.agents[n]
+    seed = scenario.seed
+    obs_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2 * n,)))
+    pred_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2 * n + 1,)))
+    noise = scenario.noise
+    observation_noise = (
+        GaussianNoise(noise.observation_std, obs_rng) if noise.observation_std > 0 else NoNoise()
+    )
+    prediction_noise = (
+        GaussianNoise(noise.prediction_std, pred_rng) if noise.prediction_std > 0 else NoNoise()
+    )
+    agent = Agent(
+        spec.id,
+        make_agent_controller(scenario, dynamics),
+        dynamics.hover_state(np.asarray(spec.goal, float), spec.start_yaw),
+        [j for j in ids if j != spec.id],
+        make_predictor(scenario.prediction.setting),
+        scenario.risk,
+        prediction_noise,
+        learn_without_plan=scenario.prediction.setting is not Setting.DISTRIBUTED,
+    )
+    return agent, observation_noise
+
+
 def build_agents(
     scenario: ScenarioConfig, dynamics: Dynamics
 ) -> tuple[dict[str, Agent], dict[str, object]]:
     """Agents and their observation-noise objects, with independent seeded streams."""
-    streams = np.random.SeedSequence(scenario.seed).spawn(2 * len(scenario.agents))
     agents, observation_noise = {}, {}
-    ids = [a.id for a in scenario.agents]
-    for n, spec in enumerate(scenario.agents):
-        obs_rng = np.random.default_rng(streams[2 * n])
-        pred_rng = np.random.default_rng(streams[2 * n + 1])
-        noise = scenario.noise
-        observation_noise[spec.id] = (
-            GaussianNoise(noise.observation_std, obs_rng)
-            if noise.observation_std > 0
-            else NoNoise()
-        )
-        prediction_noise = (
-            GaussianNoise(noise.prediction_std, pred_rng) if noise.prediction_std > 0 else NoNoise()
-        )
-        agents[spec.id] = Agent(
-            spec.id,
-            make_agent_controller(scenario, dynamics),
-            dynamics.hover_state(np.asarray(spec.goal, float), spec.start_yaw),
-            [j for j in ids if j != spec.id],
-            make_predictor(scenario.prediction.setting),
-            scenario.risk,
-            prediction_noise,
-            learn_without_plan=scenario.prediction.setting is not Setting.DISTRIBUTED,
-        )
+    for spec in scenario.agents:
+        agents[spec.id], observation_noise[spec.id] = build_agent(scenario, dynamics, spec.id)
     return agents, observation_noise
 
 
@@ -162,7 +212,7 @@ def run_scenario(
     start = time.perf_counter()
     dynamics = make_dynamics(scenario.model)
     agents, observation_noise = build_agents(scenario, dynamics)
-    sim = NumericalSimulator(dynamics, scenario.agents, scenario.sim, scenario.mpc.dt)
+    sim = make_plant(scenario, dynamics)
     rollout = run_closed_loop(
         sim,
         agents,

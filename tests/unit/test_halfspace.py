@@ -7,6 +7,7 @@ import pytest
 
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor
 from riskmpc.geometry import box, point_distance
@@ -93,9 +94,19 @@ def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
     trapped = _forecast([0.0, 0.0, 0.0], size=(40.0, 40.0, 40.0))
     r = c.step(x0, goal, [trapped], THETA, ALPHA, DMIN)
     assert r.status is SolveStatus.FALLBACK_BRAKE and not r.certified
-    assert r.solver_status == "fallback:brake"
-    np.testing.assert_allclose(r.command, c.dynamics.brake_input(x0))
+    assert r.solver_status == "fallback:brake"  # the braking QP, half-spaces softened
     assert r.max_violation > 10.0  # how far the braking plan is from being certified [m]
+    # It gets out of the shape faster than the model's braking input (which only slows down).
+    inflated = InflatedForecasts.from_forecasts([trapped], THETA, ALPHA, DMIN, True, T)
+    braking = c.brake_rollout(x0)
+    assert (
+        certify(r.states[1:, :3], inflated).slack.sum()
+        > certify(braking.states[1:, :3], inflated).slack.sum() + 1.0
+    )
+    # Without time left for that QP, the braking input itself.
+    spent = _controller(time_budget_s=1e-9).step(x0, goal, [trapped], THETA, ALPHA, DMIN)
+    assert spent.solver_status.startswith("fallback:brake-input")
+    np.testing.assert_allclose(spent.command, c.dynamics.brake_input(x0))
 
 
 def test_no_qp_within_the_budget_follows_the_committed_plan_while_it_passes_then_brakes():
@@ -115,6 +126,7 @@ def test_no_qp_within_the_budget_follows_the_committed_plan_while_it_passes_then
     ahead = _forecast(ok.states[T // 2, :3] + [1.2, 0.0, 0.0])
     blocked = broke.step(shifted.states[1], goal, [ahead], THETA, ALPHA, DMIN)
     assert blocked.status is SolveStatus.FALLBACK_BRAKE and not blocked.certified
+    assert blocked.solver_status.startswith("fallback:brake-input")  # no time for a QP
     np.testing.assert_allclose(blocked.command, c.dynamics.brake_input(shifted.states[1]))
 
 

@@ -54,6 +54,12 @@ _BLOCKED_M = 0.05
 _SWITCH_MARGIN = 0.05
 # A half-space enters the QP where the reference is less than this far outside it [m].
 _ROW_BAND_M = 1.0
+# The braking plan's slacks on the half-spaces: an exact L1 penalty [per m] and a small
+# quadratic term that keeps the QP strictly convex.
+_SLACK_PENALTY = 1e4
+_SLACK_WEIGHT = 1.0
+# How far [m] a rollout may dip below the floor bound (or the reference, if lower).
+_FLOOR_TOL_M = 0.01
 # A rollout may exceed a (relaxed) state bound by this much, relative, before it is refused.
 _BOUND_TOL = 0.25
 _CANDIDATES = ("committed", "right", "left")
@@ -103,6 +109,9 @@ class HalfspaceController:
             certificate's tolerance.
         n_neighbours: Neighbours the QP has rows for.
         robust: DR-CVaR (True) or the deterministic baseline (False).
+        floor_z: Lowest allowed height z_floor + clearance [m] (a hard bound on z); None: none.
+        obstacles: Static boxes, avoided like neighbours with the deterministic constraint
+            (their forecasts have no samples: the warm-up rule makes the margin d_min).
     """
 
     def __init__(
@@ -112,6 +121,8 @@ class HalfspaceController:
         solver: SolverConfig,
         n_neighbours: int,
         robust: bool = True,
+        floor_z: float | None = None,
+        obstacles: tuple[NeighbourForecast, ...] = (),
     ) -> None:
         self.dynamics = dynamics
         self.config = mpc
@@ -131,7 +142,14 @@ class HalfspaceController:
         self._track = self._tracking_rollout()
         self._q, self._r = stage_weights(dynamics, mpc)
         self._hover = dynamics.hover_input()
-        self._bounded = np.flatnonzero(np.isfinite(dynamics.x_lb) | np.isfinite(dynamics.x_ub))
+        self.obstacles = tuple(obstacles)
+        # The floor is a lower bound on z, checked (unlike the soft state bounds) to a centimetre.
+        self._x_lb, self._x_ub = dynamics.x_lb.copy(), dynamics.x_ub.copy()
+        z = dynamics.position_index.start + 2
+        self._floor = None if floor_z is None else float(floor_z)
+        if self._floor is not None:
+            self._x_lb[z] = max(self._x_lb[z], self._floor)
+        self._bounded = np.flatnonzero(np.isfinite(self._x_lb) | np.isfinite(self._x_ub))
         self._qp = DaqpQP()
         self._committed: Policy | None = None
         self._age = 0  # periods since it was committed
@@ -217,7 +235,7 @@ class HalfspaceController:
         reference = self._continued(x0) if has_plan else self.brake_rollout(x0)
         if not np.all(np.isfinite(reference.states)):
             reference, has_plan = self.brake_rollout(x0), False
-        data = _pack_problem(x0, goal_state, theta, alpha, d_min, neighbours)
+        data = _pack_problem(x0, goal_state, theta, alpha, d_min, [*neighbours, *self.obstacles])
         guess = np.concatenate([[float(has_plan)], _pack_policy(reference)])
         result, best = self._plan(data, guess, start + self.config.time_budget_s)
         if best is not None:
@@ -249,7 +267,7 @@ class HalfspaceController:
         """
         T, dyn = self.config.horizon, self.dynamics
         x0, goal, theta, alpha, d_min, neighbours = _unpack_problem(
-            data, dyn.n_x, T, self.n_neighbours
+            data, dyn.n_x, T, self.n_neighbours + len(self.obstacles)
         )
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
@@ -282,10 +300,25 @@ class HalfspaceController:
             if check.certified and has_plan:
                 applied, status, text = reference, SolveStatus.FALLBACK_SHIFTED, "fallback:shifted"
             else:
-                applied, status, text = (
-                    self.brake_rollout(x0),
-                    SolveStatus.FALLBACK_BRAKE,
-                    ("fallback:brake"),
+                # Brake: stop where the robot is, keeping as far outside every half-space as it
+                # can (a QP with the half-spaces softened); the model's braking input if even
+                # that fails or the budget is spent. Neither plan is certified.
+                status = SolveStatus.FALLBACK_BRAKE
+                hold = dyn.hover_state(x0[pos], dyn.yaw(x0))
+                normals = inflated.directions(reference.states[1:, pos])
+                stop = None
+                if time.perf_counter() < deadline:
+                    stop = self._solve(
+                        "brake", x0, hold, reference, lin, gains, normals, inflated, None, soft=True
+                    )
+                    qps += 1
+                applied, text = (
+                    (stop.policy, "fallback:brake")
+                    if stop
+                    else (
+                        self.brake_rollout(x0),
+                        "fallback:brake-input",
+                    )
                 )
             certified = status is SolveStatus.FALLBACK_SHIFTED
         result = ControlResult(
@@ -372,7 +405,7 @@ class HalfspaceController:
         return None, qps + 1
 
     def _solve(
-        self, name, x0, goal, reference, lin, gains, normals, inflated, pull, force=None
+        self, name, x0, goal, reference, lin, gains, normals, inflated, pull, force=None, soft=False
     ) -> _Candidate | None:
         """Condense, solve the QP, roll its solution out with feedback and certify it.
 
@@ -382,7 +415,9 @@ class HalfspaceController:
         out can only cost a QP, never safety.
 
         `pull` (T, 3), when given, adds position_weight * ||z_l - pull_l||^2 to the QP's cost
-        (a side candidate's way round); candidates are compared without it.
+        (a side candidate's way round); candidates are compared without it. With `soft`, every
+        half-space row gets a slack with an exact L1 penalty, so the QP is always feasible (the
+        braking plan: as little inside the half-spaces as it can be).
         """
         dyn, cfg, sc = self.dynamics, self.config, self.solver_config
         T, nu = cfg.horizon, dyn.n_u
@@ -406,7 +441,7 @@ class HalfspaceController:
             H += 2.0 * cfg.position_weight * Gp.T @ Gp
             g += 2.0 * cfg.position_weight * Gp.T @ (ref_x[1:, pos] - pull).ravel()
         # State bounds, relaxed to contain the reference (du = 0 always meets them).
-        lo, hi = dyn.x_lb[self._bounded], dyn.x_ub[self._bounded]
+        lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
         xb = ref_x[1:, self._bounded]
         rows = [G[:, self._bounded].reshape(-1, T * nu)]
         lba = [np.minimum(lo - xb, 0.0).ravel()]
@@ -427,17 +462,18 @@ class HalfspaceController:
             lba.append(lower)
             uba.append(np.full(lower.size, np.inf))
         A = np.vstack(rows)
-        du = self._qp.solve(
-            H,
-            g,
-            A,
-            np.concatenate(lba),
-            np.concatenate(uba),
-            (dyn.u_lb - ref_u).ravel(),
-            (dyn.u_ub - ref_u).ravel(),
-        )
-        if du is None or not np.all(np.isfinite(du)):
+        lbx, ubx = (dyn.u_lb - ref_u).ravel(), (dyn.u_ub - ref_u).ravel()
+        if soft and lower.size:
+            n, m = A.shape[1], lower.size
+            H = np.block([[H, np.zeros((n, m))], [np.zeros((m, n)), _SLACK_WEIGHT * np.eye(m)]])
+            g = np.concatenate([g, np.full(m, _SLACK_PENALTY)])
+            A = np.hstack([A, np.vstack([np.zeros((A.shape[0] - m, m)), np.eye(m)])])
+            lbx, ubx = np.concatenate([lbx, np.zeros(m)]), np.concatenate([ubx, np.full(m, np.inf)])
+        solution = self._qp.solve(H, g, A, np.concatenate(lba), np.concatenate(uba), lbx, ubx)
+        if solution is None or not np.all(np.isfinite(solution)):
             return None
+        du = solution[: T * nu]
+        A = A[:, : T * nu]
         planned = np.vstack([x0, ref_x[1:] + G @ du])
         policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
         if not np.all(np.isfinite(policy.states)):
@@ -446,10 +482,15 @@ class HalfspaceController:
         blocked = bool(lower.size) and bool(np.any(A[-lower.size :] @ du - lower < _BLOCKED_M))
         xs = policy.states[1:, self._bounded]
         slack = _BOUND_TOL + np.abs(xb) * _BOUND_TOL
-        outside = (xs > np.maximum(hi, xb) + slack) | (xs < np.minimum(lo, xb) - slack)
+        outside = bool(
+            np.any((xs > np.maximum(hi, xb) + slack) | (xs < np.minimum(lo, xb) - slack))
+        )
+        if self._floor is not None:
+            z, z_ref = policy.states[1:, pos.start + 2], ref_x[1:, pos.start + 2]
+            outside |= bool(np.any(z < np.minimum(self._floor, z_ref) - _FLOOR_TOL_M))
         missed = certificate.slack < -sc.feasibility_tol
         cost = self._cost(policy, goal)
-        return _Candidate(name, policy, cost, certificate, du, blocked, missed, outside.any())
+        return _Candidate(name, policy, cost, certificate, du, blocked, missed, outside)
 
     def _cost(self, policy: Policy, goal: FloatArray) -> float:
         """The QP's objective evaluated on a nonlinear rollout, plus any bound excess."""
@@ -457,7 +498,7 @@ class HalfspaceController:
         err = states[1:] - goal
         dev = policy.inputs - self._hover
         v_T = states[-1, dyn.velocity_index]
-        excess = np.maximum(np.maximum(states[1:] - dyn.x_ub, dyn.x_lb - states[1:]), 0.0)
+        excess = np.maximum(np.maximum(states[1:] - self._x_ub, self._x_lb - states[1:]), 0.0)
         return float(
             np.sum(err * self._q * err)
             + np.sum(dev * self._r * dev)
