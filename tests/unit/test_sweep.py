@@ -43,6 +43,8 @@ FAST = {
     "risk.n_samples": 3,
     "sim.t_final": 3.5,
     "noise.observation_std": 0.05,
+    # Identical results from different processes: no wall-clock cut of a period.
+    "mpc.time_budget_s": 10.0,
 }
 GRID = {"risk.alpha": [0.05, 0.1]}
 TIMINGS = ["wall_time_s", "solve_time_mean_ms", "solve_time_median_ms", "solve_time_p95_ms"]
