@@ -10,7 +10,7 @@ Each period (shared DESIGN.md, "The collision constraint as geometry"):
    (eq. drcvar_final, support R^3; `riskmpc.control.certificate`).
 3. A candidate is a choice of normals: through the closest points of K to the reference (the
    committed way round every neighbour), or to the reference pushed sideways to the left or right
-   (the other ways round, as in topology-guided MPC). Each is one QP (DAQP through CasADi). Its
+   (the other ways round, as in topology-guided MPC). Each is one QP (DAQP, dense). Its
    solution is rolled out through the nonlinear model with LQR feedback towards the QP's own
    prediction, and the rollout is certified. A rollout that fails is re-linearised once, with the
    normals through its own closest points.
@@ -18,7 +18,8 @@ Each period (shared DESIGN.md, "The collision constraint as geometry"):
    committed way is blocked (a collision row at its bound) or fails, and no QP starts after the
    time budget.
 5. Without a certified candidate, the committed policy, continued, is applied if its rollout
-   still passes the certificate against the current predictions; otherwise the robot brakes.
+   still passes the certificate against the current predictions; otherwise the robot brakes
+   (a QP that stops it with the half-spaces softened, or the model's braking input).
 
 Terminal condition: ||v_T||^2 is penalised heavily, so every committed plan ends near rest; held
 at its last state by the feedback, the continued plan stays a dynamically consistent fallback
