@@ -1,6 +1,19 @@
-"""The MPC controller (NLP built once, warm-started, fallbacks) and its neighbour pruning."""
+"""The controllers: the halfspace path (certified half-space QPs, the default), the NLP
+(built once, warm-started) with its neighbour pruning, and the certificate both answer to."""
 
+from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
+from riskmpc.control.halfspace import HalfspaceController, Policy
 from riskmpc.control.mpc import ControlResult, MPCController, SolveRecord
 from riskmpc.control.pruning import PrunedController
 
-__all__ = ["ControlResult", "MPCController", "PrunedController", "SolveRecord"]
+__all__ = [
+    "Certificate",
+    "ControlResult",
+    "HalfspaceController",
+    "InflatedForecasts",
+    "MPCController",
+    "Policy",
+    "PrunedController",
+    "SolveRecord",
+    "certify",
+]
