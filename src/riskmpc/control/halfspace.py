@@ -236,6 +236,8 @@ class HalfspaceController:
         reference = self._continued(x0) if has_plan else self.brake_rollout(x0)
         if not np.all(np.isfinite(reference.states)):
             reference, has_plan = self.brake_rollout(x0), False
+        # The period is planned from the very vectors the record keeps (not from the objects):
+        # arrays unpacked from them sum in the same order, so `replay` repeats it bit for bit.
         data = _pack_problem(x0, goal_state, theta, alpha, d_min, [*neighbours, *self.obstacles])
         guess = np.concatenate([[float(has_plan)], _pack_policy(reference)])
         result, best = self._plan(data, guess, start + self.config.time_budget_s)
