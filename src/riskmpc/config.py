@@ -125,8 +125,9 @@ class MPCConfig(_Settings):
     fallback: Literal["shifted", "checked"] = Field(
         "checked",
         description="After a failed solve: follow the last accepted plan, shifted, for up to T "
-        "periods, then brake (shifted); or brake as soon as that plan fails a sufficient check "
-        "of the constraints against the current predictions (checked, riskmpc.control.clearance).",
+        "periods, then brake (shifted); or brake as soon as that plan fails the certificate "
+        "against the current predictions (checked, riskmpc.control.certificate). The halfspace "
+        "path always checks.",
     )
     prune_neighbours: bool = Field(
         False,
@@ -243,7 +244,6 @@ class SimConfig(_Settings):
         "body-rate loop follows the model's response to the held moments; direct: the "
         "allocation alone (the motor lag then acts on the MPC's moments unchecked).",
     )
-
     real_time_factor: float = Field(
         1.0,
         ge=0,
