@@ -7,6 +7,9 @@ seed: 0
 model:
   kind: quadrotor
   max_speed: 2.0
+  # The yaw moment the Firefly-like hexacopter can deliver at every thrust up to 2 m g
+  # (rotors at most 838 rad/s); the default 0.3 N m saturates its rotors in physics.
+  max_yaw_moment: 0.1
 agents:
   - {id: a1, start: [-3.0, -4.0, 1.5], goal: [3.0, 4.0, 1.5], shape_size: [1.5, 1.5, 1.0]}
   - {id: a2, start: [0.0, -4.0, 1.5], goal: [0.0, 4.0, 1.5], shape_size: [1.5, 1.5, 1.0]}

@@ -212,8 +212,12 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         f"min centre-to-centre: {summary['min_center_distance_m']:.3f} m   "
         f"wall time: {summary['wall_time_s']:.1f} s"
     )
-    console.print(f"min altitude (control instants): {summary['min_altitude_m']:.3f} m")
     plant = summary.get("plant") or {}
+    lowest = plant.get("min_altitude_plant_m")
+    console.print(
+        f"min altitude: {summary['min_altitude_m']:.3f} m (control instants)"
+        + ("" if lowest is None else f", {lowest:.3f} m (every plant step)")
+    )
     if "contacts" in plant:
         c = plant["contacts"]
         console.print(

@@ -190,6 +190,15 @@ class ModelConfig(_Settings):
     kind: Literal["quadrotor", "double_integrator"] = Field("quadrotor", description="Model.")
     max_accel: float = Field(2.0, gt=0, description="Double integrator: |a| bound [m/s^2].")
     max_speed: float = Field(3.0, gt=0, description="Speed bound per axis [m/s].")
+    max_yaw_moment: float = Field(
+        0.3,
+        gt=0,
+        allow_inf_nan=False,
+        description=(
+            "Quadrotor: |u_4| bound [N m]. The Firefly-like hexacopter of the physics backend "
+            "delivers about 0.1 N m at every thrust up to 2 m g (formation6 sets that)."
+        ),
+    )
 
 
 def _finite_vector(v: Vector3) -> Vector3:

@@ -53,7 +53,10 @@ __all__ = [
 def make_dynamics(model: ModelConfig) -> Dynamics:
     """The robot model a scenario names."""
     if model.kind == "quadrotor":
-        return Quadrotor(dataclasses.replace(FIREFLY, max_speed_mps=model.max_speed))
+        moments = (*FIREFLY.max_moment_nm[:2], model.max_yaw_moment)
+        return Quadrotor(
+            dataclasses.replace(FIREFLY, max_speed_mps=model.max_speed, max_moment_nm=moments)
+        )
     return DoubleIntegrator(dim=3, max_accel=model.max_accel, max_speed=model.max_speed)
 
 

@@ -125,3 +125,34 @@ def test_rate_loop_reference_follows_the_model_and_feeds_the_command_forward():
     # A plant lagging the reference by 0.1 rad/s gets I_p K 0.1 more moment.
     out = loop.moments(commanded, loop.reference - [0.1, 0.0, 0.0])
     np.testing.assert_allclose(out, [[0.1 + 0.03 * 100.0 * 0.1, 0.0, 0.0]])
+
+
+def _largest_yaw_moment(thrust: float) -> float:
+    """max u4 over rotor thrusts in [0, k_f omega_max^2] giving (thrust, 0, 0, u4): an LP."""
+    from scipy.optimize import linprog
+
+    top = K_F * 838.0**2
+    columns = np.array([_wrench(np.eye(6)[i] * 1.0) for i in range(6)]).T  # (4, 6) per newton
+    fit = linprog(
+        -columns[3], A_eq=columns[:3], b_eq=[thrust, 0.0, 0.0], bounds=[(0.0, top)] * 6
+    )
+    assert fit.status == 0
+    return -fit.fun
+
+
+def test_formation6_yaw_moment_bound_is_within_the_hexacopters_authority():
+    """The MPC's |u4| bound in formation6 can be delivered at every thrust from m g / 2 to the
+    model's largest, 2 m g.
+
+    The default 0.3 N m cannot at high thrust: commanded there, the rotors saturate, the plant
+    turns less than the model predicts and the plans fail certification (README, physics).
+    """
+    from riskmpc.config import load_scenario
+    from riskmpc.runner import make_dynamics
+
+    dynamics = make_dynamics(load_scenario("scenarios/formation6.yaml").model)
+    bound, max_thrust = dynamics.u_ub[3], dynamics.u_ub[0]
+    weight = FIREFLY_HEX.mass_kg * G
+    for thrust in np.linspace(0.5 * weight, max_thrust, 25):
+        assert _largest_yaw_moment(thrust) >= bound
+    assert _largest_yaw_moment(max_thrust) < 0.3

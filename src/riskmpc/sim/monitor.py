@@ -160,6 +160,7 @@ class RunMonitor:
         self.pairs: dict[tuple[str, str], PairMetrics] = {}
         self.goal_times: dict[str, float | None] = {}
         self.path_length: dict[str, float] = {}
+        self.lowest_altitude = np.inf  # [m], over every plant sample of every robot
 
     def reset(self, states: Mapping[str, FloatArray]) -> None:
         """Start a run from `states` (n_x,) per agent at time 0."""
@@ -168,6 +169,8 @@ class RunMonitor:
         }
         self.goal_times = {a: None for a in self.ids}
         self.path_length = {a: 0.0 for a in self.ids}
+        z = self.dynamics.position_index.start + 2
+        self.lowest_altitude = min(float(np.asarray(x)[z]) for x in states.values())
         self.obstacles = {
             (a, k): ObstacleMetrics() for a in self.ids for k in range(len(self._obstacles))
         }
@@ -187,6 +190,7 @@ class RunMonitor:
         for a in self.ids:
             pos = trajectories[a][:, pos_index]
             self.path_length[a] += float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
+            self.lowest_altitude = min(self.lowest_altitude, float(pos[:, 2].min()))
         collided = self._check(trajectories, times)
         now = float(times[-1])
         for a in self.ids:
@@ -240,10 +244,12 @@ class RunMonitor:
         return collided
 
     def report(self) -> dict[str, object]:
-        """Obstacle metrics, JSON-ready ({} without obstacles)."""
+        """The lowest altitude at any plant sample and the obstacle metrics, JSON-ready."""
+        out: dict[str, object] = {"min_altitude_plant_m": self.lowest_altitude}
         if not self.obstacles:
-            return {}
+            return out
         return {
+            **out,
             "obstacles": {
                 f"{a}-obstacle{k}": {
                     "min_point_to_shape_m": m.point_to_shape,
