@@ -133,9 +133,7 @@ def _largest_yaw_moment(thrust: float) -> float:
 
     top = K_F * 838.0**2
     columns = np.array([_wrench(np.eye(6)[i] * 1.0) for i in range(6)]).T  # (4, 6) per newton
-    fit = linprog(
-        -columns[3], A_eq=columns[:3], b_eq=[thrust, 0.0, 0.0], bounds=[(0.0, top)] * 6
-    )
+    fit = linprog(-columns[3], A_eq=columns[:3], b_eq=[thrust, 0.0, 0.0], bounds=[(0.0, top)] * 6)
     assert fit.status == 0
     return -fit.fun
 

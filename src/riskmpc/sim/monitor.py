@@ -256,7 +256,7 @@ class RunMonitor:
                     "collision_time_s": m.collision_time,
                 }
                 for (a, k), m in self.obstacles.items()
-            }
+            },
         }
 
     def _point_to_box(self, me: FloatArray, other: FloatArray, size: FloatArray) -> FloatArray:
