@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
+import math
 import re
 import shlex
 import sys
@@ -431,6 +432,16 @@ def _ints(text: str, name: str) -> list[int]:
     return values
 
 
+def _floats(text: str, name: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ScenarioError(name, [f"'{text}' is not a comma-separated list of numbers"]) from None
+    if not values or not all(math.isfinite(v) and v >= 0.0 for v in values):
+        raise ScenarioError(name, [f"'{text}': every value must be a finite number >= 0"])
+    return values
+
+
 @app.command()
 def bench(
     scenario: Annotated[Path, typer.Option(help="Two-agent scenario.")] = Path(
@@ -584,6 +595,8 @@ def _experiment_command(
     workers: int | None,
     scenarios: Path | None,
     seeds: int | None = None,
+    set_: list[str] | None = None,
+    sigmas: str | None = None,
 ) -> str:
     """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
     args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
@@ -597,6 +610,10 @@ def _experiment_command(
         args += ["--scenarios", str(scenarios)]
     if seeds is not None:
         args += ["--seeds", str(seeds)]
+    if sigmas is not None:
+        args += ["--sigmas", sigmas]
+    for item in set_ or []:
+        args += ["--set", item]
     return shlex.join(args)
 
 
@@ -625,6 +642,18 @@ def experiment(
             "a smaller count is a prefix of the full sweep.",
         ),
     ] = None,
+    sigmas: Annotated[
+        str | None,
+        typer.Option(help="noise only: the noise stds [m], e.g. 0,0.1,0.3 (default 0..0.3)."),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="Setting for every run, section.field=value (repeatable), e.g. "
+            "sim.backend=mujoco; not for timing.",
+        ),
+    ] = None,
 ) -> None:
     """Run one of the paper's experiments; writes figures, tables and experiment.json.
 
@@ -634,11 +663,22 @@ def experiment(
     from riskmpc.experiments.paper import EXPERIMENTS
 
     command = _experiment_command(
-        name.value, quick, out, backend, address, workers, scenarios, seeds
+        name.value, quick, out, backend, address, workers, scenarios, seeds, set_, sigmas
     )
     try:
         if seeds is not None and name not in (ExperimentName.ALPHA_THETA, ExperimentName.NOISE):
             raise ValueError("--seeds: only for the sweeps, alpha-theta and noise")
+        if sigmas is not None and name is not ExperimentName.NOISE:
+            raise ValueError("--sigmas: only for noise")
+        if set_ and name is ExperimentName.TIMING:
+            raise ValueError("--set: not for timing (use riskmpc bench)")
+        extra: dict[str, Any] = {}
+        if seeds is not None:
+            extra["seeds"] = seeds
+        if sigmas is not None:
+            extra["sigmas"] = _floats(sigmas, "--sigmas")
+        if set_:
+            extra["settings"] = _parse_set(set_)
         if backend is SweepBackend.LOCAL and address is not None:
             raise ValueError("--address: only with --backend ray")
         if backend is SweepBackend.RAY and workers is not None:
@@ -651,7 +691,7 @@ def experiment(
             scenarios_dir=scenarios,
             command=command,
             progress=progress,
-            **({} if seeds is None else {"seeds": seeds}),
+            **extra,
         )
     except (ValueError, ImportError, FileNotFoundError) as exc:
         raise _fail(exc) from None

@@ -370,3 +370,32 @@ def test_sweep_figures_name_the_missing_column():
                 ]
             )
         )
+
+
+def test_experiment_settings_and_sigmas_reach_every_run(tmp_path):
+    args = ["experiment", "noise", "--quick", "--seeds", "1", "--sigmas", "0.1"]
+    args += ["--set", "sim.t_final=3", "--out", str(tmp_path), "--scenarios", str(SCENARIOS)]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    meta = json.loads((tmp_path / "noise" / "experiment.json").read_text())
+    assert meta["parameters"]["sigmas"] == [0.1]
+    assert "--set sim.t_final=3" in meta["command"] and "--sigmas 0.1" in meta["command"]
+    rows = pd.read_parquet(tmp_path / "noise" / "results.parquet")
+    # Four methods at one sigma and one seed; the quick crossing needs about 7 s to arrive.
+    assert len(rows) == 4 and set(rows["noise.observation_std"]) == {0.1}
+    assert (rows["exit_status"] == "time_limit").all()
+    assert rows["duration_s"].max() <= 3.0 + 1e-9
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["timing", "--set", "sim.backend=mujoco"], "--set: not for timing"),
+        (["alpha-theta", "--sigmas", "0.1"], "--sigmas: only for noise"),
+        (["noise", "--sigmas", "0.1,-1"], "--sigmas"),
+    ],
+)
+def test_experiment_options_refused_where_they_do_not_apply(tmp_path, args, message):
+    result = CliRunner().invoke(app, ["experiment", *args, "--out", str(tmp_path)])
+    assert result.exit_code == 2
+    assert message in result.output

@@ -19,7 +19,8 @@ paper's.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +82,7 @@ def prediction_errors(
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
     progress: bool = True,
+    settings: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Experiment 1: one crossing run; trajectory (Fig. 3) and prediction errors (Fig. 4).
 
@@ -97,6 +99,8 @@ def prediction_errors(
         command: Command line recorded in experiment.json; default the equivalent
             `riskmpc experiment` call.
         progress: Show a progress bar on stderr (only when it is a terminal).
+        settings: Settings for every run (section.field -> value, as `--set`), applied over
+            the experiment's own; e.g. {"sim.backend": "mujoco"} runs it in physics.
 
     Returns:
         The content of experiment.json plus `out_dir`.
@@ -111,7 +115,7 @@ def prediction_errors(
         progress,
     )
     overrides = {"prediction.setting": "distributed", "risk.alpha": 0.1, "risk.theta": 0.001}
-    overrides.update(QUICK_CROSSING if quick else {})
+    overrides.update({**(QUICK_CROSSING if quick else {}), **(settings or {})})
     scenario = load_scenario(ws.scenario("crossing"), overrides)
     run_dir, summary = ws.single_run(scenario)
     figures = plot_run(run_dir)
@@ -133,6 +137,7 @@ def alpha_theta(
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
     progress: bool = True,
+    settings: Mapping[str, Any] | None = None,
     seeds: int | None = None,
 ) -> dict[str, Any]:
     """Experiment 2: average minimum distance versus alpha for several theta (Fig. 5).
@@ -143,7 +148,7 @@ def alpha_theta(
     0.05 m so that seeds differ. The table has one row per (alpha, theta).
 
     Args:
-        out_dir, quick, scenarios_dir, command, progress: As in `prediction_errors`.
+        out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
         backend: Runs the sweep; default a local process pool with one worker per core.
         seeds: Seeds per point (0 .. seeds-1); default 50, or 2 when quick. A smaller count
             is a prefix of the full sweep: re-running with more seeds only adds runs.
@@ -164,7 +169,7 @@ def alpha_theta(
     thetas = [0.001, 0.01] if quick else [0.001, 0.01, 0.05]
     seeds = _seed_count(seeds, quick)
     base = {"noise.observation_std": _ALPHA_THETA_NOISE_STD, "prediction.setting": "distributed"}
-    base.update(QUICK_CROSSING if quick else {})
+    base.update({**(QUICK_CROSSING if quick else {}), **(settings or {})})
     grid = {"risk.alpha": alphas, "risk.theta": thetas}
     frame = _sweep(ws, expand_grid(ws.scenario("crossing"), grid, seeds, base), backend)
     table = aggregate_runs(frame, {"risk.alpha": "alpha", "risk.theta": "theta"})
@@ -183,6 +188,7 @@ def formation6(
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
     progress: bool = True,
+    settings: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Experiment 3: six agents swap sides of a rectangle (Fig. 6), on the numerical simulator.
 
@@ -191,7 +197,7 @@ def formation6(
     at those settings takes about 80 s of wall time). The table has one row per agent.
 
     Args:
-        out_dir, quick, scenarios_dir, command, progress: As in `prediction_errors`.
+        out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
         backend: Unused (one run, in this process).
 
     Returns:
@@ -216,6 +222,7 @@ def formation6(
             # No wall-clock cut: the quick run must not depend on how busy the machine is.
             "mpc.time_budget_s": 10.0,
         }
+    overrides.update(settings or {})
     run_dir, summary = ws.single_run(load_scenario(ws.scenario("formation6"), overrides))
     figures = plot_run(run_dir)
     agents = [
@@ -242,7 +249,9 @@ def noise(
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
     progress: bool = True,
+    settings: Mapping[str, Any] | None = None,
     seeds: int | None = None,
+    sigmas: Sequence[float] | None = None,
 ) -> dict[str, Any]:
     """Experiment 4: collisions and minimum distance versus noise std, four methods (Figs. 7-8).
 
@@ -253,10 +262,11 @@ def noise(
     has one row per (method, sigma).
 
     Args:
-        out_dir, quick, scenarios_dir, command, progress: As in `prediction_errors`.
+        out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
         backend: Runs the sweep; default a local process pool with one worker per core.
         seeds: Seeds per point (0 .. seeds-1); default 50, or 2 when quick. A smaller count
             is a prefix of the full sweep: re-running with more seeds only adds runs.
+        sigmas: The noise stds [m]; default as above.
 
     Returns:
         The content of experiment.json plus `out_dir`.
@@ -270,9 +280,18 @@ def noise(
         command,
         progress,
     )
-    sigmas = [0.0, 0.3] if quick else [0.0, 0.05, 0.1, 0.2, 0.3]
+    if sigmas is None:
+        sigmas = [0.0, 0.3] if quick else [0.0, 0.05, 0.1, 0.2, 0.3]
+    sigmas = [float(v) for v in sigmas]
+    if not sigmas or any(not (math.isfinite(v) and v >= 0.0) for v in sigmas):
+        raise ValueError(f"sigmas: finite numbers >= 0 [m] expected, got {sigmas}")
     seeds = _seed_count(seeds, quick)
-    common = {"risk.alpha": 0.05, "risk.theta": 0.001, **(QUICK_CROSSING if quick else {})}
+    common = {
+        "risk.alpha": 0.05,
+        "risk.theta": 0.001,
+        **(QUICK_CROSSING if quick else {}),
+        **(settings or {}),
+    }
     path, specs = ws.scenario("crossing"), []
     for mode, setting in _METHODS:
         for sigma in sigmas:
@@ -327,7 +346,7 @@ def timing(
     row per cell, with the paper's mean and std beside ours.
 
     Args:
-        out_dir, quick, scenarios_dir, command, progress: As in `prediction_errors`.
+        out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
         backend: Unused (timings must not share the machine with other runs).
 
     Returns:
