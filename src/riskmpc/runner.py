@@ -69,17 +69,21 @@ def make_constraint(risk: RiskConfig) -> CollisionConstraint:
     return DRCVaRConstraint(risk.n_samples, risk.lambda_sharing)
 
 
-def make_plant(scenario: ScenarioConfig, dynamics: Dynamics) -> Plant:
-    """The plant `sim.backend` names: the numerical model or MuJoCo hexacopters (an extra)."""
+def make_plant(
+    scenario: ScenarioConfig, dynamics: Dynamics, control_dt: float | None = None
+) -> Plant:
+    """The plant `sim.backend` names: the numerical model or MuJoCo hexacopters (an extra).
+
+    Args:
+        control_dt: How long each `step` holds its commands [s]; default the MPC's dt (the
+            paced runtime steps in shorter ticks).
+    """
+    dt = scenario.mpc.dt if control_dt is None else control_dt
     if scenario.sim.backend == "mujoco":
         from riskmpc.sim.mujoco_plant import MujocoSimulator
 
-        return MujocoSimulator(
-            dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
-        )
-    return NumericalSimulator(
-        dynamics, scenario.agents, scenario.sim, scenario.mpc.dt, scenario.world
-    )
+        return MujocoSimulator(dynamics, scenario.agents, scenario.sim, dt, scenario.world)
+    return NumericalSimulator(dynamics, scenario.agents, scenario.sim, dt, scenario.world)
 
 
 def obstacle_forecast(obstacle: ObstacleConfig, horizon: int, n_samples: int) -> NeighbourForecast:

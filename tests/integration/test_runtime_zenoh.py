@@ -79,6 +79,29 @@ def test_barrier_mode_reproduces_lockstep_across_processes(lockstep, tmp_path):
     assert runtime["topics"]["cmd"]["received"] == runtime["topics"]["cmd"]["sent"]
 
 
+def test_the_world_process_runs_the_physics_backend_as_lockstep_does(tmp_path):
+    """The world owns whichever plant `sim.backend` names: MuJoCo here, barrier = lockstep."""
+    pytest.importorskip("mujoco", reason="the mujoco extra is not installed")
+    physics = ["--set=sim.backend=mujoco", "--set=mpc.horizon=8", "--set=risk.n_samples=5"]
+    physics += ["--set=sim.t_final=1.5", "--no-progress"]
+    runs = {}
+    for name, extra in (("lockstep", []), ("zenoh", ["--runtime", "zenoh"])):
+        out = tmp_path / name
+        args = ["run", str(CROSSING), *physics, "--out", str(out), *extra]
+        result = CliRunner().invoke(app, [*args, "--set", "sim.real_time_factor=0"])
+        assert result.exit_code == 0, result.output
+        runs[name] = (
+            pd.read_parquet(out / "steps.parquet"),
+            json.loads((out / "summary.json").read_text()),
+        )
+    (steps, summary), (zsteps, zsummary) = runs["lockstep"], runs["zenoh"]
+    assert len(steps) == len(zsteps) == 2 * 16
+    np.testing.assert_allclose(zsteps[STATE], steps[STATE], rtol=0, atol=1e-9)
+    assert zsummary["plant"]["backend"] == summary["plant"]["backend"] == "mujoco"
+    assert zsummary["plant"]["contacts"] == summary["plant"]["contacts"]
+    assert zsummary["runtime"]["runtime"] == "zenoh"
+
+
 def _listening(pids: set[int]) -> list[tuple[int, str, str]]:
     """(pid, kind, address) of every listening TCP and bound UDP socket of these processes."""
     found = []

@@ -219,6 +219,7 @@ def _rollout(report: WorldReport, launcher: _Launcher) -> Rollout:
     rollout.exit_status = report.exit_status
     rollout.pairs, rollout.goal_times = report.pairs, report.goal_times
     rollout.path_length = report.path_length
+    rollout.plant_report = report.plant
     n_periods = len(report.times) - 1
     for agent_id, children in launcher.agents.items():
         steps = {

@@ -24,15 +24,14 @@ from typing import Any
 import numpy as np
 
 from riskmpc.config import ScenarioConfig
-from riskmpc.runner import make_dynamics
+from riskmpc.runner import make_dynamics, make_plant
 from riskmpc.runtime.faults import Faults
 from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, now_ns
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
-from riskmpc.sim.plant import Plant
-from riskmpc.sim.simulator import NumericalSimulator, PairMetrics
+from riskmpc.sim.simulator import PairMetrics
 from riskmpc.types import ExitStatus, FloatArray
 
-__all__ = ["AgentClock", "WorldReport", "WorldSpec", "make_plant", "world_main"]
+__all__ = ["AgentClock", "WorldReport", "WorldSpec", "world_main"]
 
 _TICK_S = 0.02  # paced mode: plant time between command checks [s] (the plant step costs CPU)
 _REPUBLISH_S = 0.5  # barrier mode: odometry is re-sent while waiting (late joiners, losses)
@@ -83,13 +82,7 @@ class WorldReport:
     topics: dict[str, dict[str, Any]] = field(default_factory=dict)
     started: bool = True
     max_lag_s: float = 0.0  # paced mode: how far the plant fell behind the paced clock [s]
-
-
-def make_plant(scenario: ScenarioConfig, control_dt: float) -> Plant:
-    """The plant a scenario names, stepped every `control_dt` seconds."""
-    return NumericalSimulator(
-        make_dynamics(scenario.model), scenario.agents, scenario.sim, control_dt
-    )
+    plant: dict[str, Any] = field(default_factory=dict)  # the plant's own report (contacts...)
 
 
 def _ticks_per_period(scenario: ScenarioConfig) -> int:
@@ -109,7 +102,7 @@ class _World:
         self.dt = scenario.mpc.dt
         self.rtf = scenario.sim.real_time_factor
         self.ticks = 1 if self.rtf == 0 else _ticks_per_period(scenario)
-        self.plant = make_plant(scenario, self.dt / self.ticks)
+        self.plant = make_plant(scenario, make_dynamics(scenario.model), self.dt / self.ticks)
         self.dynamics = self.plant.dynamics
         self.plant_time, self.alive = plant_time, alive
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
@@ -284,6 +277,8 @@ def world_main(spec: WorldSpec, conn: Any, plant_time: Any, alive: Any) -> None:
         report.pairs, report.goal_times = dict(plant.pairs), dict(plant.goal_times)
         report.path_length = dict(plant.path_length)
         report.max_lag_s = world.max_lag_s
+        plant_report = getattr(plant, "report", None)
+        report.plant = plant_report() if callable(plant_report) else {}
         topics = {"cmd": world.commands.stats, "heartbeat": world.beats.stats}
         topics.update(world.out.stats)
         report.topics = {name: s.as_dict() for name, s in topics.items()}
