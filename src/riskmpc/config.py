@@ -329,6 +329,13 @@ class RuntimeConfig(_Settings):
     barrier_timeout_s: float = Field(
         60.0, gt=0, le=3600, description="Barrier mode: wall time to wait for a live command [s]."
     )
+    delay_compensation: bool = Field(
+        True,
+        description=(
+            "Paced mode: when odometry latency x 2 + compute exceeds half a period, plan for "
+            "the period the command will act in (own state predicted, neighbours extrapolated)."
+        ),
+    )
 
 
 class ScenarioConfig(_Settings):

@@ -245,8 +245,10 @@ def test_sigkilled_agent_ends_neither_the_world_nor_the_run(tmp_path):
 
 
 def test_paced_clock_counts_every_command_late_under_a_long_delay():
-    # 150 ms each way (odometry out, command back) > the 100 ms period: no deadline can be met.
-    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 1.0, "sim.t_final": 1.5})
+    # 150 ms each way (odometry out, command back) > the 100 ms period: without compensation
+    # no deadline can be met.
+    settings = {**FAST, "sim.real_time_factor": 1.0, "sim.t_final": 1.5}
+    scenario = load_scenario(CROSSING, {**settings, "runtime.delay_compensation": False})
     run = run_zenoh(scenario, Faults(delay_s=0.15))
     periods = len(run.rollout.times) - 1
     for agent in run.runtime["agents"].values():
@@ -256,6 +258,19 @@ def test_paced_clock_counts_every_command_late_under_a_long_delay():
         assert agent["worst_lateness_s"] >= 0.2 - 0.01
     assert run.runtime["clock"] == "paced"
     assert run.runtime["faults"]["delay_s"] == 0.15
+
+
+def test_dead_time_compensation_brings_commands_in_before_their_period():
+    """The same 150 ms each way, compensated: each command is computed for the period it will
+    act in (m >= 3 ahead), so after the first m periods the deadlines are met."""
+    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 1.0, "sim.t_final": 2.0})
+    run = run_zenoh(scenario, Faults(delay_s=0.15))
+    periods = len(run.rollout.times) - 1
+    for agent in run.runtime["agents"].values():
+        m = agent["dead_time_periods"]
+        assert 3 <= m <= 5 and agent["largest_dead_time_s"] >= 0.3
+        assert agent["commands_received"] >= periods - m - 2
+        assert m <= agent["deadline_misses"] < periods / 2  # the first m had no command
 
 
 def test_an_agent_started_on_its_own_joins_the_run_and_reproduces_lockstep(lockstep):

@@ -292,6 +292,10 @@ def _runtime_record(
             "barrier_timeouts": clock.barrier_timeouts
             + sum(r.barrier_timeouts for r in node_reports[a]),
             "stale_neighbour_periods": stale,
+            "dead_time_periods": max((r.dead_time_periods for r in node_reports[a]), default=0),
+            "largest_dead_time_s": max(
+                (r.largest_dead_time_s for r in node_reports[a]), default=0.0
+            ),
             "reports_complete": len(node_reports[a]) == len(launcher.agents[a]),
             "reports_lost": [c.lost for c in launcher.agents[a] if c.lost is not None],
             "remote": a in launcher.remote,

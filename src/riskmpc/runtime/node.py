@@ -23,6 +23,7 @@ from riskmpc.agent import AgentStep, NeighbourObservation, Observation
 from riskmpc.config import ScenarioConfig
 from riskmpc.prediction import SharedPlan
 from riskmpc.runner import build_agent, make_dynamics
+from riskmpc.runtime.deadtime import DeadTime
 from riskmpc.runtime.faults import Faults
 from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, Plan, now_ns
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
@@ -31,6 +32,9 @@ from riskmpc.types import Setting
 __all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main", "run_standalone"]
 
 _HEARTBEAT_S = 0.2  # wall period of heartbeats while waiting for odometry
+# Dead time [share of the period] above which an agent plans for a later period (deadtime.py):
+# a command that comes within the first half of its period still acts mostly in it.
+_COMPENSATE_ABOVE = 0.5
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,8 @@ class NodeReport:
     steps: int = 0
     stale_periods: dict[str, int] = field(default_factory=dict)
     barrier_timeouts: int = 0
+    dead_time_periods: int = 0  # m: periods planned ahead at the end (delay compensation)
+    largest_dead_time_s: float = 0.0  # odometry latency x 2 + compute [plant s]
     topics: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
@@ -132,6 +138,15 @@ class _Node:
         self.beats = Inbox(session, keys, "heartbeat", Heartbeat, cap)
         self.report = NodeReport(self.me, os.getpid(), spec.incarnation)
         self.report.stale_periods = {a.id: 0 for a in self.neighbours}
+        # Barrier mode has no dead time: every period waits for every command.
+        compensate = scenario.runtime.delay_compensation and not self.barrier
+        self.dead_time = DeadTime(
+            self.dynamics,
+            self.dt,
+            _COMPENSATE_ABOVE if compensate else None,
+            max_periods=max(1, scenario.mpc.horizon // 2),
+        )
+        self.compute_s = 0.0  # the last period's compute time [plant s]
 
     def heartbeat(self, seq: int, stamp: float) -> None:
         ready = all(self.beats.latest(a.id) is not None for a in self.neighbours)
@@ -184,8 +199,12 @@ class _Node:
         if not self.odom.wait(ready, timeout):
             self.report.barrier_timeouts += 1
 
-    def observe(self, mine: Odometry) -> tuple[Observation, tuple[str, ...]]:
-        """The lockstep loop's observation, from the messages at hand; stale neighbours listed."""
+    def observe(self, mine: Odometry, ahead: int = 0) -> tuple[Observation, tuple[str, ...]]:
+        """The lockstep loop's observation, from the messages at hand; stale neighbours listed.
+
+        With `ahead` = m > 0 (dead-time compensation) it is the observation of period k + m:
+        the own state predicted there, each neighbour extrapolated there at constant velocity.
+        """
         k, t, dyn = mine.seq, mine.stamp, self.dynamics
         # Barrier mode sees what lockstep shows: the plans of period k-1, even when a faster
         # neighbour has already sent its plan of period k.
@@ -207,8 +226,8 @@ class _Node:
                 stale.append(a.id)
                 self.report.stale_periods[a.id] += 1
                 plan = None
-                if np.isfinite(age):  # constant velocity from the last odometry
-                    position = position + age * velocity
+            if np.isfinite(age) and (is_stale or ahead):  # constant velocity from its odometry
+                position = position + (age + ahead * self.dt) * velocity
             neighbours.append(
                 NeighbourObservation(
                     id=a.id,
@@ -219,18 +238,25 @@ class _Node:
                     plan=None if plan is None else SharedPlan(plan.seq, np.asarray(plan.positions)),
                 )
             )
-        return Observation(k, np.asarray(mine.state, float), tuple(neighbours)), tuple(stale)
+        state = self.dead_time.predict(np.asarray(mine.state, float), k)
+        return Observation(k + ahead, state, tuple(neighbours)), tuple(stale)
 
     def step(self, mine: Odometry) -> StepReport:
-        obs, stale = self.observe(mine)
+        started = time.perf_counter()
+        rtf = self.scenario.sim.real_time_factor
+        latency_s = 1e-9 * (now_ns() - mine.sent_ns) * rtf
+        m = self.dead_time.update(latency_s, self.compute_s)
+        obs, stale = self.observe(mine, m)
         out = self.agent.step(obs)
-        k, t = mine.seq, mine.stamp
+        k, t = obs.step, mine.stamp + m * self.dt
         positions = tuple(tuple(map(float, row)) for row in out.plan.positions)
         self.out.put("plan", Plan(self.me, k, t, now_ns(), positions))
         command = tuple(map(float, out.result.command))
         self.out.put("cmd", Command(self.me, k, t, now_ns(), command))
-        self.heartbeat(k, t)
+        self.dead_time.sent(k, out.result.command)
+        self.heartbeat(mine.seq, mine.stamp)
         self.report.steps += 1
+        self.compute_s = (time.perf_counter() - started) * rtf
         return StepReport(self.me, out, stale)
 
     def close_report(self) -> NodeReport:
@@ -239,6 +265,8 @@ class _Node:
             topics.setdefault(name, stats)
             topics[name].sent = stats.sent
         self.report.topics = {name: s.as_dict() for name, s in topics.items()}
+        self.report.dead_time_periods = self.dead_time.periods
+        self.report.largest_dead_time_s = self.dead_time.largest_s
         return self.report
 
 
