@@ -39,6 +39,8 @@ FAST = {
     "risk.n_samples": 5,
     "noise.observation_std": 0.02,
     "noise.prediction_std": 0.02,
+    # No wall-clock cut of the planning: runs compared across processes must not depend on load.
+    "mpc.time_budget_s": 10.0,
 }
 FAST_SET = [f"--set={k}={v}" for k, v in FAST.items()]
 STATE = ["px", "py", "pz", "vx", "vy", "vz"]
@@ -83,7 +85,7 @@ def test_the_world_process_runs_the_physics_backend_as_lockstep_does(tmp_path):
     """The world owns whichever plant `sim.backend` names: MuJoCo here, barrier = lockstep."""
     pytest.importorskip("mujoco", reason="the mujoco extra is not installed")
     physics = ["--set=sim.backend=mujoco", "--set=mpc.horizon=8", "--set=risk.n_samples=5"]
-    physics += ["--set=sim.t_final=1.5", "--no-progress"]
+    physics += ["--set=sim.t_final=1.5", "--set=mpc.time_budget_s=10", "--no-progress"]
     runs = {}
     for name, extra in (("lockstep", []), ("zenoh", ["--runtime", "zenoh"])):
         out = tmp_path / name
