@@ -305,7 +305,9 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A run directory.")]) -> N
 @app.command()
 def render(
     run_dir: Annotated[Path, typer.Argument(help="A run directory (either backend).")],
-    out: Annotated[Path | None, typer.Option(help="GIF to write; default RUN_DIR/run.gif.")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="GIF or MP4 to write; default RUN_DIR/run.gif.")
+    ] = None,
     width: Annotated[int, typer.Option(min=16, max=3840, help="Frame width [px].")] = 640,
     height: Annotated[int, typer.Option(min=16, max=2160, help="Frame height [px].")] = 360,
 ) -> None:

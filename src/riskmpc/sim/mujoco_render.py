@@ -25,6 +25,8 @@ from riskmpc.sim.mujoco_model import scene_mjcf
 from riskmpc.sim.mujoco_state import free_joint_state
 from riskmpc.types import FloatArray
 
+_FORMATS = {".gif", ".mp4"}
+
 __all__ = ["render_run"]
 
 _SHAPE_HEIGHT_M = 1.0
@@ -123,6 +125,8 @@ def render_run(
 ) -> Path:
     """Write `out` (default RUN_DIR/run.gif): one frame per control period, in real time.
 
+    The suffix picks the format: .gif (Pillow) or .mp4 (H.264 through imageio's ffmpeg).
+
     Raises:
         FileNotFoundError: the run directory lacks summary.json or steps.parquet.
         ImportError: mujoco is not installed.
@@ -134,6 +138,9 @@ def render_run(
 
     mujoco = import_mujoco()
     run_dir = Path(run_dir)
+    out = Path(out) if out is not None else run_dir / "run.gif"
+    if out.suffix.lower() not in _FORMATS:
+        raise ValueError(f"out: {out.name} must end in one of {sorted(_FORMATS)}")
     for name in ("summary.json", "steps.parquet"):
         if not (run_dir / name).exists():
             raise FileNotFoundError(f"{run_dir}: no {name} (is it a run directory?)")
@@ -153,7 +160,8 @@ def render_run(
     ends = np.array([[*a.start] for a in scenario.agents] + [[*a.goal] for a in scenario.agents])
     camera = mujoco.MjvCamera()
     camera.lookat[:] = ends.mean(axis=0)
-    camera.distance = 0.8 * float(np.ptp(ends[:, :2], axis=0).max()) + 2.0
+    # Far enough that the starts, the goals and the shapes around them stay in the frame.
+    camera.distance = 1.2 * float(np.ptp(ends[:, :2], axis=0).max()) + 3.0
     camera.elevation, camera.azimuth = -35.0, 90.0
     frames = []
     n_frames = min(len(p) for p in poses.values())
@@ -179,7 +187,13 @@ def render_run(
         context.free()
     finally:
         gl.free()
-    out = Path(out) if out is not None else run_dir / "run.gif"
-    period_ms = round(1000 * scenario.mpc.dt)
-    frames[0].save(out, save_all=True, append_images=frames[1:], duration=period_ms, loop=0)
+    if out.suffix.lower() == ".mp4":
+        import imageio.v2 as imageio
+
+        fps = 1.0 / scenario.mpc.dt
+        # H.264 wants even sizes: macro_block_size=2 pads an odd frame by one pixel at most.
+        imageio.mimwrite(out, [np.asarray(f) for f in frames], fps=fps, macro_block_size=2)
+    else:
+        period_ms = round(1000 * scenario.mpc.dt)
+        frames[0].save(out, save_all=True, append_images=frames[1:], duration=period_ms, loop=0)
     return out
