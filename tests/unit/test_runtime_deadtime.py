@@ -16,31 +16,43 @@ def _dead_time(fraction=0.5, max_periods=5) -> DeadTime:
     return DeadTime(DYN, DT, fraction, max_periods)
 
 
-def test_periods_ahead_are_the_typical_dead_time_in_whole_periods_and_never_shrink():
+def test_periods_ahead_are_the_typical_dead_time_in_whole_periods():
     d = _dead_time()
-    assert d.update(latency_s=0.0005, compute_s=0.04) == 0  # 41 ms: within half a period
-    for _ in range(20):
-        assert d.update(latency_s=0.08, compute_s=0.005) == 2  # 165 ms: acts in period k + 2
-    assert d.update(latency_s=0.0005, compute_s=0.01) == 2  # a quick period changes nothing
-    assert d.update(latency_s=0.2, compute_s=0.0) == 2  # nor does one slow period (400 ms)
+    assert d.plan_for(0, latency_s=0.0005, compute_s=0.04) == 0  # 41 ms: within half a period
+    for k in range(1, 21):
+        assert d.plan_for(k, latency_s=0.08, compute_s=0.005) == k + 2  # 165 ms: period k + 2
+    assert d.periods == 2
+    assert d.plan_for(21, latency_s=0.2, compute_s=0.0) == 23  # one slow period (400 ms): no
     assert d.largest_s == pytest.approx(0.4)
-    for _ in range(20):
-        m = d.update(latency_s=2.0, compute_s=0.0)
-    assert m == 5  # a lasting 4 s is compensated only up to the cap
+    for k in range(22, 42):
+        target = d.plan_for(k, latency_s=2.0, compute_s=0.0)
+    assert target == 41 + 5  # a lasting 4 s is compensated only up to the cap
+    assert d.largest_periods == 5
+
+
+def test_planned_periods_only_move_forward_and_m_shrinks_when_periods_are_skipped():
+    d = _dead_time()
+    for k in range(20):
+        d.plan_for(k, latency_s=0.08, compute_s=0.005)  # m = 2
+    planned = [d.plan_for(k, latency_s=0.0005, compute_s=0.005) for k in range(20, 40)]
+    assert all(b > a for a, b in zip(planned, planned[1:], strict=False))
+    assert planned[-1] == 39 + 2  # stepping every period, m cannot shrink: k + m would repeat
+    assert d.plan_for(45, latency_s=0.0005, compute_s=0.005) == 45  # five periods skipped: m = 0
+    assert d.periods == 0 and d.largest_periods == 2
 
 
 def test_without_compensation_the_agent_always_plans_for_the_current_period():
     d = _dead_time(fraction=None)
-    assert d.update(latency_s=0.08, compute_s=0.005) == 0
+    assert d.plan_for(7, latency_s=0.08, compute_s=0.005) == 7
     x = DYN.hover_state(np.array([1.0, 2.0, 3.0]), 0.0)
     np.testing.assert_array_equal(d.predict(x, 7), x)
 
 
 def test_own_state_is_predicted_under_the_commands_already_sent():
     d = _dead_time()
-    d.update(latency_s=0.08, compute_s=0.005)  # m = 2
+    assert d.plan_for(10, latency_s=0.08, compute_s=0.005) == 12  # m = 2
     a_k, a_k1 = np.array([1.0, 0.0, -0.5]), np.array([-2.0, 1.0, 0.0])
-    d.sent(10, a_k)
+    d.sent(10, np.vstack([a_k, np.full(3, 9.0)]))  # its row 1 is overtaken by the next command
     d.sent(11, a_k1)
     d.sent(12, np.array([3.0, 3.0, 3.0]))  # acts after the predicted instant: irrelevant
     p0, v0 = np.array([0.0, 1.0, 2.0]), np.array([0.5, -0.5, 0.0])
@@ -51,9 +63,11 @@ def test_own_state_is_predicted_under_the_commands_already_sent():
     np.testing.assert_allclose(d.predict(x, 10), np.concatenate([p2, v2]), atol=1e-12)
 
 
-def test_a_period_without_its_own_command_holds_the_one_before_or_brakes():
+def test_a_period_without_its_own_command_plays_the_one_before_on_or_brakes():
     d = _dead_time()
     x = np.concatenate([np.zeros(3), np.array([1.0, 0.0, 0.0])])
     np.testing.assert_array_equal(d.command_for(5, x), DYN.brake_input(x))
-    d.sent(5, np.array([0.3, 0.2, 0.1]))
-    np.testing.assert_array_equal(d.command_for(7, x), [0.3, 0.2, 0.1])
+    plan = np.array([[0.3, 0.2, 0.1], [0.0, 0.1, 0.2], [-0.1, 0.0, 0.0]])
+    d.sent(5, plan)
+    np.testing.assert_array_equal(d.command_for(6, x), plan[1])  # as the world plays it on
+    np.testing.assert_array_equal(d.command_for(9, x), plan[2])  # past its end: the last row

@@ -33,6 +33,7 @@ def _odom(**changes):
         Odometry(**_odom(), commanded=True),
         Plan("a2", 4, 0.4, 9, ((0.0, 1.0, 2.0), (0.5, 1.0, 2.0))),
         Command("a1", 5, 0.5, 11, (0.1, -0.2, 0.0)),
+        Command("a1", 5, 0.5, 11, (0.1, -0.2), ((0.1, -0.2), (0.3, 0.0))),
         Heartbeat("a1", 0, 0.0, 1, incarnation=2),
     ],
 )
@@ -93,3 +94,24 @@ def test_bad_fault_flags_name_the_item_and_the_allowed_forms(item, text):
     with pytest.raises(FaultError, match=text) as info:
         parse_faults([item], ["a1", "a2"])
     assert item in str(info.value)
+
+
+def test_a_command_plays_its_planned_inputs_on_and_holds_the_last_row():
+    plan = ((1.0, 0.0), (2.0, 0.5), (3.0, -0.5))
+    c = Command("a1", 10, 1.0, 0, plan[0], plan)
+    assert [c.input_for(k) for k in (10, 11, 12, 15)] == [plan[0], plan[1], plan[2], plan[2]]
+    assert Command("a1", 10, 1.0, 0, (1.0, 0.0)).input_for(13) == (1.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("inputs", "text"),
+    [
+        ([[0.0, 0.0], [0.0]], "as many entries as command"),
+        ([[0.0, float("inf")]], "finite"),
+    ],
+)
+def test_a_command_with_bad_planned_inputs_is_refused(inputs, text):
+    raw = {"type": "cmd", "agent": "a1", "seq": 1, "stamp": 0.1, "sent_ns": 0}
+    payload = msgspec.msgpack.encode({**raw, "command": [0.0, 0.0], "inputs": inputs})
+    with pytest.raises(BadMessage, match=text):
+        decode(payload, Command, CAP)

@@ -5,10 +5,11 @@ delay, the agent's compute time and the command's delay. When that dead time is 
 of the period (`runtime.delay_compensation_fraction`), the agent plans for period k + m
 instead, m = ceil(dead time / dt): it predicts its own state at t_{k+m} through its MPC model
 under the commands it has already sent for periods k .. k+m-1 (the world applies a command for
-period j from t_j on, never earlier), extrapolates its neighbours to t_{k+m} at constant
-velocity, and stamps the command for period k + m. This is the classic Smith-predictor
-arrangement of networked control. m never decreases within a run, so that the periods the agent
-plans for (and learns its prediction errors at) only move forward.
+period j from t_j on, never earlier, and plays its planned inputs on while no newer one has
+come), extrapolates its neighbours to t_{k+m} at constant velocity, and stamps the command for
+period k + m. This is the classic Smith-predictor
+arrangement of networked control. The periods the agent plans for (and learns its prediction
+errors at) only move forward: m shrinks only when the agent skips periods.
 
 The odometry's delay is measured from its wall send stamp (the same host's clock, or clocks
 kept in sync across machines); the command's delay is taken to be the same (a symmetric link).
@@ -40,7 +41,7 @@ class DeadTime:
         fraction: Dead time [share of dt] up to which the agent plans for the current period
             (m = 0), as the lockstep loop does; None: never compensate.
         max_periods: Largest m (a longer dead time is compensated only this far: predicting
-            further through the model would be worth little).
+            further through the model under held commands would be worth little).
     """
 
     def __init__(
@@ -48,38 +49,54 @@ class DeadTime:
     ) -> None:
         self.dynamics, self.dt, self.fraction = dynamics, dt, fraction
         self.max_periods = max_periods
-        self.periods = 0  # m
+        self.periods = 0  # m of the last period planned
+        self.largest_periods = 0  # the largest m of the run
         self.largest_s = 0.0  # the largest dead time measured [plant s]
         self._recent: list[float] = []
+        self._planned: int | None = None  # the last period planned for
         self._sent: dict[int, FloatArray] = {}
         self._step = rk4_step(dynamics, dt)
 
-    def update(self, latency_s: float, compute_s: float) -> int:
-        """Account one period's odometry latency and compute time [plant s]; returns m."""
+    def plan_for(self, period: int, latency_s: float, compute_s: float) -> int:
+        """The period to plan for, from the odometry of `period`; sets m.
+
+        Args:
+            period: k, the odometry's period.
+            latency_s: The odometry's delay [plant s].
+            compute_s: The previous period's compute time [plant s] (0 on the first).
+        """
         dead = 2.0 * max(latency_s, 0.0) + max(compute_s, 0.0)
         self.largest_s = max(self.largest_s, dead)
         self._recent = [*self._recent[-(_WINDOW - 1) :], dead]
+        need = 0
         if self.fraction is not None:
             typical = float(np.percentile(self._recent, _PERCENTILE))
-            need = 0 if typical <= self.fraction * self.dt else math.ceil(typical / self.dt - 1e-9)
-            self.periods = min(max(self.periods, need), self.max_periods)
-        return self.periods
+            if typical > self.fraction * self.dt:
+                need = min(math.ceil(typical / self.dt - 1e-9), self.max_periods)
+        target = period + need
+        if self._planned is not None:
+            target = max(target, self._planned + 1)
+        self._planned = target
+        self.periods = target - period
+        self.largest_periods = max(self.largest_periods, self.periods)
+        return target
 
-    def sent(self, period: int, command: FloatArray) -> None:
-        """Remember the command sent for `period` (it acts from t_period on)."""
-        self._sent[period] = np.asarray(command, float).copy()
+    def sent(self, period: int, inputs: FloatArray) -> None:
+        """Remember the planned inputs sent for `period` on, (T, n_u) (row 0 acts from t_period)."""
+        self._sent[period] = np.atleast_2d(np.asarray(inputs, float)).copy()
         for old in [j for j in self._sent if j < period - 4 * max(self.periods, 1)]:
             del self._sent[old]
 
     def command_for(self, period: int, state: FloatArray) -> FloatArray:
-        """What the world applies in `period`: the newest command sent for it or before.
-
-        With none (the first periods of a run), the world brakes the robot.
+        """What the world applies in `period`: the newest command sent for it or before, played
+        on to this period (its last row after its end). With none, the world brakes the robot.
         """
         earlier = [j for j in self._sent if j <= period]
         if not earlier:
             return self.dynamics.brake_input(state)
-        return self._sent[max(earlier)]
+        newest = max(earlier)
+        inputs = self._sent[newest]
+        return inputs[min(period - newest, len(inputs) - 1)]
 
     def predict(self, state: FloatArray, period: int) -> FloatArray:
         """The state at t_{period + m} from the state at t_period, through the MPC model."""

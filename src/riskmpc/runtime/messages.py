@@ -86,15 +86,35 @@ class Plan(Message, frozen=True, tag="plan"):
 
 
 class Command(Message, frozen=True, tag="cmd"):
-    """The input an agent computed from the period-k observation, (n_u,)."""
+    """The input an agent computed for period k, (n_u,), and the plan's inputs after it.
+
+    Attributes:
+        command: u(k), to apply from t_k on.
+        inputs: The plan's inputs u(k), u(k+1), ... (row 0 is `command`); the world plays them
+            on, one row per period, while no newer command has come (as a setpoint queue in
+            offboard control). Empty: hold `command`.
+    """
 
     command: tuple[float, ...]
+    inputs: tuple[tuple[float, ...], ...] = ()
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not 1 <= len(self.command) <= 64:
             raise ValueError("command must have 1..64 entries")
         _check_finite(self.command, "command")
+        if len(self.inputs) > 200:
+            raise ValueError("inputs must have at most 200 rows")
+        for row in self.inputs:
+            if len(row) != len(self.command):
+                raise ValueError("every row of inputs must have as many entries as command")
+            _check_finite(row, "inputs")
+
+    def input_for(self, period: int) -> tuple[float, ...]:
+        """The input this command sets for `period` >= seq (the last row after its end)."""
+        if not self.inputs:
+            return self.command
+        return self.inputs[min(period - self.seq, len(self.inputs) - 1)]
 
 
 class Heartbeat(Message, frozen=True, tag="heartbeat"):

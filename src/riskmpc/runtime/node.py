@@ -35,6 +35,7 @@ _HEARTBEAT_S = 0.2  # wall period of heartbeats while waiting for odometry
 # Dead time [share of the period] above which an agent plans for a later period (deadtime.py):
 # a command that comes within the first half of its period still acts mostly in it.
 _COMPENSATE_ABOVE = 0.5
+_MAX_PERIODS_AHEAD = 3
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class NodeReport:
     steps: int = 0
     stale_periods: dict[str, int] = field(default_factory=dict)
     barrier_timeouts: int = 0
-    dead_time_periods: int = 0  # m: periods planned ahead at the end (delay compensation)
+    dead_time_periods: int = 0  # the largest m: periods planned ahead (delay compensation)
     largest_dead_time_s: float = 0.0  # odometry latency x 2 + compute [plant s]
     topics: dict[str, dict[str, Any]] = field(default_factory=dict)
 
@@ -144,7 +145,7 @@ class _Node:
             self.dynamics,
             self.dt,
             _COMPENSATE_ABOVE if compensate else None,
-            max_periods=max(1, scenario.mpc.horizon // 2),
+            max_periods=_MAX_PERIODS_AHEAD,
         )
         self.compute_s = 0.0  # the last period's compute time [plant s]
 
@@ -245,18 +246,20 @@ class _Node:
         started = time.perf_counter()
         rtf = self.scenario.sim.real_time_factor
         latency_s = 1e-9 * (now_ns() - mine.sent_ns) * rtf
-        m = self.dead_time.update(latency_s, self.compute_s)
+        m = self.dead_time.plan_for(mine.seq, latency_s, self.compute_s) - mine.seq
         obs, stale = self.observe(mine, m)
         out = self.agent.step(obs)
         k, t = obs.step, mine.stamp + m * self.dt
         positions = tuple(tuple(map(float, row)) for row in out.plan.positions)
         self.out.put("plan", Plan(self.me, k, t, now_ns(), positions))
         command = tuple(map(float, out.result.command))
-        self.out.put("cmd", Command(self.me, k, t, now_ns(), command))
-        self.dead_time.sent(k, out.result.command)
+        inputs = tuple(tuple(map(float, row)) for row in out.result.inputs)
+        self.out.put("cmd", Command(self.me, k, t, now_ns(), command, inputs))
+        self.dead_time.sent(k, out.result.inputs)
         self.heartbeat(mine.seq, mine.stamp)
         self.report.steps += 1
-        self.compute_s = (time.perf_counter() - started) * rtf
+        # The first period's compute is start-up (first calls of every function), not dead time.
+        self.compute_s = (time.perf_counter() - started) * rtf if self.report.steps > 1 else 0.0
         return StepReport(self.me, out, stale)
 
     def close_report(self) -> NodeReport:
@@ -265,7 +268,7 @@ class _Node:
             topics.setdefault(name, stats)
             topics[name].sent = stats.sent
         self.report.topics = {name: s.as_dict() for name, s in topics.items()}
-        self.report.dead_time_periods = self.dead_time.periods
+        self.report.dead_time_periods = self.dead_time.largest_periods
         self.report.largest_dead_time_s = self.dead_time.largest_s
         return self.report
 

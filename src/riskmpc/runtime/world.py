@@ -6,8 +6,8 @@ Clock (`sim.real_time_factor`, rtf):
 - rtf > 0, paced: plant time advances at rtf plant seconds per wall second, in ticks of about
   20 ms. The command an agent computes from the odometry of period k must arrive before the
   paced clock reaches t_k + dt (its deadline, at wall time start + (t_k + dt) / rtf); whatever
-  arrives is applied from the next tick on, and
-  until then the plant holds the last command. An agent from which no command has come for
+  arrives is applied from the next tick on, and until then the plant plays on the last
+  command's planned inputs (one row per period). An agent from which no command has come for
   `runtime.stale_periods` periods (a dead or cut-off controller) gets the robot's brake input:
   its robot comes to rest and hovers where it is, like an autopilot that loses its offboard link
   and switches to position hold (PX4's offboard-loss failsafe). Holding the last command
@@ -209,7 +209,7 @@ class _World:
                     commands[a] = self.dynamics.brake_input(self.states[a])
                     held_brake[a] = True
                 else:
-                    commands[a] = np.asarray(c.command, float)
+                    commands[a] = np.asarray(c.input_for(k), float)
             self.states, status, _ = self.plant.step(commands)
             lag = (time.monotonic() - start) * self.rtf - self.plant.time
             self.max_lag_s = max(self.max_lag_s, lag)
