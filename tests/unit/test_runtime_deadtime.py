@@ -7,9 +7,15 @@ import pytest
 
 from riskmpc.dynamics import DoubleIntegrator
 from riskmpc.runtime.deadtime import DeadTime
+from riskmpc.runtime.messages import Command
 
 DT = 0.1
 DYN = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=5.0)
+
+
+def _command(period: int, inputs, states=(), gains=()) -> Command:
+    rows = tuple(tuple(map(float, r)) for r in np.atleast_2d(inputs))
+    return Command("a1", period, period * DT, 0, rows[0], rows, states, gains)
 
 
 def _dead_time(fraction=0.5, max_periods=5) -> DeadTime:
@@ -52,9 +58,9 @@ def test_own_state_is_predicted_under_the_commands_already_sent():
     d = _dead_time()
     assert d.plan_for(10, latency_s=0.08, compute_s=0.005) == 12  # m = 2
     a_k, a_k1 = np.array([1.0, 0.0, -0.5]), np.array([-2.0, 1.0, 0.0])
-    d.sent(10, np.vstack([a_k, np.full(3, 9.0)]))  # its row 1 is overtaken by the next command
-    d.sent(11, a_k1)
-    d.sent(12, np.array([3.0, 3.0, 3.0]))  # acts after the predicted instant: irrelevant
+    d.sent(_command(10, np.vstack([a_k, np.full(3, 2.5)])))  # row 1 overtaken by the next
+    d.sent(_command(11, a_k1))
+    d.sent(_command(12, np.array([3.0, 3.0, 3.0])))  # acts after the predicted instant
     p0, v0 = np.array([0.0, 1.0, 2.0]), np.array([0.5, -0.5, 0.0])
     x = np.concatenate([p0, v0])
     # Constant acceleration over each period: p += v dt + a dt^2 / 2, v += a dt.
@@ -68,6 +74,19 @@ def test_a_period_without_its_own_command_plays_the_one_before_on_or_brakes():
     x = np.concatenate([np.zeros(3), np.array([1.0, 0.0, 0.0])])
     np.testing.assert_array_equal(d.command_for(5, x), DYN.brake_input(x))
     plan = np.array([[0.3, 0.2, 0.1], [0.0, 0.1, 0.2], [-0.1, 0.0, 0.0]])
-    d.sent(5, plan)
+    d.sent(_command(5, plan))
     np.testing.assert_array_equal(d.command_for(6, x), plan[1])  # as the world plays it on
     np.testing.assert_array_equal(d.command_for(9, x), plan[2])  # past its end: the last row
+
+
+def test_a_played_on_command_feeds_back_and_stays_within_the_input_bounds():
+    d = _dead_time()
+    K = np.hstack([-np.eye(3), -2.0 * np.eye(3)])  # (n_u, n_x): a = -(p - p_l) - 2 (v - v_l)
+    states = ((0.0,) * 6, (0.1, 0.0, 0.0, 1.0, 0.0, 0.0))
+    gains = (tuple(K.ravel()), tuple(K.ravel()))
+    d.sent(_command(3, [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], states, gains))
+    x = np.array([0.3, 0.0, 0.0, 1.0, 0.0, -0.5])
+    # a = 0.5 - (0.3 - 0.1) - 2 (1.0 - 1.0) = 0.3 in x; -2 (-0.5) = 1.0 in z.
+    np.testing.assert_allclose(d.command_for(4, x), [0.3, 0.0, 1.0])
+    far = np.array([-9.0, 0.0, 0.0, 1.0, 0.0, 0.0])  # a_x = 0.5 + 9.1: beyond the 3 m/s^2 bound
+    np.testing.assert_allclose(d.command_for(4, far), [3.0, 0.0, 0.0])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pickle
 
+import numpy as np
 import pytest
 
 msgspec = pytest.importorskip("msgspec", reason="the runtime extra is not installed")
@@ -99,8 +100,22 @@ def test_bad_fault_flags_name_the_item_and_the_allowed_forms(item, text):
 def test_a_command_plays_its_planned_inputs_on_and_holds_the_last_row():
     plan = ((1.0, 0.0), (2.0, 0.5), (3.0, -0.5))
     c = Command("a1", 10, 1.0, 0, plan[0], plan)
-    assert [c.input_for(k) for k in (10, 11, 12, 15)] == [plan[0], plan[1], plan[2], plan[2]]
-    assert Command("a1", 10, 1.0, 0, (1.0, 0.0)).input_for(13) == (1.0, 0.0)
+    got = [c.input_for(k).tolist() for k in (10, 11, 12, 15)]
+    assert got == [list(plan[0]), list(plan[1]), list(plan[2]), list(plan[2])]
+    assert Command("a1", 10, 1.0, 0, (1.0, 0.0)).input_for(13).tolist() == [1.0, 0.0]
+
+
+def test_a_command_with_gains_feeds_back_the_deviation_from_its_planned_state():
+    inputs = ((1.0, 0.0), (2.0, 0.5))
+    states = ((0.0, 0.0, 0.0), (1.0, 2.0, 3.0))
+    K1 = np.array([[1.0, 0.0, -1.0], [0.0, 2.0, 0.0]])  # n_u x n_x
+    gains = ((0.0,) * 6, tuple(K1.ravel()))
+    c = Command("a1", 4, 0.4, 0, inputs[0], inputs, states, gains)
+    x = np.array([1.5, 1.0, 3.5])
+    expected = np.array(inputs[1]) + K1 @ (x - np.array(states[1]))  # by hand: (2.0, -1.5)
+    np.testing.assert_allclose(c.input_for(5, x), expected)
+    np.testing.assert_allclose(expected, [2.0, -1.5])
+    np.testing.assert_allclose(c.input_for(5), inputs[1])  # no state: the feedforward
 
 
 @pytest.mark.parametrize(
@@ -108,10 +123,13 @@ def test_a_command_plays_its_planned_inputs_on_and_holds_the_last_row():
     [
         ([[0.0, 0.0], [0.0]], "as many entries as command"),
         ([[0.0, float("inf")]], "finite"),
+        ({"inputs": [[0.0, 0.0]], "states": [[0.0]], "gains": []}, "one row per row"),
+        ({"inputs": [[0.0, 0.0]], "states": [[0.0]], "gains": [[0.0]]}, "n_u x n_x"),
     ],
 )
 def test_a_command_with_bad_planned_inputs_is_refused(inputs, text):
     raw = {"type": "cmd", "agent": "a1", "seq": 1, "stamp": 0.1, "sent_ns": 0}
-    payload = msgspec.msgpack.encode({**raw, "command": [0.0, 0.0], "inputs": inputs})
+    plan = inputs if isinstance(inputs, dict) else {"inputs": inputs}
+    payload = msgspec.msgpack.encode({**raw, "command": [0.0, 0.0], **plan})
     with pytest.raises(BadMessage, match=text):
         decode(payload, Command, CAP)

@@ -335,6 +335,7 @@ class HalfspaceController:
             max(-slack, 0.0),
             SolveRecord(data, guess, applied.inputs.ravel()),
             certified=certified,
+            gains=applied.gains,
         )
         return result, None if best is None else best.policy
 

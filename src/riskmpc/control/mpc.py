@@ -53,6 +53,8 @@ class ControlResult:
             pruned neighbour (which was then constrained).
         certified: The applied plan passes a check of the paper's constraint against this
             period's predictions: an accepted solve, or a fallback plan that was checked.
+        gains: Feedback along the plan, u_l = inputs_l + gains_l (x - states_l), (T, n_u, n_x):
+            how the plan was rolled out (halfspace path); None where the plan is open loop.
     """
 
     command: FloatArray
@@ -67,6 +69,7 @@ class ControlResult:
     active_neighbours: tuple[int, ...] | None = None
     pruning_resolves: int = 0
     certified: bool = False
+    gains: FloatArray | None = None
 
 
 def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:

@@ -22,14 +22,25 @@ import math
 import numpy as np
 
 from riskmpc.dynamics import Dynamics, rk4_step
+from riskmpc.runtime.messages import Command
 from riskmpc.types import FloatArray
 
-__all__ = ["DeadTime"]
+__all__ = ["DeadTime", "played_input"]
 
 # Dead times of the last this many periods set m, through their 90th percentile: a lone slow
 # period (a first solve, a burst of load) does not delay every later command by a period.
 _WINDOW = 20
 _PERCENTILE = 90.0
+
+
+def played_input(
+    dynamics: Dynamics, command: Command, period: int, state: FloatArray
+) -> FloatArray:
+    """The input a command sets for `period` at the robot's `state` then, within the bounds.
+
+    The world applies it and the agent predicts with it, so both play a command on alike.
+    """
+    return np.clip(command.input_for(period, state), dynamics.u_lb, dynamics.u_ub)
 
 
 class DeadTime:
@@ -54,7 +65,7 @@ class DeadTime:
         self.largest_s = 0.0  # the largest dead time measured [plant s]
         self._recent: list[float] = []
         self._planned: int | None = None  # the last period planned for
-        self._sent: dict[int, FloatArray] = {}
+        self._sent: dict[int, Command] = {}
         self._step = rk4_step(dynamics, dt)
 
     def plan_for(self, period: int, latency_s: float, compute_s: float) -> int:
@@ -81,22 +92,22 @@ class DeadTime:
         self.largest_periods = max(self.largest_periods, self.periods)
         return target
 
-    def sent(self, period: int, inputs: FloatArray) -> None:
-        """Remember the planned inputs sent for `period` on, (T, n_u) (row 0 acts from t_period)."""
-        self._sent[period] = np.atleast_2d(np.asarray(inputs, float)).copy()
+    def sent(self, command: Command) -> None:
+        """Remember a command sent (for period command.seq on)."""
+        period = command.seq
+        self._sent[period] = command
         for old in [j for j in self._sent if j < period - 4 * max(self.periods, 1)]:
             del self._sent[old]
 
     def command_for(self, period: int, state: FloatArray) -> FloatArray:
-        """What the world applies in `period`: the newest command sent for it or before, played
-        on to this period (its last row after its end). With none, the world brakes the robot.
+        """What the world applies in `period` from `state`: the newest command sent for it or
+        before, played on to this period (`Command.input_for`, clipped to the input bounds).
+        With none, the world brakes the robot.
         """
         earlier = [j for j in self._sent if j <= period]
         if not earlier:
             return self.dynamics.brake_input(state)
-        newest = max(earlier)
-        inputs = self._sent[newest]
-        return inputs[min(period - newest, len(inputs) - 1)]
+        return played_input(self.dynamics, self._sent[max(earlier)], period, state)
 
     def predict(self, state: FloatArray, period: int) -> FloatArray:
         """The state at t_{period + m} from the state at t_period, through the MPC model."""

@@ -15,6 +15,9 @@ from collections.abc import Sequence
 from typing import Annotated, TypeVar
 
 import msgspec
+import numpy as np
+
+from riskmpc.types import FloatArray
 
 __all__ = [
     "BadMessage",
@@ -93,10 +96,15 @@ class Command(Message, frozen=True, tag="cmd"):
         inputs: The plan's inputs u(k), u(k+1), ... (row 0 is `command`); the world plays them
             on, one row per period, while no newer command has come (as a setpoint queue in
             offboard control). Empty: hold `command`.
+        states: The plan's states x(k), x(k+1), ... (one row per row of inputs, or none).
+        gains: Its feedback K_l, row l the n_u x n_x matrix flattened row-major (or none):
+            the input for period k+l is inputs_l + K_l (x(t_{k+l}) - states_l).
     """
 
     command: tuple[float, ...]
     inputs: tuple[tuple[float, ...], ...] = ()
+    states: tuple[tuple[float, ...], ...] = ()
+    gains: tuple[tuple[float, ...], ...] = ()
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -109,12 +117,34 @@ class Command(Message, frozen=True, tag="cmd"):
             if len(row) != len(self.command):
                 raise ValueError("every row of inputs must have as many entries as command")
             _check_finite(row, "inputs")
+        if (self.states or self.gains) and not (
+            len(self.states) == len(self.gains) == len(self.inputs)
+        ):
+            raise ValueError("states and gains must have one row per row of inputs")
+        n_x = len(self.states[0]) if self.states else 0
+        for row in self.states:
+            if len(row) != n_x or not 1 <= n_x <= 64:
+                raise ValueError("every row of states must have the same 1..64 entries")
+            _check_finite(row, "states")
+        for row in self.gains:
+            if len(row) != n_x * len(self.command):
+                raise ValueError("every row of gains must have n_u x n_x entries")
+            _check_finite(row, "gains")
 
-    def input_for(self, period: int) -> tuple[float, ...]:
-        """The input this command sets for `period` >= seq (the last row after its end)."""
+    def input_for(self, period: int, state: Sequence[float] | None = None) -> FloatArray:
+        """The input this command sets for `period` >= seq, at the robot's `state` then.
+
+        Row l = period - seq of the plan (its last row after its end), with the plan's feedback
+        on the deviation from its state when the command carries gains and a state is given.
+        """
         if not self.inputs:
-            return self.command
-        return self.inputs[min(period - self.seq, len(self.inputs) - 1)]
+            return np.asarray(self.command, float)
+        row = min(period - self.seq, len(self.inputs) - 1)
+        u = np.asarray(self.inputs[row], float)
+        if self.gains and state is not None:
+            K = np.asarray(self.gains[row], float).reshape(len(u), -1)
+            u = u + K @ (np.asarray(state, float) - np.asarray(self.states[row], float))
+        return u
 
 
 class Heartbeat(Message, frozen=True, tag="heartbeat"):

@@ -252,10 +252,8 @@ class _Node:
         k, t = obs.step, mine.stamp + m * self.dt
         positions = tuple(tuple(map(float, row)) for row in out.plan.positions)
         self.out.put("plan", Plan(self.me, k, t, now_ns(), positions))
-        command = tuple(map(float, out.result.command))
-        inputs = tuple(tuple(map(float, row)) for row in out.result.inputs)
-        self.out.put("cmd", Command(self.me, k, t, now_ns(), command, inputs))
-        self.dead_time.sent(k, out.result.inputs)
+        self.out.put("cmd", command := _command(self.me, k, t, out.result))
+        self.dead_time.sent(command)
         self.heartbeat(mine.seq, mine.stamp)
         self.report.steps += 1
         # The first period's compute is start-up (first calls of every function), not dead time.
@@ -271,6 +269,26 @@ class _Node:
         self.report.dead_time_periods = self.dead_time.largest_periods
         self.report.largest_dead_time_s = self.dead_time.largest_s
         return self.report
+
+
+def _rows(array: Any) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(map(float, row)) for row in np.asarray(array, float))
+
+
+def _command(agent: str, period: int, stamp: float, result: Any) -> Command:
+    """The command message of a period: u(k), and the plan (inputs, states, feedback) after it."""
+    gains = () if result.gains is None else _rows(result.gains.reshape(len(result.gains), -1))
+    states = () if result.gains is None else _rows(result.states[: len(result.inputs)])
+    return Command(
+        agent,
+        period,
+        stamp,
+        now_ns(),
+        tuple(map(float, result.command)),
+        _rows(result.inputs),
+        states,
+        gains,
+    )
 
 
 class _LastReport:

@@ -25,6 +25,7 @@ import numpy as np
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.runner import make_dynamics, make_plant
+from riskmpc.runtime.deadtime import played_input
 from riskmpc.runtime.faults import Faults
 from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, now_ns
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
@@ -200,6 +201,9 @@ class _World:
         stale_s = self.scenario.runtime.stale_periods * self.dt
         status = ExitStatus.RUNNING
         held_brake = {a: False for a in self.ids}
+        # A played-on command's feedback acts on the state at the period's start, as the
+        # agent's plan and prediction assume (one input per period).
+        at_start = dict(self.states)
         for _ in range(self.ticks):
             commands = {}
             for a in self.ids:
@@ -209,7 +213,7 @@ class _World:
                     commands[a] = self.dynamics.brake_input(self.states[a])
                     held_brake[a] = True
                 else:
-                    commands[a] = np.asarray(c.input_for(k), float)
+                    commands[a] = played_input(self.dynamics, c, k, at_start[a])
             self.states, status, _ = self.plant.step(commands)
             lag = (time.monotonic() - start) * self.rtf - self.plant.time
             self.max_lag_s = max(self.max_lag_s, lag)
