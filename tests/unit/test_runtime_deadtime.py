@@ -90,3 +90,13 @@ def test_a_played_on_command_feeds_back_and_stays_within_the_input_bounds():
     np.testing.assert_allclose(d.command_for(4, x), [0.3, 0.0, 1.0])
     far = np.array([-9.0, 0.0, 0.0, 1.0, 0.0, 0.0])  # a_x = 0.5 + 9.1: beyond the 3 m/s^2 bound
     np.testing.assert_allclose(d.command_for(4, far), [3.0, 0.0, 0.0])
+
+
+def test_a_braking_command_is_the_braking_law_at_the_state_it_meets():
+    d = _dead_time()
+    rows = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    d.sent(Command("a1", 2, 0.2, 0, rows[0], rows, brake=True))
+    for v in ([1.0, 0.0, 0.0], [0.0, -2.0, 0.5]):
+        x = np.concatenate([np.zeros(3), v])
+        np.testing.assert_array_equal(d.command_for(3, x), DYN.brake_input(x))
+        assert np.any(DYN.brake_input(x) != 0.0)  # not the rows it carries

@@ -294,6 +294,7 @@ class HalfspaceController:
                 found.append(candidate)
         best = self._choose(found)
         pos, tol = dyn.position_index, self.solver_config.feasibility_tol
+        braking_law = False
         if best is not None:
             applied, status, certified = best.policy, SolveStatus.OK, True
             text, slack = f"certified:{best.name}", best.certificate.min_slack
@@ -323,6 +324,7 @@ class HalfspaceController:
                         "fallback:brake-input",
                     )
                 )
+                braking_law = stop is None
             certified = status is SolveStatus.FALLBACK_SHIFTED
         result = ControlResult(
             applied.inputs[0].copy(),
@@ -335,7 +337,8 @@ class HalfspaceController:
             max(-slack, 0.0),
             SolveRecord(data, guess, applied.inputs.ravel()),
             certified=certified,
-            gains=applied.gains,
+            # The braking law is its own feedback (its plan's gains are zero): say so.
+            gains=None if braking_law else applied.gains,
         )
         return result, None if best is None else best.policy
 

@@ -54,7 +54,8 @@ class ControlResult:
         certified: The applied plan passes a check of the paper's constraint against this
             period's predictions: an accepted solve, or a fallback plan that was checked.
         gains: Feedback along the plan, u_l = inputs_l + gains_l (x - states_l), (T, n_u, n_x):
-            how the plan was rolled out (halfspace path); None where the plan is open loop.
+            how the plan was rolled out (halfspace path). None: no such feedback (the NLP
+            path's open-loop plan, or the model's braking law, which is a feedback of its own).
     """
 
     command: FloatArray

@@ -36,10 +36,13 @@ _PERCENTILE = 90.0
 def played_input(
     dynamics: Dynamics, command: Command, period: int, state: FloatArray
 ) -> FloatArray:
-    """The input a command sets for `period` at the robot's `state` then, within the bounds.
+    """The input a command sets for `period` at the robot's `state` then, within the bounds
+    (the braking law at that state for a braking command).
 
     The world applies it and the agent predicts with it, so both play a command on alike.
     """
+    if command.brake:
+        return dynamics.brake_input(np.asarray(state, float))
     return np.clip(command.input_for(period, state), dynamics.u_lb, dynamics.u_ub)
 
 

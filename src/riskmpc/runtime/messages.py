@@ -99,12 +99,16 @@ class Command(Message, frozen=True, tag="cmd"):
         states: The plan's states x(k), x(k+1), ... (one row per row of inputs, or none).
         gains: Its feedback K_l, row l the n_u x n_x matrix flattened row-major (or none):
             the input for period k+l is inputs_l + K_l (x(t_{k+l}) - states_l).
+        brake: The agent fell back to the model's braking law: the world applies that law to
+            the robot's state from now until a newer command comes (`command` is its value
+            at t_k).
     """
 
     command: tuple[float, ...]
     inputs: tuple[tuple[float, ...], ...] = ()
     states: tuple[tuple[float, ...], ...] = ()
     gains: tuple[tuple[float, ...], ...] = ()
+    brake: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -27,7 +27,7 @@ from riskmpc.runtime.deadtime import DeadTime
 from riskmpc.runtime.faults import Faults
 from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, Plan, now_ns
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
-from riskmpc.types import Setting
+from riskmpc.types import Setting, SolveStatus
 
 __all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main", "run_standalone"]
 
@@ -279,6 +279,7 @@ def _command(agent: str, period: int, stamp: float, result: Any) -> Command:
     """The command message of a period: u(k), and the plan (inputs, states, feedback) after it."""
     gains = () if result.gains is None else _rows(result.gains.reshape(len(result.gains), -1))
     states = () if result.gains is None else _rows(result.states[: len(result.inputs)])
+    brake = result.status is SolveStatus.FALLBACK_BRAKE and result.gains is None
     return Command(
         agent,
         period,
@@ -288,6 +289,7 @@ def _command(agent: str, period: int, stamp: float, result: Any) -> Command:
         _rows(result.inputs),
         states,
         gains,
+        brake,
     )
 
 

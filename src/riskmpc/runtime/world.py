@@ -213,7 +213,9 @@ class _World:
                     commands[a] = self.dynamics.brake_input(self.states[a])
                     held_brake[a] = True
                 else:
-                    commands[a] = played_input(self.dynamics, c, k, at_start[a])
+                    # A braking command is a law, applied to the state at every tick.
+                    state = self.states[a] if c.brake else at_start[a]
+                    commands[a] = played_input(self.dynamics, c, k, state)
             self.states, status, _ = self.plant.step(commands)
             lag = (time.monotonic() - start) * self.rtf - self.plant.time
             self.max_lag_s = max(self.max_lag_s, lag)
