@@ -6,6 +6,7 @@ import dataclasses
 import importlib.util
 import json
 import math
+import os
 import re
 import shlex
 import sys
@@ -268,6 +269,83 @@ def agent(
     except (ValueError, ImportError, RuntimeError) as exc:
         raise _fail(exc) from None
     for topic in report["topics"].values():
+        latency = topic.pop("latency_ms")
+        topic["latency_p50_ms"] = sorted(latency)[len(latency) // 2] if latency else None
+    console.print_json(json.dumps(report))
+
+
+@app.command("ros1-bridge")
+def ros1_bridge(
+    scenario: Annotated[Path, typer.Argument(help="The run's scenario (same --set values).")],
+    run_name: Annotated[str, typer.Option("--run", help="The run's runtime.run_name.")],
+    connect: Annotated[
+        list[str] | None,
+        typer.Option(help="Zenoh endpoint to connect to: the world's, or an agent's (repeatable)."),
+    ] = None,
+    listen: Annotated[
+        str, typer.Option(help="Zenoh endpoint the bridge listens on (agents may connect to it).")
+    ] = "tcp/127.0.0.1:0",
+    odom_from_ros: Annotated[
+        str,
+        typer.Option(
+            help="Comma-separated agents whose odometry comes from /riskmpc/<agent>/odom_in."
+        ),
+    ] = "",
+    master_uri: Annotated[
+        str | None,
+        typer.Option(help="ROS master; default $ROS_MASTER_URI, else http://127.0.0.1:11311."),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
+    ] = None,
+) -> None:
+    """Mirror a zenoh run's odometry, plans and commands onto ROS 1 topics (and odometry back)."""
+    try:
+        _runtime_extra()
+        from riskmpc.ros1.env import (
+            REEXEC_ENV,
+            RosEnvironmentError,
+            find_ros_python,
+            rospy_importable,
+            setup_hint,
+        )
+
+        overrides = {**_parse_set(set_ or []), "runtime.run_name": run_name}
+        config = load_scenario(scenario, overrides)
+        ids = [a.id for a in config.agents]
+        if not config.runtime.run_name:
+            raise ValueError("--run: the run's name must not be empty")
+        from_ros = tuple(a.strip() for a in odom_from_ros.split(",") if a.strip())
+        unknown = [a for a in from_ros if a not in ids]
+        if unknown:
+            raise ValueError(f"--odom-from-ros: unknown agents {unknown} (agents: {ids})")
+        uri = master_uri or os.environ.get("ROS_MASTER_URI") or "http://127.0.0.1:11311"
+        if not rospy_importable():
+            if os.environ.get(REEXEC_ENV):
+                raise RosEnvironmentError(f"{sys.executable} cannot import rospy: {setup_hint()}")
+            python = str(find_ros_python())
+            argv = [python, "-m", "riskmpc.cli", "ros1-bridge", str(scenario), "--run", run_name]
+            argv += [f"--connect={c}" for c in connect or []]
+            argv += [f"--listen={listen}", f"--odom-from-ros={odom_from_ros}"]
+            argv += [f"--master-uri={uri}"]
+            argv += [f"--set={s}" for s in set_ or []]
+            sys.stdout.flush()
+            os.execve(python, argv, {**os.environ, REEXEC_ENV: "1"})
+        from riskmpc.ros1.bridge import BridgeSpec, run_standalone
+
+        spec = BridgeSpec(
+            config.model_dump(mode="json"),
+            config.runtime.run_name,
+            listen,
+            tuple(connect or ()),
+            from_ros,
+            uri,
+        )
+        report = dataclasses.asdict(run_standalone(spec))
+    except (ValueError, ImportError, RuntimeError) as exc:  # RosEnvironmentError, no master
+        raise _fail(exc) from None
+    for topic in report["zenoh"].values():
         latency = topic.pop("latency_ms")
         topic["latency_p50_ms"] = sorted(latency)[len(latency) // 2] if latency else None
     console.print_json(json.dumps(report))

@@ -174,6 +174,8 @@ class Inbox(Generic[M]):
         check: Raises BadMessage for a well-formed message this receiver cannot use (e.g.
             a command of the wrong length).
         keep: Messages kept per sender.
+        listener: Called with every accepted message on Zenoh's thread, after it is stored
+            (e.g. to relay it); must return at once and not raise.
     """
 
     def __init__(
@@ -189,12 +191,13 @@ class Inbox(Generic[M]):
         droppable: Callable[[str], bool] = lambda agent: True,
         check: Callable[[M], None] = lambda message: None,
         keep: int = 16,
+        listener: Callable[[M], None] = lambda message: None,
     ) -> None:
         self.topic, self.kind, self.max_bytes = topic, kind, max_bytes
         self._keys, self._keep = keys, keep
         self._drop, self._delay_ns = drop, int(delay_s * 1e9)
         self._rng = rng if rng is not None else np.random.default_rng(0)
-        self._droppable, self._check = droppable, check
+        self._droppable, self._check, self._listener = droppable, check, listener
         self._by_agent: dict[str, deque[_Received[M]]] = {}
         self._dropped_seq: dict[str, int] = {}
         self._changed = threading.Condition()
@@ -225,6 +228,7 @@ class Inbox(Generic[M]):
             queue = self._by_agent.setdefault(message.agent, deque(maxlen=self._keep))
             queue.append(_Received(message, received_ns + self._delay_ns))
             self._changed.notify_all()
+            self._listener(message)
 
     def latest(self, agent: str, max_seq: int | None = None) -> M | None:
         """The newest visible message from `agent` (highest seq, at most max_seq), or None."""
