@@ -4,9 +4,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# ROS 1 (Debian's rospy, for the system interpreter) and the venv the ROS 1 bridge runs in.
+ROS_STAMP := .venv-ros/.installed
 export MPLBACKEND := Agg
 
-.PHONY: demo test bench lint mutate clean
+.PHONY: demo test bench lint mutate clean ros1 ros1-if-root
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,8 +19,21 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/riskmpc run scenarios/crossing.yaml --out runs/crossing
 
-test: $(STAMP)
+test: $(STAMP) ros1-if-root
 	$(BIN)/python -m pytest
+
+ros1: $(ROS_STAMP)
+
+$(ROS_STAMP): pyproject.toml scripts/install-ros1.sh
+	bash scripts/install-ros1.sh
+
+# Installing ROS 1 needs root and apt-get (CI has both); elsewhere its tests skip and say why.
+ros1-if-root:
+	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		$(MAKE) --no-print-directory ros1; \
+	else \
+		echo "ros1: not root with apt-get, ROS 1 not installed; its tests skip without .venv-ros"; \
+	fi
 
 bench: $(STAMP)
 	$(BIN)/riskmpc bench --out runs/bench.json
@@ -35,4 +50,4 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check src tests
 
 clean:
-	rm -rf $(VENV) runs mutants
+	rm -rf $(VENV) .venv-ros runs mutants

@@ -66,9 +66,10 @@ def _has_attitude(dynamics: Dynamics) -> bool:
 
 def odometry_fields(state: npt.ArrayLike, dynamics: Dynamics) -> OdometryFields:
     """nav_msgs/Odometry pose and twist of one state x, shape (n_x,)."""
+    attitude = _has_attitude(dynamics)
     x = dynamics.validate_state(state)
     velocity = x[dynamics.velocity_index]
-    if not _has_attitude(dynamics):
+    if not attitude:
         identity = np.array([0.0, 0.0, 0.0, 1.0])
         return OdometryFields(x[dynamics.position_index], identity, velocity, np.zeros(3))
     qpos, qvel = free_joint_state(x)
