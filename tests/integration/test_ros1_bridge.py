@@ -56,7 +56,7 @@ def ros_python() -> str:
         why = "rosmaster is not installed"
     if why is None:
         return str(python)
-    reason = f"ROS 1 not installed ({why}): run `make test` as root, or {setup_hint()}"
+    reason = f"ROS 1 not installed ({why}); `make test` as root installs it: {setup_hint()}"
     if _under_ci():
         pytest.fail(f"CI is set but {reason}", pytrace=False)
     pytest.skip(reason)
