@@ -230,6 +230,29 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         console.print(f"[red]physics unstable: {plant['instability']}[/red]")
 
 
+# `--set` of the commands that join a zenoh run (`agent`, `ros1-bridge`).
+_SetOption = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
+]
+
+
+def _named_run(scenario: Path, run_name: str, set_: list[str]) -> Any:
+    """The scenario of a zenoh run that other processes join by its name (`--run`)."""
+    config = load_scenario(scenario, {**_parse_set(set_), "runtime.run_name": run_name})
+    if not config.runtime.run_name:
+        raise ValueError("--run: the run's name must not be empty")
+    return config
+
+
+def _print_counters(report: dict[str, Any], topics: dict[str, Any]) -> None:
+    """A process's counters as JSON, each topic's latencies cut down to their median."""
+    for topic in topics.values():
+        latency = topic.pop("latency_ms")
+        topic["latency_p50_ms"] = sorted(latency)[len(latency) // 2] if latency else None
+    console.print_json(json.dumps(report))
+
+
 @app.command()
 def agent(
     scenario: Annotated[Path, typer.Argument(help="The scenario the world runs (same --set).")],
@@ -239,10 +262,7 @@ def agent(
     listen: Annotated[
         str, typer.Option(help="Endpoint this agent listens on (peers connect to it).")
     ] = "tcp/127.0.0.1:0",
-    set_: Annotated[
-        list[str] | None,
-        typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
-    ] = None,
+    set_: _SetOption = None,
 ) -> None:
     """Run one agent of a zenoh run in this process, e.g. on another machine (see --remote)."""
     try:
@@ -250,11 +270,8 @@ def agent(
         from riskmpc.runtime.faults import Faults
         from riskmpc.runtime.node import NodeSpec, run_standalone
 
-        overrides = {**_parse_set(set_ or []), "runtime.run_name": run_name}
-        config = load_scenario(scenario, overrides)
+        config = _named_run(scenario, run_name, set_ or [])
         ids = [a.id for a in config.agents]
-        if not config.runtime.run_name:
-            raise ValueError("--run: the run's name must not be empty")
         if agent_id not in ids:
             raise ValueError(f"--id: unknown agent '{agent_id}' (agents: {ids})")
         spec = NodeSpec(
@@ -268,10 +285,7 @@ def agent(
         report = dataclasses.asdict(run_standalone(spec))
     except (ValueError, ImportError, RuntimeError) as exc:
         raise _fail(exc) from None
-    for topic in report["topics"].values():
-        latency = topic.pop("latency_ms")
-        topic["latency_p50_ms"] = sorted(latency)[len(latency) // 2] if latency else None
-    console.print_json(json.dumps(report))
+    _print_counters(report, report["topics"])
 
 
 @app.command("ros1-bridge")
@@ -295,43 +309,25 @@ def ros1_bridge(
         str | None,
         typer.Option(help="ROS master; default $ROS_MASTER_URI, else http://127.0.0.1:11311."),
     ] = None,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
-    ] = None,
+    set_: _SetOption = None,
 ) -> None:
     """Mirror a zenoh run's odometry, plans and commands onto ROS 1 topics (and odometry back)."""
     try:
         _runtime_extra()
-        from riskmpc.ros1.env import (
-            REEXEC_ENV,
-            RosEnvironmentError,
-            find_ros_python,
-            rospy_importable,
-            setup_hint,
-        )
+        from riskmpc.ros1.env import exec_under_ros_python, rospy_importable
 
-        overrides = {**_parse_set(set_ or []), "runtime.run_name": run_name}
-        config = load_scenario(scenario, overrides)
+        config = _named_run(scenario, run_name, set_ or [])
         ids = [a.id for a in config.agents]
-        if not config.runtime.run_name:
-            raise ValueError("--run: the run's name must not be empty")
         from_ros = tuple(a.strip() for a in odom_from_ros.split(",") if a.strip())
         unknown = [a for a in from_ros if a not in ids]
         if unknown:
             raise ValueError(f"--odom-from-ros: unknown agents {unknown} (agents: {ids})")
         uri = master_uri or os.environ.get("ROS_MASTER_URI") or "http://127.0.0.1:11311"
         if not rospy_importable():
-            if os.environ.get(REEXEC_ENV):
-                raise RosEnvironmentError(f"{sys.executable} cannot import rospy: {setup_hint()}")
-            python = str(find_ros_python())
-            argv = [python, "-m", "riskmpc.cli", "ros1-bridge", str(scenario), "--run", run_name]
-            argv += [f"--connect={c}" for c in connect or []]
-            argv += [f"--listen={listen}", f"--odom-from-ros={odom_from_ros}"]
-            argv += [f"--master-uri={uri}"]
-            argv += [f"--set={s}" for s in set_ or []]
-            sys.stdout.flush()
-            os.execve(python, argv, {**os.environ, REEXEC_ENV: "1"})
+            args = [str(scenario), "--run", run_name, f"--listen={listen}"]
+            args += [f"--connect={c}" for c in connect or []]
+            args += [f"--odom-from-ros={odom_from_ros}", f"--master-uri={uri}"]
+            exec_under_ros_python(["ros1-bridge", *args, *(f"--set={s}" for s in set_ or [])])
         from riskmpc.ros1.bridge import BridgeSpec, run_standalone
 
         spec = BridgeSpec(
@@ -343,12 +339,9 @@ def ros1_bridge(
             uri,
         )
         report = dataclasses.asdict(run_standalone(spec))
-    except (ValueError, ImportError, RuntimeError) as exc:  # RosEnvironmentError, no master
+    except (ValueError, ImportError, RuntimeError) as exc:  # no ROS environment, no master
         raise _fail(exc) from None
-    for topic in report["zenoh"].values():
-        latency = topic.pop("latency_ms")
-        topic["latency_p50_ms"] = sorted(latency)[len(latency) // 2] if latency else None
-    console.print_json(json.dumps(report))
+    _print_counters(report, report["zenoh"])
 
 
 @app.command()

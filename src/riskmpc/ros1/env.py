@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
 from pathlib import Path
+from typing import NoReturn
 
 __all__ = [
     "PYTHON_ENV",
     "REEXEC_ENV",
     "RosEnvironmentError",
     "default_ros_venv",
+    "exec_under_ros_python",
     "find_ros_python",
     "rospy_importable",
     "setup_hint",
@@ -66,3 +69,18 @@ def find_ros_python() -> Path:
             + setup_hint()
         )
     return candidate
+
+
+def exec_under_ros_python(cli_args: list[str]) -> NoReturn:
+    """Replace this process by `python -m riskmpc.cli CLI_ARGS` under the ROS interpreter.
+
+    Raises:
+        RosEnvironmentError: There is none, or this process already is the re-executed one
+            (its interpreter still cannot import rospy).
+    """
+    if os.environ.get(REEXEC_ENV):
+        raise RosEnvironmentError(f"{sys.executable} cannot import rospy: {setup_hint()}")
+    python = str(find_ros_python())
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execve(python, [python, "-m", "riskmpc.cli", *cli_args], {**os.environ, REEXEC_ENV: "1"})
