@@ -145,7 +145,8 @@ def _listening_addresses(pid: int) -> list[str]:
 def test_bridge_mirrors_each_agents_odometry_plan_and_command(ros_python, ros_env):
     """A barrier run (a1 in the launcher, a2 a separate `riskmpc agent`) seen through ROS 1."""
     port, run_name = free_ports(1)[0], "ros-mirror"
-    settings = {"sim.real_time_factor": 0, "sim.t_final": 3.0}
+    # The world waits for a2 (started once the bridge is up) up to the barrier timeout.
+    settings = {"sim.real_time_factor": 0, "sim.t_final": 3.0, "runtime.barrier_timeout_s": 180}
     sets = [f"--set={k}={v}" for k, v in settings.items()]
     scenario = load_scenario(
         CROSSING, {**settings, "runtime.world_port": port, "runtime.run_name": run_name}

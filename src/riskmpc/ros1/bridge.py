@@ -46,7 +46,7 @@ __all__ = ["BridgeReport", "BridgeSpec", "MasterUnreachable", "run_bridge", "run
 
 WORLD_FRAME = "world"
 _QUEUE_SIZE = 10_000  # relayed messages waiting for the publishing thread
-_ROS_QUEUE = 100  # rospy's per-subscriber outgoing queue
+_ROS_QUEUE = 100  # rospy's queue per publisher and per subscriber [messages]
 _MASTER_TIMEOUT_S = 10.0
 
 
@@ -127,6 +127,7 @@ class _Bridge:
         self.ids = [a.id for a in scenario.agents]
         self.report = BridgeReport(os.getpid())
         self.pending: queue.Queue[tuple[str, str, Any]] = queue.Queue(_QUEUE_SIZE)
+        self._overflow_lock = threading.Lock()  # Zenoh's and rospy's threads both count
         self.commands_seen: dict[str, int] = {}  # newest command period per agent
         self.yaw: dict[str, float] = {}  # psi of the last odometry forwarded from ROS [rad]
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
@@ -164,7 +165,8 @@ class _Bridge:
         try:
             self.pending.put_nowait((kind, agent, item))
         except queue.Full:
-            self.report.queue_overflows += 1
+            with self._overflow_lock:
+                self.report.queue_overflows += 1
 
     def advertise(self, odom_from_ros: tuple[str, ...]) -> None:
         """Declare the ROS publishers of every agent and the odom_in subscribers."""
@@ -181,9 +183,9 @@ class _Bridge:
                 )
         for agent in odom_from_ros:
             callback = lambda msg, a=agent: self._enqueue("odom_in", a, msg)  # noqa: E731
-            self.subscribers.append(
-                rospy.Subscriber(_topic(agent, "odom_in"), RosOdometry, callback, queue_size=100)
-            )
+            topic = _topic(agent, "odom_in")
+            subscriber = rospy.Subscriber(topic, RosOdometry, callback, queue_size=_ROS_QUEUE)
+            self.subscribers.append(subscriber)
 
     def relay(self, stop: threading.Event) -> None:
         """Convert and publish queued messages until `stop` is set or rospy shuts down."""
