@@ -247,6 +247,8 @@ def test_an_agent_is_driven_by_odometry_published_on_ros(ros_python, ros_env):
             probe, env=ros_env, capture_output=True, text=True, timeout=2 * TIMEOUT_S
         )
         listening = _listening_addresses(started["bridge"].pid)
+        (master,) = [p for p in psutil.Process().children() if "rosmaster" in " ".join(p.cmdline())]
+        listening += _listening_addresses(master.pid)
     finally:
         stopped = {name: _stop(p) for name, p in started.items()}
     assert started["bridge"].returncode == 0, stopped["bridge"][1]
