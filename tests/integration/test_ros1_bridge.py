@@ -161,7 +161,9 @@ def test_bridge_mirrors_each_agents_odometry_plan_and_command(ros_python, ros_en
         started["bridge"] = _start(bridge, ros_env)
         # The probe hears the bridge's publishers, which it declares after its Zenoh
         # subscribers: only now may a2 start, and with it the world's first period.
-        assert probe.stdout.readline().strip() == "connected"
+        if probe.stdout.readline().strip() != "connected":
+            _, err = _stop(started["bridge"])
+            raise AssertionError(f"the probe never heard the bridge; the bridge said: {err}")
         agent = _cli("agent", str(CROSSING), "--id", "a2", "--connect", world, "--run", run_name)
         started["agent"] = _start([*agent, *sets], ros_env)
 

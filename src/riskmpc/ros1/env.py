@@ -50,7 +50,8 @@ def setup_hint() -> str:
         "run `make ros1` as root (installs Debian's ROS 1 and builds .venv-ros), or by hand: "
         f"apt-get install --no-install-recommends {_DEBS}; "
         "/usr/bin/python3 -m venv --system-site-packages .venv-ros; "
-        ".venv-ros/bin/pip install -e '.[runtime]'"
+        ".venv-ros/bin/pip install -e '.[runtime]'; or set $RISKMPC_ROS_PYTHON to an "
+        "interpreter that imports both rospy and riskmpc"
     )
 
 
