@@ -243,6 +243,8 @@ def test_an_agent_is_driven_by_odometry_published_on_ros(ros_python, ros_env):
     started = {"bridge": _start([*bridge, "--odom-from-ros", "a1"], ros_env)}
     try:
         agent = _cli("agent", str(CROSSING), "--id", "a1", "--connect", endpoint, "--run", run_name)
+        # Planned from the odometry itself, not from a state predicted past a dead time.
+        agent.append("--set=runtime.delay_compensation=false")
         started["agent"] = _start(agent, ros_env)
         probe = [ros_python, str(PROBE), "drive", "a1", str(DT), str(periods), json.dumps(rows)]
         driven = subprocess.run(
