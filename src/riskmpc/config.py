@@ -332,7 +332,7 @@ class RuntimeConfig(_Settings):
     delay_compensation: bool = Field(
         True,
         description=(
-            "Paced mode: when odometry latency x 2 + compute exceeds half a period, plan for "
+            "Paced mode: when odometry latency x 2 + compute exceeds a period, plan for "
             "the period the command will act in (own state predicted, neighbours extrapolated)."
         ),
     )

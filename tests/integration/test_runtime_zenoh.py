@@ -263,16 +263,18 @@ def test_paced_clock_counts_every_command_late_under_a_long_delay():
 
 
 def test_dead_time_compensation_brings_commands_in_before_their_period():
-    """The same 150 ms each way, compensated: each command is computed for the period it will
-    act in (m >= 3 ahead), so after the first m periods the deadlines are met."""
-    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 1.0, "sim.t_final": 2.0})
+    """The same 150 ms each way, compensated: once the dead time has been measured (ten
+    periods), each command is computed for the period it will act in (m = 3 ahead, the cap),
+    and from then on the deadlines are met."""
+    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 1.0, "sim.t_final": 3.0})
     run = run_zenoh(scenario, Faults(delay_s=0.15))
     periods = len(run.rollout.times) - 1
     for agent in run.runtime["agents"].values():
         m = agent["dead_time_periods"]
-        assert 3 <= m <= 5 and agent["largest_dead_time_s"] >= 0.3
+        assert m == 3 and agent["largest_dead_time_s"] >= 0.3
         assert agent["commands_received"] >= periods - m - 2
-        assert m <= agent["deadline_misses"] < periods / 2  # the first m had no command
+        # Late while measuring, then m periods without a command (the jump ahead), then none.
+        assert 10 <= agent["deadline_misses"] <= 10 + m + 2 < periods
 
 
 def test_an_agent_started_on_its_own_joins_the_run_and_reproduces_lockstep(lockstep):

@@ -25,7 +25,9 @@ def _dead_time(fraction=0.5, max_periods=5) -> DeadTime:
 def test_periods_ahead_are_the_typical_dead_time_in_whole_periods():
     d = _dead_time()
     assert d.plan_for(0, latency_s=0.0005, compute_s=0.04) == 0  # 41 ms: within half a period
-    for k in range(1, 21):
+    for k in range(1, 9):  # the first ten periods are only measured
+        assert d.plan_for(k, latency_s=0.08, compute_s=0.005) == k
+    for k in range(9, 21):
         assert d.plan_for(k, latency_s=0.08, compute_s=0.005) == k + 2  # 165 ms: period k + 2
     assert d.periods == 2
     assert d.plan_for(21, latency_s=0.2, compute_s=0.0) == 23  # one slow period (400 ms): no
@@ -56,6 +58,8 @@ def test_without_compensation_the_agent_always_plans_for_the_current_period():
 
 def test_own_state_is_predicted_under_the_commands_already_sent():
     d = _dead_time()
+    for k in range(10):
+        d.plan_for(k, latency_s=0.08, compute_s=0.005)
     assert d.plan_for(10, latency_s=0.08, compute_s=0.005) == 12  # m = 2
     a_k, a_k1 = np.array([1.0, 0.0, -0.5]), np.array([-2.0, 1.0, 0.0])
     d.sent(_command(10, np.vstack([a_k, np.full(3, 2.5)])))  # row 1 overtaken by the next

@@ -2,7 +2,7 @@
 
 A command computed from the odometry of period k reaches the world after the odometry's own
 delay, the agent's compute time and the command's delay. When that dead time is a sizeable part
-of the period (`runtime.delay_compensation`: over half of it), the agent plans for period k + m
+of the period (`runtime.delay_compensation`: more than all of it), the agent plans for period k + m
 instead, m = ceil(dead time / dt): it predicts its own state at t_{k+m} through its MPC model
 under the commands it has already sent for periods k .. k+m-1 (the world applies a command for
 period j from t_j on, never earlier, and plays its planned inputs on while no newer one has
@@ -31,6 +31,9 @@ __all__ = ["DeadTime", "played_input"]
 # period (a first solve, a burst of load) does not delay every later command by a period.
 _WINDOW = 20
 _PERCENTILE = 90.0
+# Periods measured before the agent compensates at all: the first ones, when every process
+# starts solving at once, say little about the link.
+_MIN_SAMPLES = 10
 
 
 def played_input(
@@ -83,7 +86,7 @@ class DeadTime:
         self.largest_s = max(self.largest_s, dead)
         self._recent = [*self._recent[-(_WINDOW - 1) :], dead]
         need = 0
-        if self.fraction is not None:
+        if self.fraction is not None and len(self._recent) >= _MIN_SAMPLES:
             typical = float(np.percentile(self._recent, _PERCENTILE))
             if typical > self.fraction * self.dt:
                 need = min(math.ceil(typical / self.dt - 1e-9), self.max_periods)

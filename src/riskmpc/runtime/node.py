@@ -33,8 +33,10 @@ __all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main", "run_standalone"
 
 _HEARTBEAT_S = 0.2  # wall period of heartbeats while waiting for odometry
 # Dead time [share of the period] above which an agent plans for a later period (deadtime.py):
-# a command that comes within the first half of its period still acts mostly in it.
-_COMPENSATE_ABOVE = 0.5
+# a command that comes within its own period acts in the rest of it, the previous plan played
+# on with its feedback until then; compensating compute spikes as well made formation6 at
+# real time collide (README, Runtime).
+_COMPENSATE_ABOVE = 1.0
 _MAX_PERIODS_AHEAD = 3
 
 
