@@ -53,7 +53,7 @@ def test_without_compensation_the_agent_always_plans_for_the_current_period():
     d = _dead_time(fraction=None)
     assert d.plan_for(7, latency_s=0.08, compute_s=0.005) == 7
     x = DYN.hover_state(np.array([1.0, 2.0, 3.0]), 0.0)
-    np.testing.assert_array_equal(d.predict(x, 7), x)
+    np.testing.assert_array_equal(d.predict(x, 7, d.periods), x)
 
 
 def test_own_state_is_predicted_under_the_commands_already_sent():
@@ -70,7 +70,7 @@ def test_own_state_is_predicted_under_the_commands_already_sent():
     # Constant acceleration over each period: p += v dt + a dt^2 / 2, v += a dt.
     p1, v1 = p0 + v0 * DT + 0.5 * a_k * DT**2, v0 + a_k * DT
     p2, v2 = p1 + v1 * DT + 0.5 * a_k1 * DT**2, v1 + a_k1 * DT
-    np.testing.assert_allclose(d.predict(x, 10), np.concatenate([p2, v2]), atol=1e-12)
+    np.testing.assert_allclose(d.predict(x, 10, 2), np.concatenate([p2, v2]), atol=1e-12)
 
 
 def test_a_period_without_its_own_command_plays_the_one_before_on_or_brakes():

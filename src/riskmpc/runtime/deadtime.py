@@ -80,7 +80,7 @@ class DeadTime:
         Args:
             period: k, the odometry's period.
             latency_s: The odometry's delay [plant s].
-            compute_s: The previous period's compute time [plant s] (0 on the first).
+            compute_s: The previous period's compute time [plant s] (0 before the first).
         """
         dead = 2.0 * max(latency_s, 0.0) + max(compute_s, 0.0)
         self.largest_s = max(self.largest_s, dead)
@@ -115,9 +115,9 @@ class DeadTime:
             return self.dynamics.brake_input(state)
         return played_input(self.dynamics, self._sent[max(earlier)], period, state)
 
-    def predict(self, state: FloatArray, period: int) -> FloatArray:
-        """The state at t_{period + m} from the state at t_period, through the MPC model."""
+    def predict(self, state: FloatArray, period: int, ahead: int) -> FloatArray:
+        """The state at t_{period + ahead} from the state at t_period, through the MPC model."""
         x = np.asarray(state, float)
-        for j in range(period, period + self.periods):
+        for j in range(period, period + ahead):
             x = np.asarray(self._step(x, self.command_for(j, x))).ravel()
         return x

@@ -241,7 +241,7 @@ class _Node:
                     plan=None if plan is None else SharedPlan(plan.seq, np.asarray(plan.positions)),
                 )
             )
-        state = self.dead_time.predict(np.asarray(mine.state, float), k)
+        state = self.dead_time.predict(np.asarray(mine.state, float), k, ahead)
         return Observation(k + ahead, state, tuple(neighbours)), tuple(stale)
 
     def step(self, mine: Odometry) -> StepReport:
@@ -258,8 +258,7 @@ class _Node:
         self.dead_time.sent(command)
         self.heartbeat(mine.seq, mine.stamp)
         self.report.steps += 1
-        # The first period's compute is start-up (first calls of every function), not dead time.
-        self.compute_s = (time.perf_counter() - started) * rtf if self.report.steps > 1 else 0.0
+        self.compute_s = (time.perf_counter() - started) * rtf
         return StepReport(self.me, out, stale)
 
     def close_report(self) -> NodeReport:
