@@ -260,3 +260,17 @@ def test_bad_arguments_raise_value_error() -> None:
         dataclasses.replace(FIREFLY, max_tilt_rad=2.0)
     with pytest.raises(ValueError, match="inertia_kgm2"):
         QuadrotorParams(1.0, (0.1, 0.1), 9.81, 30.0, (1.0, 1.0, 1.0), 0.5, 3.0, 3.0)
+
+
+@pytest.mark.parametrize("model", ["quadrotor", "double_integrator"])
+def test_yaws_of_a_trajectory_are_the_yaw_of_each_state(model):
+    from riskmpc.config import ModelConfig
+    from riskmpc.runner import make_dynamics
+
+    dyn = make_dynamics(ModelConfig(kind=model))
+    states = np.random.default_rng(3).normal(size=(50, dyn.n_x))
+    np.testing.assert_array_equal(dyn.yaws(states), [dyn.yaw(x) for x in states])
+    bad = states.copy()
+    bad[7, 0] = np.nan
+    with pytest.raises(ValueError):
+        dyn.yaws(bad)

@@ -69,6 +69,31 @@ def test_a_saturated_command_keeps_roll_and_pitch_before_thrust_and_yaw():
     assert got[0] < command[0] and abs(got[3]) < abs(command[3])
 
 
+def test_a_saturated_allocation_is_the_optimum_scipys_bvls_finds():
+    """The bounded weighted fit (DAQP) against SciPy's BVLS on the same problem: the thrusts
+    may differ in A's null space, the weighted residual may not."""
+    from scipy.optimize import lsq_linear
+
+    from riskmpc.sim.hexacopter import _SATURATION_WEIGHTS
+
+    controller = LowLevelController()
+    top = K_F * 838.0**2
+    weighted = _SATURATION_WEIGHTS[:, None] * controller.matrix
+    rng = np.random.default_rng(7)
+    saturated = 0
+    for _ in range(300):
+        u = np.array([rng.uniform(0.0, 40.0), *rng.normal(0.0, 1.0, 2), rng.normal(0.0, 0.3)])
+        if np.all((controller.inverse @ u >= 0.0) & (controller.inverse @ u <= top)):
+            continue
+        saturated += 1
+        ours = controller.rotor_thrusts(u)
+        assert np.all((ours >= 0.0) & (ours <= top))
+        theirs = lsq_linear(weighted, _SATURATION_WEIGHTS * u, bounds=(0.0, top), method="bvls").x
+        residual = [np.sum((weighted @ f - _SATURATION_WEIGHTS * u) ** 2) for f in (ours, theirs)]
+        assert residual[0] <= residual[1] + 1e-8
+    assert saturated > 100
+
+
 def test_yaw_torque_sign_matches_the_spin_directions():
     controller = LowLevelController()
     hover = controller.rotor_speeds(np.array([15.0, 0.0, 0.0, 0.0]))

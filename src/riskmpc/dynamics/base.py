@@ -90,6 +90,10 @@ class Dynamics(ABC):
     def yaw(self, x: npt.ArrayLike) -> float:
         """Heading (rad) that orients the robot's shape in the world frame."""
 
+    def yaws(self, states: npt.ArrayLike) -> FloatArray:
+        """Headings (rad) of a trajectory of states (n, n_x), shape (n,): `yaw` of each row."""
+        return np.array([self.yaw(x) for x in np.atleast_2d(states)], dtype=float)
+
     @abstractmethod
     def brake_input(self, x: npt.ArrayLike) -> FloatArray:
         """Safe fallback input within the bounds that brings the robot to rest, shape (n_u,).

@@ -74,6 +74,13 @@ class Quadrotor(Dynamics):
         """The yaw angle psi (rad)."""
         return float(self.validate_state(x)[8])
 
+    def yaws(self, states: npt.ArrayLike) -> FloatArray:
+        """The yaw angles psi (rad) of states (n, 12), shape (n,), in one array operation."""
+        x = np.atleast_2d(np.asarray(states, dtype=float))
+        if x.ndim != 2 or x.shape[1] != self.n_x or not np.all(np.isfinite(x)):
+            raise ValueError(f"states must be finite, of shape (n, {self.n_x}), got {x.shape}")
+        return x[:, 8].copy()
+
     def brake_input(self, x: npt.ArrayLike) -> FloatArray:
         """Cascaded PD that stops translation, levels the airframe and holds the heading.
 

@@ -262,7 +262,7 @@ class RunMonitor:
     def _point_to_box(self, me: FloatArray, other: FloatArray, size: FloatArray) -> FloatArray:
         """dist(z_me(t), O_other(t)) at every sample; the box turns with the other's yaw."""
         pos = self.dynamics.position_index
-        yaws = np.array([self.dynamics.yaw(x) for x in other])
+        yaws = self.dynamics.yaws(other)
         rel = me[:, pos] - other[:, pos]
         # Express the offset in the other's body frame (inverse yaw rotation), then the box is
         # axis-aligned at the origin.
