@@ -1,15 +1,14 @@
 """Dead-time compensation of an agent process: plan for the period its command will act in.
 
 A command computed from the odometry of period k reaches the world after the odometry's own
-delay, the agent's compute time and the command's delay. When that dead time is a sizeable part
-of the period (`runtime.delay_compensation`: more than all of it), the agent plans for period k + m
-instead, m = ceil(dead time / dt): it predicts its own state at t_{k+m} through its MPC model
-under the commands it has already sent for periods k .. k+m-1 (the world applies a command for
-period j from t_j on, never earlier, and plays its planned inputs on while no newer one has
-come), extrapolates its neighbours to t_{k+m} at constant velocity, and stamps the command for
-period k + m. This is the classic Smith-predictor arrangement of networked control. The periods
-the agent plans for (and learns its prediction errors at) only move forward: m shrinks only when
-the agent skips periods.
+delay, the agent's compute time and the command's delay. When that dead time exceeds the period
+(`runtime.delay_compensation`), the agent plans for period k + m instead, m = ceil(dead time /
+dt). It predicts its own state at t_{k+m} through its MPC model under the commands it has
+already sent for periods k .. k+m-1 (the world applies a command for period j from t_j on, never
+earlier, and plays its planned inputs on while no newer one has come), extrapolates its
+neighbours to t_{k+m} at constant velocity, and stamps the command for period k + m: the classic
+Smith-predictor arrangement of networked control. The periods the agent plans for (and learns
+its prediction errors at) only move forward: m shrinks only when the agent skips periods.
 
 The odometry's delay is measured from its wall send stamp (the same host's clock, or clocks
 kept in sync across machines); the command's delay is taken to be the same (a symmetric link).
