@@ -45,6 +45,14 @@ def _check_finite(values: Sequence[float], name: str) -> None:
         raise ValueError(f"{name} must contain only finite numbers")
 
 
+def _check_rows(rows: Sequence[Sequence[float]], width: int, name: str, wrong_width: str) -> None:
+    """Every row has `width` entries (else ValueError(wrong_width)), all finite (one array test)."""
+    if any(len(row) != width for row in rows):
+        raise ValueError(wrong_width)
+    if rows and not np.isfinite(np.asarray(rows, dtype=float)).all():
+        raise ValueError(f"{name} must contain only finite numbers")
+
+
 class Message(msgspec.Struct, frozen=True, tag=True, forbid_unknown_fields=True):
     """Common header: sender, period k, plant time [s], wall send time [ns]."""
 
@@ -117,23 +125,23 @@ class Command(Message, frozen=True, tag="cmd"):
         _check_finite(self.command, "command")
         if len(self.inputs) > 200:
             raise ValueError("inputs must have at most 200 rows")
-        for row in self.inputs:
-            if len(row) != len(self.command):
-                raise ValueError("every row of inputs must have as many entries as command")
-            _check_finite(row, "inputs")
+        n_u = len(self.command)
+        _check_rows(
+            self.inputs, n_u, "inputs", "every row of inputs must have as many entries as command"
+        )
         if (self.states or self.gains) and not (
             len(self.states) == len(self.gains) == len(self.inputs)
         ):
             raise ValueError("states and gains must have one row per row of inputs")
         n_x = len(self.states[0]) if self.states else 0
-        for row in self.states:
-            if len(row) != n_x or not 1 <= n_x <= 64:
-                raise ValueError("every row of states must have the same 1..64 entries")
-            _check_finite(row, "states")
-        for row in self.gains:
-            if len(row) != n_x * len(self.command):
-                raise ValueError("every row of gains must have n_u x n_x entries")
-            _check_finite(row, "gains")
+        if self.states and not 1 <= n_x <= 64:
+            raise ValueError("every row of states must have the same 1..64 entries")
+        _check_rows(
+            self.states, n_x, "states", "every row of states must have the same 1..64 entries"
+        )
+        _check_rows(
+            self.gains, n_x * n_u, "gains", "every row of gains must have n_u x n_x entries"
+        )
 
     def input_for(self, period: int, state: Sequence[float] | None = None) -> FloatArray:
         """The input this command sets for `period` >= seq, at the robot's `state` then.
