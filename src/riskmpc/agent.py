@@ -59,6 +59,8 @@ class AgentStep:
         alpha: The CVaR level given to the controller.
         d_min: The safety margin given to the controller [m].
         goal_state: The reference state x_ref the controller tracked, (n_x,).
+        active: The neighbours with constraints this step (all of them unless the controller
+            chose: pruned, or far on the halfspace path), in the agent's order.
     """
 
     result: ControlResult
@@ -69,10 +71,11 @@ class AgentStep:
     alpha: float
     d_min: float
     goal_state: FloatArray
+    active: tuple[str, ...] = ()
 
     @property
     def constrained_neighbours(self) -> int:
-        """Neighbours with constraints in this step's NLP (all of them unless pruned)."""
+        """Neighbours (and static obstacles) with constraints in this step's solve."""
         active = self.result.active_neighbours
         return len(self.forecasts) if active is None else len(active)
 
@@ -125,13 +128,16 @@ class Agent:
         T, dt = self.horizon, self.controller.config.dt
         track = NeighbourTrack(step, nbr.position, nbr.velocity, nbr.plan)
         predicted = np.array(self.predictor.predict(track, T, dt), dtype=float)
+        # Both robots build their reciprocal half-space from j's plan as j shared it (no
+        # prediction noise), or from j's present position when no plan is at hand.
+        plan = predicted[1:].copy() if nbr.plan is not None else np.tile(nbr.position, (T, 1))
         predicted[1:] = self.prediction_noise.perturb(predicted[1:])
         bank = self._banks[nbr.id]
         learn = nbr.plan is not None or self.learn_without_plan
         bank.update(step, nbr.position, predicted if learn else None)
         shape = box(nbr.shape_size, yaw=nbr.yaw)
         samples, weights = bank.as_arrays()
-        forecast = NeighbourForecast(predicted[1:], shape.A, shape.b, samples, weights)
+        forecast = NeighbourForecast(predicted[1:], shape.A, shape.b, samples, weights, plan)
         return forecast, bank.last_errors
 
     def step(self, obs: Observation) -> AgentStep:
@@ -150,6 +156,19 @@ class Agent:
             d_min=self.risk.d_min,
         )
         positions = result.states[:, self.controller.dynamics.position_index]
+        n = len(self.neighbour_ids)
+        chosen = result.active_neighbours
+        active = tuple(
+            self.neighbour_ids
+            if chosen is None
+            else (self.neighbour_ids[j] for j in chosen if j < n)
+        )
+        # Keep the data the controller used in full (the far neighbours are bounding balls in
+        # its record): with a swarm, every neighbour's data would fill the memory of a run.
+        if result.full_neighbours is not None:
+            kept = [self.neighbour_ids[j] for j in result.full_neighbours if j < n]
+            forecasts = {j: forecasts[j] for j in kept}
+            errors = {j: errors[j] for j in kept}
         return AgentStep(
             result,
             SharedPlan(obs.step, positions.copy()),
@@ -159,4 +178,5 @@ class Agent:
             self.risk.alpha,
             self.risk.d_min,
             self.goal_state,
+            active,
         )

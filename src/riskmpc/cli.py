@@ -21,6 +21,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from riskmpc.commands import scenario as scenario_commands
 from riskmpc.config import ScenarioError, load_scenario
 from riskmpc.types import Mode, Setting
 
@@ -29,6 +30,7 @@ app = typer.Typer(
     no_args_is_help=True,
     help="Data-driven distributionally robust CVaR MPC for multi-robot navigation.",
 )
+app.add_typer(scenario_commands.app, name="scenario")
 # Tables stay readable in logs and CI, where rich would otherwise assume 80 columns.
 console = Console(width=None if sys.stdout.isatty() else 140)
 err_console = Console(stderr=True)
@@ -173,6 +175,13 @@ def run(
     save_run(out, config, result.rollout, result.controllers, summary)
     flight = _write_flight(out, config, result)
     figures = plot_run(out)
+    if result.rollout.error is not None:
+        # The run is saved up to the period that failed; say so in one line, and fail.
+        err_console.print(
+            f"[bold red]error:[/] the run ended at t = {summary['duration_s']:.1f} s: "
+            f"{escape(result.rollout.error)} (recorded up to then in {out}/)"
+        )
+        raise typer.Exit(code=1)
     _print_summary(config.name, summary)
     console.print(f"wrote {out}/: summary.json, steps.parquet, audit_<agent>.npz{flight}")
     for files in figures.values():

@@ -65,6 +65,13 @@ class SolverConfig(_Settings):
         description="Halfspace path: the QP's half-spaces are this much tighter than the "
         "certificate [m], so that the nonlinear rollout of a QP solution passes it.",
     )
+    max_neighbours: int = Field(
+        16,
+        ge=1,
+        le=256,
+        description="Halfspace path: most neighbours (robots and obstacles, nearest first) that "
+        "get half-spaces in a period; the others are certified by bounding balls.",
+    )
     guide_offset_m: float = Field(
         2.0,
         gt=0,
@@ -101,6 +108,13 @@ class MPCConfig(_Settings):
     position_weight: float = Field(10.0, gt=0, description="Q entries on position error.")
     velocity_weight: float = Field(1.0, ge=0, description="Q entries on velocity error.")
     attitude_weight: float = Field(1.0, ge=0, description="Q entries on angles and body rates.")
+    heading_weight: float = Field(
+        100.0,
+        ge=0,
+        description="Q entry on the heading psi (where the model has one): the robot holds its "
+        "heading rather than yaw to steer its thrust past the per-axis tilt bounds (its shape "
+        "turns with it).",
+    )
     input_weight: float = Field(1.0, gt=0, description="R entries on input deviation from hover.")
     state_bound_penalty: float = Field(
         1e3, ge=0, description="L1 penalty of softened state bounds; 0 keeps them hard."
@@ -121,6 +135,12 @@ class MPCConfig(_Settings):
         description="Halfspace path: no new candidate QP starts after this much wall time in a "
         "period [s]; the best certified plan found by then is applied. A run is deterministic "
         "unless the budget cuts a period short, which its solver status records.",
+    )
+    reciprocal: bool = Field(
+        True,
+        description="Halfspace path: each pair of robots also keeps to its own side of a plane "
+        "both build from the plans they last shared (distributed) or their present positions "
+        "(decentralized), so that plans made at once stay clear (riskmpc.control.reciprocal).",
     )
     fallback: Literal["shifted", "checked"] = Field(
         "checked",

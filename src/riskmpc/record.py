@@ -22,6 +22,7 @@ import pandas as pd
 
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
+from riskmpc.constraints.base import effective_arrays
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.pruning import PrunedController
 from riskmpc.sim.loop import Rollout
@@ -37,7 +38,7 @@ __all__ = [
     "versions",
 ]
 
-AUDIT_VERSION = 3
+AUDIT_VERSION = 4
 AgentController = HalfspaceController | PrunedController
 
 
@@ -116,34 +117,50 @@ def _padded(rows: list[FloatArray]) -> FloatArray:
 
 
 def audit_arrays(agent_id: str, rollout: Rollout, controller: AgentController) -> dict[str, Any]:
-    """The audit arrays of one agent (see README, "Audit record")."""
+    """The audit arrays of one agent (see README, "Audit record").
+
+    The neighbour arrays have one slot per neighbour the controller worked on at that step
+    (all of them unless it chose, nearest first on the halfspace path): `slot_neighbour` says
+    which neighbour each slot holds (an index into `neighbour_ids`, -1 for an empty slot),
+    and the slots' data is NaN where empty.
+    """
     steps = rollout.steps[agent_id]
     params = [s.result.record.params for s in steps]
     T, pos = controller.config.horizon, controller.dynamics.position_index
-    neighbours = list(steps[0].forecasts) if steps else []
+    neighbours = _neighbour_ids(steps)
+    index = {j: n for n, j in enumerate(neighbours)}
+    slots = max((len(s.forecasts) for s in steps), default=0)
+    n_s = next((f.samples.shape[1] for s in steps for f in s.forecasts.values()), 1)
+    m = next((f.A.shape[0] for s in steps for f in s.forecasts.values()), 6)
+    K = len(steps)
     alpha = np.array([s.alpha for s in steps])
     d_min = np.array([s.d_min for s in steps])
-    # Per step, neighbour and horizon step: the data the constraint got, or (pruned) was
-    # checked against; `NeighbourForecast.at` also fills the NLP parameters.
-    data = [
-        [
-            [s.forecasts[j].at(l, s.theta, alpha[k], d_min[k]) for l in range(1, T + 1)]
-            for j in neighbours
-        ]
-        for k, s in enumerate(steps)
-    ]
-
-    def field(name: str) -> FloatArray:
-        return np.array([[[getattr(d, name) for d in per_l] for per_l in per_j] for per_j in data])
-
-    active = np.zeros((len(steps), len(neighbours)), dtype=bool)
+    slot_neighbour = np.full((K, slots), -1, dtype=np.int64)
+    arrays = {
+        "predicted_positions": np.full((K, slots, T, 3), np.nan),
+        "A": np.full((K, slots, m, 3), np.nan),
+        "b": np.full((K, slots, m), np.nan),
+        "samples": np.full((K, slots, T, n_s, 3), np.nan),
+        "weights": np.full((K, slots, T, n_s), np.nan),
+        "theta": np.full((K, slots, T), np.nan),
+        "errors": np.full((K, slots, T, 3), np.nan),
+    }
+    active = np.zeros((K, len(neighbours)), dtype=bool)
     for k, s in enumerate(steps):
-        chosen = s.result.active_neighbours
-        active[k, list(range(len(neighbours)) if chosen is None else chosen)] = True
+        for slot, (j, f) in enumerate(s.forecasts.items()):
+            slot_neighbour[k, slot] = index[j]
+            samples, weights, theta = effective_arrays(f.samples, f.weights, s.theta)
+            arrays["predicted_positions"][k, slot] = f.centers
+            arrays["A"][k, slot], arrays["b"][k, slot] = f.A, f.b
+            arrays["samples"][k, slot], arrays["weights"][k, slot] = samples, weights
+            arrays["theta"][k, slot] = theta
+            arrays["errors"][k, slot] = s.errors[j]
+        active[k, [index[j] for j in s.active]] = True
     return {
         "audit_version": np.array(AUDIT_VERSION),
         "agent_id": np.array(agent_id),
         "neighbour_ids": np.array(neighbours, dtype=str),
+        "slot_neighbour": slot_neighbour,
         "constraint": np.array(controller.constraint.name),
         "lambda_sharing": np.array(
             getattr(getattr(controller.constraint, "lambda_sharing", None), "value", "")
@@ -158,13 +175,7 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: AgentController) -
         "planned_positions": np.array([s.result.states[:, pos] for s in steps]),
         "command": np.array([s.result.command for s in steps]),
         "active": active,
-        "predicted_positions": field("center"),
-        "A": np.array([[s.forecasts[j].A for j in neighbours] for s in steps]),
-        "b": np.array([[s.forecasts[j].b for j in neighbours] for s in steps]),
-        "samples": field("samples"),
-        "weights": field("weights"),
-        "theta": field("theta"),
-        "errors": np.array([[s.errors[j] for j in neighbours] for s in steps]),
+        **arrays,
         "status": np.array([s.result.status.value for s in steps], dtype=str),
         "certified": np.array([s.result.certified for s in steps], dtype=bool),
         "solver_status": np.array([s.result.solver_status for s in steps], dtype=str),
@@ -175,6 +186,15 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: AgentController) -
         "initial_guess": _padded([s.result.record.initial_guess for s in steps]),
         "solution": _padded([s.result.record.solution for s in steps]),
     }
+
+
+def _neighbour_ids(steps: list[Any]) -> list[str]:
+    """Every neighbour any step worked on, in the order they first appear."""
+    seen: dict[str, None] = {}
+    for s in steps:
+        seen.update(dict.fromkeys(s.forecasts))
+        seen.update(dict.fromkeys(s.active))
+    return list(seen)
 
 
 def _step_table(rollout: Rollout, controllers: dict[str, AgentController]) -> pd.DataFrame:

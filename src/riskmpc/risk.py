@@ -15,6 +15,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog, minimize_scalar
 
 from riskmpc.geometry import Polytope, point_distances
+from riskmpc.geometry.inflated import capped_hull_support
 from riskmpc.types import FloatArray
 
 _WEIGHT_SUM_TOL = 1e-9
@@ -107,14 +108,7 @@ def tail_mean(values: Any, weights: Any, alpha: float) -> FloatArray:
     Returns:
         The mean of the largest alpha of probability mass, (...).
     """
-    alpha = _check_alpha(alpha)
-    x = np.asarray(values, dtype=np.float64)
-    p = np.broadcast_to(np.asarray(weights, dtype=np.float64), x.shape)
-    order = np.argsort(-x, axis=-1, kind="stable")
-    x, p = np.take_along_axis(x, order, -1), np.take_along_axis(p, order, -1)
-    mass_before = np.cumsum(p, axis=-1) - p
-    tail = np.clip(alpha - mass_before, 0.0, p)
-    return np.sum(tail * x, axis=-1) / alpha
+    return capped_hull_support(values, weights, _check_alpha(alpha))
 
 
 def collision_losses(

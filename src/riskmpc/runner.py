@@ -39,6 +39,7 @@ __all__ = [
     "RunResult",
     "build_agent",
     "build_agents",
+    "describe",
     "make_constraint",
     "make_agent_controller",
     "make_controller",
@@ -123,17 +124,21 @@ def make_controller(
 
 
 def make_agent_controller(
-    scenario: ScenarioConfig, dynamics: Dynamics
+    scenario: ScenarioConfig, dynamics: Dynamics, agent_id: str | None = None
 ) -> HalfspaceController | PrunedController:
-    """The controller an agent runs on the scenario's solver path.
+    """The controller agent `agent_id` (default: the first) runs on the scenario's solver path.
 
-    The halfspace path constrains every neighbour (a row per step is cheap). The NLP paths are
-    pruned to the neighbours within reach unless disabled; the reach is how far the agent can
-    fly within the horizon at its speed bound per axis.
+    The halfspace path works on the nearest neighbours in full and certifies the others by
+    bounding balls (`riskmpc.control.neighbourhood`); with `mpc.reciprocal` each pair of robots
+    also shares a plane, built from their shared plans (distributed) or present positions
+    (decentralized). The NLP paths are pruned to the neighbours within reach unless disabled;
+    the reach is how far the agent can fly within the horizon at its speed bound per axis.
     """
     mpc = scenario.mpc
     if solver_path(scenario) == "halfspace":
         world = scenario.world
+        spec = next((a for a in scenario.agents if a.id == agent_id), scenario.agents[0])
+        basis = "plans" if scenario.prediction.setting is Setting.DISTRIBUTED else "positions"
         return HalfspaceController(
             dynamics,
             mpc,
@@ -144,6 +149,8 @@ def make_agent_controller(
             obstacles=tuple(
                 obstacle_forecast(o, mpc.horizon, scenario.risk.n_samples) for o in world.obstacles
             ),
+            own_size=np.asarray(spec.shape_size, float),
+            reciprocal=basis if mpc.reciprocal else None,
         )
     reach = np.sqrt(3.0) * scenario.model.max_speed * mpc.horizon * mpc.dt
     return PrunedController(
@@ -177,7 +184,7 @@ def build_agent(
     )
     agent = Agent(
         spec.id,
-        make_agent_controller(scenario, dynamics),
+        make_agent_controller(scenario, dynamics, spec.id),
         dynamics.hover_state(np.asarray(spec.goal, float), spec.start_yaw),
         [j for j in ids if j != spec.id],
         make_predictor(scenario.prediction.setting),
@@ -228,4 +235,13 @@ def run_scenario(
         seed=scenario.seed,
         on_step=on_step,
     )
+    describe(rollout, scenario)
     return RunResult(scenario, rollout, agents, time.perf_counter() - start)
+
+
+def describe(rollout: Rollout, scenario: ScenarioConfig) -> Rollout:
+    """Note on a rollout what its metrics need of the scenario: goals, goal tolerance, budget."""
+    rollout.goals = {a.id: np.asarray(a.goal, float) for a in scenario.agents}
+    rollout.goal_tolerance = scenario.sim.goal_tolerance
+    rollout.time_budget_s = scenario.mpc.time_budget_s
+    return rollout

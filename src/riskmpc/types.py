@@ -52,6 +52,7 @@ class ExitStatus(StrEnum):
     COLLISION = "collision"
     TIME_LIMIT = "time_limit"
     UNSTABLE = "unstable"  # the physics engine reported a bad state (e.g. MuJoCo's bad qacc)
+    ERROR = "error"  # an exception ended the run (a bug); what was recorded up to it is kept
 
     @property
     def is_terminal(self) -> bool:

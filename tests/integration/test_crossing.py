@@ -275,9 +275,12 @@ def test_cli_plot_of_a_missing_folder_exits_2(tmp_path):
 
 
 def test_fallback_counts_in_summary_and_steps_table_equal_the_branches_taken(tmp_path):
-    """The deterministic baseline on the halfspace path runs out of certified plans near the
-    encounter (it keeps exactly d_min from the other's previous plan) and brakes."""
-    scenario = load_scenario(CROSSING, {**FAST, "risk.mode": "deterministic"})
+    """The deterministic baseline on the halfspace path, without reciprocal half-spaces, runs
+    out of certified plans near the encounter (it keeps exactly d_min from the other's previous
+    plan) and brakes."""
+    scenario = load_scenario(
+        CROSSING, {**FAST, "risk.mode": "deterministic", "mpc.reciprocal": False}
+    )
     result = run_scenario(scenario)
     save_run(tmp_path, scenario, result.rollout, result.controllers, summarize(result.rollout))
     summary = json.loads((tmp_path / "summary.json").read_text())

@@ -130,19 +130,25 @@ def test_no_qp_within_the_budget_follows_the_committed_plan_while_it_passes_then
     np.testing.assert_allclose(blocked.command, c.dynamics.brake_input(shifted.states[1]))
 
 
-def test_the_committed_plan_runs_out_after_the_horizon():
+def test_the_committed_plan_continued_past_its_horizon_holds_its_end_at_rest():
+    """Every plan ends at rest (the terminal set), so continued past its end it hovers there:
+    the plan the neighbours planned around never runs out."""
     c = _controller()
     x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
     ok = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    assert np.abs(ok.states[-1, 3:6]).max() <= 0.05 + 1e-6  # at rest at step T
     broke = _controller(time_budget_s=1e-9)
     broke.restore(c.snapshot())
-    x, statuses = ok.states[1], []
-    for _ in range(T):
+    x, results = ok.states[1], []
+    for _ in range(2 * T):
         r = broke.step(x, goal, [FAR], THETA, ALPHA, DMIN)
-        statuses.append(r.status)
+        results.append(r)
         x = r.states[1]
-    assert statuses[: T - 1] == [SolveStatus.FALLBACK_SHIFTED] * (T - 1)
-    assert statuses[-1] is SolveStatus.FALLBACK_BRAKE  # period T after the commit
+    assert [r.solver_status for r in results] == ["fallback:shifted (time budget)"] * (2 * T)
+    assert all(r.certified for r in results)
+    # It ends where the plan ended, and stays there.
+    np.testing.assert_allclose(x[:3], ok.states[-1, :3], atol=0.05)
+    np.testing.assert_allclose(results[-1].states[:, :3], np.tile(x[:3], (T + 1, 1)), atol=0.05)
 
 
 def test_a_qp_solution_with_a_nan_is_refused():

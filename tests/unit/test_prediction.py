@@ -350,3 +350,29 @@ def test_gaussian_noise_rejects_bad_sigma(sigma: float) -> None:
 def test_gaussian_noise_rejects_non_generator() -> None:
     with pytest.raises(ValueError, match="rng"):
         GaussianNoise(0.1, 0)  # type: ignore[arg-type]
+
+
+def test_error_bank_equals_the_definition_over_random_gaps_and_missing_predictions() -> None:
+    """Against w^(q)_k = o_k - P_{k-q}[q] kept in a plain list per q (the last N_s of them)."""
+    rng = np.random.default_rng(3)
+    T, n_s = 5, 3
+    bank = ErrorBank(T, n_s)
+    made: dict[int, np.ndarray] = {}
+    expected: list[list[np.ndarray]] = [[] for _ in range(T)]
+    k = 0
+    for _ in range(60):
+        k += int(rng.integers(1, 3))  # steps skipped now and then
+        observed = rng.normal(size=3)
+        prediction = rng.normal(size=(T + 1, 3)) if rng.random() < 0.8 else None
+        for q in range(1, T + 1):
+            if k - q in made:
+                expected[q - 1].append(observed - made[k - q][q])
+        if prediction is not None:
+            made[k] = prediction
+        bank.update(k, observed, prediction)
+        samples, weights = bank.as_arrays()
+        for q in range(1, T + 1):
+            kept = np.array(expected[q - 1][-n_s:]).reshape(-1, 3)
+            np.testing.assert_array_equal(bank.samples(q), kept)
+            np.testing.assert_array_equal(samples[q - 1, : len(kept)], kept)
+            assert weights[q - 1].sum() == pytest.approx(1.0 if len(kept) else 0.0)

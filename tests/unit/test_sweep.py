@@ -47,7 +47,15 @@ FAST = {
     "mpc.time_budget_s": 10.0,
 }
 GRID = {"risk.alpha": [0.05, 0.1]}
-TIMINGS = ["wall_time_s", "solve_time_mean_ms", "solve_time_median_ms", "solve_time_p95_ms"]
+TIMINGS = [
+    "wall_time_s",
+    "solve_time_mean_ms",
+    "solve_time_median_ms",
+    "solve_time_p95_ms",
+    "solve_time_p99_ms",
+    "solve_time_max_ms",
+    "budget_overrun_max_ms",
+]
 
 _KILLABLE_SWEEP = """
 import json, sys

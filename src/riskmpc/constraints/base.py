@@ -21,6 +21,7 @@ __all__ = [
     "NeighbourData",
     "NeighbourForecast",
     "NeighbourSymbols",
+    "effective_arrays",
     "effective_samples",
 ]
 
@@ -103,6 +104,21 @@ def effective_samples(
     return np.zeros_like(samples), w, 0.0
 
 
+def effective_arrays(
+    samples: FloatArray, weights: FloatArray, theta: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """`effective_samples` for every step at once: samples (T, N_s, 3), weights (T, N_s) ->
+    the same with the warm-up rule applied, and theta per step (T,)."""
+    has = np.sum(weights, axis=-1) > 0
+    warm = np.zeros_like(weights)
+    warm[..., 0] = 1.0
+    return (
+        np.where(has[..., None, None], samples, 0.0),
+        np.where(has[..., None], weights, warm),
+        np.where(has, float(theta), 0.0),
+    )
+
+
 @dataclass(frozen=True)
 class NeighbourForecast:
     """Everything agent i knows about neighbour j over the horizon l = 1..T.
@@ -113,6 +129,9 @@ class NeighbourForecast:
         b: Shape offsets b^j(k) [m], (m,).
         samples: Error samples of w_j^(l) [m], (T, N_s, 3); zero where unused.
         weights: Sample weights, (T, N_s); each row sums to 1 or (no samples yet) to 0.
+        plan: Where both robots take j to be for their reciprocal half-space [m], (T, 3): j's
+            shared plan (without prediction noise) or its present position; None: no such
+            half-space (a static obstacle).
     """
 
     centers: FloatArray
@@ -120,6 +139,7 @@ class NeighbourForecast:
     b: FloatArray
     samples: FloatArray
     weights: FloatArray
+    plan: FloatArray | None = None
 
     def at(self, step: int, theta: float, alpha: float, d_min: float) -> NeighbourData:
         """The data of horizon step `step` (1-based), with the warm-up rule applied."""

@@ -8,17 +8,23 @@ at the normal through the closest point. So a plan is certified step by step by 
 (cheap, vectorised over neighbours and steps), and where those fall just short, by the exact
 projection; a step whose best half-space misses by more than `_EXACT_BAND` is rejected without
 it (the projection could only help by second-order terms), which is conservative, never unsafe.
+
+The exact check never raises: it reports n^T r - h_K(n) for the normal through the projection's
+closest point (`riskmpc.geometry.inflated.inflated_distance`), a lower bound of the distance for
+any normal. A projection that fails, or one past the period's deadline, leaves the half-space
+bound in place and is counted (`Certificate.exact_failed`, `.exact_skipped`).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
-from riskmpc.geometry import Polytope, point_distance
-from riskmpc.geometry.inflated import box_frame, project_inflated
+from riskmpc.geometry import box_point_distance
+from riskmpc.geometry.inflated import BoxFrame, box_frame, box_normals, inflated_distance
 from riskmpc.risk import tail_mean
 from riskmpc.types import FloatArray
 
@@ -117,27 +123,32 @@ class InflatedForecasts:
         shift = np.einsum("jtn,jtnk->jtk", self.weights, self.samples) if self.robust else 0.0
         relative = points[None] - self.centers - shift
         local = np.einsum("jtk,jkm->jtm", relative, self.rotations)
-        half = self.half[:, None, :]
-        excess = local - np.clip(local, -half, half)
-        norm = np.linalg.norm(excess, axis=-1, keepdims=True)
-        face = np.argmin(half - np.abs(local), axis=-1)
-        inside = np.zeros_like(local)
-        np.put_along_axis(inside, face[..., None], 1.0, axis=-1)
-        inside *= np.where(local >= 0, 1.0, -1.0)
-        direction = np.where(norm > 0, excess / np.where(norm > 0, norm, 1.0), inside)
+        direction = box_normals(local, self.half[:, None, :])
         return np.einsum("jtm,jkm->jtk", direction, self.rotations)
 
-    def exact_slack(self, point: FloatArray, j: int, l: int) -> float:
-        """dist(z_i - z_j, K_jl) - margin_jl at one (neighbour, step), by exact projection [m]."""
+    def _direction(self, point: FloatArray, j: int, l: int) -> FloatArray:
+        """`directions` for one point, neighbour j and step l, (3,)."""
+        shift = self.weights[j, l] @ self.samples[j, l] if self.robust else 0.0
+        R = self.rotations[j]
+        return R @ box_normals((point - self.centers[j, l] - shift) @ R, self.half[j])
+
+    def exact_slack(self, point: FloatArray, j: int, l: int) -> tuple[float, bool]:
+        """dist(z_i - z_j, K_jl) - margin_jl at one (neighbour, step) [m], and whether the
+        projection solved; a lower bound of it when it did not (see the module docstring)."""
         relative = np.asarray(point, float) - self.centers[j, l]
-        R, half = self.rotations[j], self.half[j]
-        shape = Polytope(np.vstack([R.T, -R.T]), np.concatenate([half, half]))
+        frame = BoxFrame(self.rotations[j], self.half[j])
         if self.robust:
-            caps = self.weights[j, l] / self.alpha
-            distance = project_inflated(relative, shape, self.samples[j, l], caps).distance
+            guess = self._direction(np.asarray(point, float), j, l)
+            found = inflated_distance(
+                relative, frame, self.samples[j, l], self.weights[j, l], self.alpha, guess
+            )
+            distance, solved = found.lower, found.solved
         else:
-            distance = point_distance(relative, shape)
-        return distance - float(self.margin[j, l])
+            distance = float(
+                box_point_distance(relative, 2 * frame.half, np.zeros(3), frame.rotation)
+            )
+            solved = True
+        return distance - float(self.margin[j, l]), solved
 
 
 @dataclass(frozen=True)
@@ -149,11 +160,15 @@ class Certificate:
             where the half-spaces fell short by less than `_EXACT_BAND`.
         exact_checks: Steps that needed the exact projection.
         tolerance: Slack accepted below zero [m] (solver round-off).
+        exact_failed: Exact checks whose projection QP failed (their half-space bound stands).
+        exact_skipped: Exact checks not made because the deadline had passed.
     """
 
     slack: FloatArray
     exact_checks: int
     tolerance: float
+    exact_failed: int = 0
+    exact_skipped: int = 0
 
     @property
     def certified(self) -> bool:
@@ -169,6 +184,7 @@ def certify(
     neighbours: InflatedForecasts,
     normals: FloatArray | None = None,
     tolerance: float = 1e-6,
+    deadline: float = np.inf,
 ) -> Certificate:
     """Certify planned positions z_i(k+l|k), l = 1..T, (T, 3), against every neighbour.
 
@@ -177,6 +193,7 @@ def certify(
         neighbours: The inflated forecasts.
         normals: Half-space normals the plan was built with, (J, T, 3), or None.
         tolerance: Accepted negative slack [m].
+        deadline: `time.perf_counter()` value after which no exact check starts.
     """
     positions = np.asarray(positions, float)
     tries = [neighbours.directions(positions)] + ([] if normals is None else [normals])
@@ -185,6 +202,12 @@ def certify(
         axis=0,
     ).reshape(len(neighbours), len(positions))
     close = np.argwhere((slack < -tolerance) & (slack >= -_EXACT_BAND))
+    failed = skipped = 0
     for j, l in close:
-        slack[j, l] = max(slack[j, l], neighbours.exact_slack(positions[l], int(j), int(l)))
-    return Certificate(slack, len(close), tolerance)
+        if time.perf_counter() >= deadline:
+            skipped += 1
+            continue
+        exact, solved = neighbours.exact_slack(positions[l], int(j), int(l))
+        failed += not solved
+        slack[j, l] = max(slack[j, l], exact)
+    return Certificate(slack, len(close) - skipped, tolerance, failed, skipped)

@@ -1,36 +1,54 @@
-"""The fast solver path: one small convex QP per guidance candidate, every applied plan certified.
+"""The fast solver path: one small convex QP per guidance candidate, every applied plan checked.
 
 Each period (shared DESIGN.md, "The collision constraint as geometry"):
 
 1. The reference is the committed policy (plan plus LQR feedback) continued from the current
    state through the MPC's own model (RK4 at dt), holding its last state after its end.
-2. The model is linearised along it once and condensed to a dense QP in the input deviations.
-   Each (neighbour, step) gets one half-space n^T z_i >= n^T z_j + h_K(n) + d_min + theta / alpha,
-   which any unit n makes a certified inner approximation of the paper's constraint
-   (eq. drcvar_final, support R^3; `riskmpc.control.certificate`).
-3. A candidate is a choice of normals: through the closest points of K to the reference (the
+2. The neighbours are split (`riskmpc.control.neighbourhood`): the near ones, nearest first and
+   at most `solver.max_neighbours`, get half-spaces; the others are certified by bounding balls.
+3. The model is linearised along the reference once and condensed to a dense QP in the input
+   deviations. Each near (neighbour, step) gets one half-space
+   n^T z_i >= n^T z_j + h_K(n) + d_min + theta / alpha, which any unit n makes a certified inner
+   approximation of the paper's constraint (eq. drcvar_final, support R^3;
+   `riskmpc.control.certificate`), and each pair of robots one reciprocal half-space that both
+   robots keep (`riskmpc.control.reciprocal`), so that plans made at once stay clear of each other.
+4. A candidate is a choice of normals: through the closest points of K to the reference (the
    committed way round every neighbour), or to the reference pushed sideways to the left or right
    (the other ways round, as in topology-guided MPC). Each is one QP (DAQP, dense). Its
    solution is rolled out through the nonlinear model with LQR feedback towards the QP's own
-   prediction, and the rollout is certified. A rollout that fails is re-linearised once, with the
+   prediction, and the rollout is checked. A rollout that fails is re-linearised once, with the
    normals through its own closest points.
-4. The cheapest certified rollout is committed. The other ways round are only tried when the
-   committed way is blocked (a collision row at its bound) or fails, and no QP starts after the
-   time budget.
-5. Without a certified candidate, the committed policy, continued, is applied if its rollout
-   still passes the certificate against the current predictions; otherwise the robot brakes
-   (a QP that stops it with the half-spaces softened, or the model's braking input).
+5. The cheapest accepted rollout is committed. The other ways round are only tried when the
+   committed way is blocked (a collision row at its bound) or fails, and nothing that takes time
+   starts after the time budget.
 
-Terminal condition: ||v_T||^2 is penalised heavily, so every committed plan ends near rest; held
-at its last state by the feedback, the continued plan stays a dynamically consistent fallback
-that the certificate can check period after period (a zero-velocity terminal set, softened so
-that the QP is never infeasible for it).
+"Accepted" (`_Checks`) means: the paper's constraint certified against every neighbour, the
+reciprocal half-spaces kept, the floor and the state bounds (attitude, rates, speed) kept. Without
+an accepted candidate the fallback chain applies, in this order, the first that passes its
+checks (every branch is checked; none is applied blindly):
+
+- `fallback:shifted`: the committed policy continued, if it is still accepted as a whole;
+- `fallback:brake`: a braking QP that stops the robot with the paper's half-spaces softened and
+  the reciprocal half-spaces, the floor and the state bounds hard; it is committed and shared,
+  so the others plan around it;
+- `fallback:committed`: the committed policy continued, if it keeps the floor, the bounds and
+  the reciprocal half-spaces (the plan every neighbour has planned around), certified or not;
+- `fallback:brake-input`: the model's braking law, which never descends through the floor bound.
+
+Terminal condition: every plan ends at rest (|v_T| <= 5 cm/s per axis, a hard row of the QP,
+relaxed only to contain the reference), and ||v_T||^2 is penalised besides; held at its last
+position by the feedback, the continued plan stays a dynamically consistent fallback that the
+certificate can check period after period, however long it is continued.
+
+A numerical failure (a QP, a linearisation or rollout that diverges, a projection) makes that
+candidate or check fail; it is counted by kind in `ControlResult.failures`, never raised.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
+from collections import Counter
 from dataclasses import dataclass
 
 import casadi as ca
@@ -41,11 +59,15 @@ from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
 from riskmpc.control.mpc import ControlResult, SolveRecord, stage_weights
+from riskmpc.control.neighbourhood import split_neighbours
+from riskmpc.control.problem import PeriodProblem
 from riskmpc.control.qp import DaqpQP
+from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces
 from riskmpc.dynamics import Dynamics, rk4_step
+from riskmpc.geometry.inflated import box_frame
 from riskmpc.types import FloatArray, SolveStatus
 
-__all__ = ["HalfspaceController", "Policy"]
+__all__ = ["HalfspaceController", "Policy", "RECIPROCAL_BASES"]
 
 # A collision row this close to its bound [m] means the committed way round holds the plan back,
 # which is when the other ways round are worth a QP each.
@@ -55,15 +77,27 @@ _BLOCKED_M = 0.05
 _SWITCH_MARGIN = 0.05
 # A half-space enters the QP where the reference is less than this far outside it [m].
 _ROW_BAND_M = 1.0
-# The braking plan's slacks on the half-spaces: an exact L1 penalty [per m] and a small
+# The braking plan's slacks on the paper's half-spaces: an exact L1 penalty [per m] and a small
 # quadratic term that keeps the QP strictly convex.
 _SLACK_PENALTY = 1e4
 _SLACK_WEIGHT = 1.0
-# How far [m] a rollout may dip below the floor bound (or the reference, if lower).
+# How far [m] an applied plan may dip below the floor bound (a robot below it may only rise).
 _FLOOR_TOL_M = 0.01
-# A rollout may exceed a (relaxed) state bound by this much, relative, before it is refused.
+# An applied plan may exceed a state bound by this much, absolute plus relative to the bound
+# (or the present state, if beyond it), before it is refused: the QP's linear prediction keeps
+# the bound, the rollout around it may overshoot a little (a flip or a dive far more).
 _BOUND_TOL = 0.25
 _CANDIDATES = ("committed", "right", "left")
+# The terminal set's speed bound per axis [m/s]: every committed plan ends (all but) at rest.
+_REST_MPS = 0.05
+# Rounds of one QP that add the rows its own prediction breaks (rarely more than two are needed).
+_ROW_ROUNDS = 4
+# QPs after a candidate's first, each linearised along the previous one's rollout, while that
+# rollout is not accepted (sequential quadratic programming, within the time budget).
+_SQP_STEPS = 3
+# What the reciprocal half-spaces are built from: the plans the robots last shared (distributed
+# setting), or their present positions (decentralized: no plans travel).
+RECIPROCAL_BASES = ("plans", "positions")
 
 
 @dataclass(frozen=True)
@@ -82,37 +116,93 @@ class Policy:
 
 
 @dataclass(frozen=True)
+class _Checks:
+    """Everything an applied plan is checked for, besides the paper's constraint."""
+
+    certificate: Certificate  # the paper's constraint against the near neighbours
+    far_slack: float  # the smallest ball bound over the far ones [m] (inf: none)
+    reciprocal_slack: float  # the smallest margin of the reciprocal half-spaces [m] (inf: none)
+    unpaired_slack: float  # the certificate's smallest slack over near neighbours with no
+    # reciprocal half-space (static obstacles, robots without a plan) [m] (inf: none)
+    bounds: bool  # floor and state bounds kept
+    tolerance: float
+
+    @property
+    def certified(self) -> bool:
+        """The paper's constraint holds against every neighbour, near and far."""
+        return self.certificate.certified and self.far_slack >= -self.tolerance
+
+    @property
+    def safe(self) -> bool:
+        """The floor and the state bounds are kept, every paired neighbour's reciprocal
+        half-spaces too, and the paper's constraint against every other neighbour: what
+        keeps a plan clear when its paired neighbours keep to their sides."""
+        clear = min(self.reciprocal_slack, self.far_slack, self.unpaired_slack)
+        return self.bounds and clear >= -self.tolerance
+
+    @property
+    def braking(self) -> bool:
+        """What a braking plan must keep: the floor, the bounds, the reciprocal half-spaces and
+        the far balls (it may stay inside a near neighbour's inflated shape while it stops, as
+        little as it can)."""
+        return self.bounds and min(self.reciprocal_slack, self.far_slack) >= -self.tolerance
+
+    @property
+    def accepted(self) -> bool:
+        return self.certified and self.safe
+
+    @property
+    def min_slack(self) -> float:
+        return min(self.certificate.min_slack, self.far_slack)
+
+
+@dataclass(frozen=True)
 class _Candidate:
     """A rolled-out, checked candidate."""
 
     name: str
     policy: Policy  # its realised inputs and states, with the gains that produced them
     cost: float
-    certificate: Certificate
-    du: FloatArray  # the QP's solution, (T n_u,)
-    blocked: bool  # a collision row of its QP is within _BLOCKED_M of its bound
+    checks: _Checks
+    blocked: bool  # a collision or reciprocal row of its QP is within _BLOCKED_M of its bound
     missed: FloatArray  # (J, T): the half-spaces its rollout violates
-    out_of_bounds: bool  # its rollout leaves the state bounds (relaxed) by more than _BOUND_TOL
 
     @property
     def accepted(self) -> bool:
-        """Certified, and within the state bounds."""
-        return self.certificate.certified and not self.out_of_bounds
+        return self.checks.accepted
+
+
+@dataclass(frozen=True)
+class _Period:
+    """What every QP of a period shares: the problem, the neighbours' shapes and the rows."""
+
+    problem: PeriodProblem
+    reference: Policy
+    inflated: InflatedForecasts
+    # The reciprocal rows n^T z_l >= offset, relaxed where the reference does not meet them.
+    reciprocal_normals: FloatArray  # (R, T, 3)
+    reciprocal_offsets: FloatArray  # (R, T)
+    paired: FloatArray  # (J,) bool: which near neighbours have reciprocal rows
+    failures: Counter
+    deadline: float
 
 
 class HalfspaceController:
-    """MPC by certified half-space QPs against a fixed number of neighbours.
+    """MPC by certified half-space QPs, with reciprocal half-spaces between robots.
 
     Args:
         dynamics: The robot model (continuous time; RK4 at dt).
         mpc: Horizon, sampling time, weights, terminal weight, time budget.
-        solver: QP solver, tightening and guidance settings; its `feasibility_tol` [m] is the
-            certificate's tolerance.
-        n_neighbours: Neighbours the QP has rows for.
+        solver: QP solver, tightening, guidance and neighbour cap; its `feasibility_tol` [m]
+            is the certificate's tolerance.
+        n_neighbours: How many neighbours every period is given (checked), or None: any.
         robust: DR-CVaR (True) or the deterministic baseline (False).
         floor_z: Lowest allowed height z_floor + clearance [m] (a hard bound on z); None: none.
         obstacles: Static boxes, avoided like neighbours with the deterministic constraint
             (their forecasts have no samples: the warm-up rule makes the margin d_min).
+        own_size: This robot's box side lengths [m], (3,), for the reciprocal half-spaces.
+        reciprocal: What the reciprocal half-spaces are built from ("plans" or "positions",
+            see `RECIPROCAL_BASES`), or None: none.
     """
 
     def __init__(
@@ -120,16 +210,26 @@ class HalfspaceController:
         dynamics: Dynamics,
         mpc: MPCConfig,
         solver: SolverConfig,
-        n_neighbours: int,
+        n_neighbours: int | None = None,
         robust: bool = True,
         floor_z: float | None = None,
         obstacles: tuple[NeighbourForecast, ...] = (),
+        own_size: FloatArray | None = None,
+        reciprocal: str | None = None,
     ) -> None:
+        if reciprocal is not None and reciprocal not in RECIPROCAL_BASES:
+            raise ValueError(
+                f"reciprocal: must be one of {RECIPROCAL_BASES} or None, got {reciprocal!r}"
+            )
+        if reciprocal is not None and own_size is None:
+            raise ValueError("own_size: the reciprocal half-spaces need this robot's box size")
         self.dynamics = dynamics
         self.config = mpc
         self.solver_config = solver
         self.n_neighbours = n_neighbours
         self.robust = robust
+        self.reciprocal = reciprocal
+        self.own_size = None if own_size is None else np.asarray(own_size, float)
         # The algebra here is small and dense: BLAS threads only contend with the plant and the
         # other agents (one agent per core is the design), so this process uses one.
         threadpool_limits(1, user_api="blas")
@@ -146,14 +246,23 @@ class HalfspaceController:
         self.obstacles = tuple(obstacles)
         # The floor is a lower bound on z, checked (unlike the soft state bounds) to a centimetre.
         self._x_lb, self._x_ub = dynamics.x_lb.copy(), dynamics.x_ub.copy()
-        z = dynamics.position_index.start + 2
+        self._z = dynamics.position_index.start + 2
         self._floor = None if floor_z is None else float(floor_z)
         if self._floor is not None:
-            self._x_lb[z] = max(self._x_lb[z], self._floor)
+            self._x_lb[self._z] = max(self._x_lb[self._z], self._floor)
         self._bounded = np.flatnonzero(np.isfinite(self._x_lb) | np.isfinite(self._x_ub))
+        # The QP keeps the floor with the rows' tightening, so that its rollout keeps the floor.
+        self._qp_lb = self._x_lb[self._bounded].copy()
+        if self._floor is not None:
+            self._qp_lb[self._bounded == self._z] += solver.tightening_m
+        # How far the robot can fly by step l: its speed bound per axis, with the rollout's
+        # tolerance, along the diagonal.
+        speed = dynamics.x_ub[dynamics.velocity_index]
+        self._speed = float(np.sqrt(3.0) * np.max(speed) * (1 + _BOUND_TOL))
         self._qp = DaqpQP()
         self._committed: Policy | None = None
         self._age = 0  # periods since it was committed
+        self._shared: FloatArray | None = None  # the positions of the plan applied last period
 
     @property
     def constraint(self):
@@ -177,41 +286,55 @@ class HalfspaceController:
 
     # ----------------------------------------------------------------- state
     def reset(self) -> None:
-        """Forget the committed plan."""
-        self._committed, self._age = None, 0
+        """Forget the committed plan and the plan shared last."""
+        self._committed, self._age, self._shared = None, 0, None
 
-    def snapshot(self) -> tuple[Policy | None, int]:
-        """The state that `step` changes: the committed policy and its age [periods]."""
-        return self._committed, self._age
+    def snapshot(self) -> tuple[Policy | None, int, FloatArray | None]:
+        """The state that `step` changes: the committed policy, its age, the last shared plan."""
+        return self._committed, self._age, self._shared
 
-    def restore(self, state: tuple[Policy | None, int]) -> None:
+    def restore(self, state: tuple[Policy | None, int, FloatArray | None]) -> None:
         """Continue from a `snapshot` (of this controller or one with the same settings)."""
-        self._committed, self._age = state
+        self._committed, self._age, self._shared = state
 
     # ----------------------------------------------------------------- rollouts
     def track(self, x0: FloatArray, policy: Policy) -> Policy:
         """Roll a policy out from x0 through the model; the realised inputs and states."""
         K = policy.gains.transpose(0, 2, 1).reshape(len(policy.gains), -1)  # columns of each K_l
-        states, inputs = self._track(x0, policy.inputs.T, policy.states[:-1].T, K.T)
-        states = np.vstack([x0, np.asarray(states).T])
+        with np.errstate(over="ignore", invalid="ignore"):
+            states, inputs = self._track(x0, policy.inputs.T, policy.states[:-1].T, K.T)
+            states = np.vstack([x0, np.asarray(states).T])
         return Policy(np.asarray(inputs).T, states, policy.gains)
 
     def brake_rollout(self, x0: FloatArray) -> Policy:
-        """The brake controller in closed loop from x0 (no gains: it is its own feedback)."""
+        """The braking law in closed loop from x0 (no gains: it is its own feedback)."""
         states, inputs = [np.asarray(x0, float)], []
         for _ in range(self.config.horizon):
-            inputs.append(self.dynamics.brake_input(states[-1]))
-            states.append(np.asarray(self._step(states[-1], inputs[-1])).ravel())
+            x = states[-1]
+            inputs.append(
+                self.dynamics.brake_input(x, floor_z=self._floor)
+                if np.all(np.isfinite(x))
+                else self._hover
+            )
+            with np.errstate(over="ignore", invalid="ignore"):
+                states.append(np.asarray(self._step(x, inputs[-1])).ravel())
         T, nu, nx = self.config.horizon, self.dynamics.n_u, self.dynamics.n_x
         return Policy(np.array(inputs), np.array(states), np.zeros((T, nu, nx)))
 
     def _continued(self, x0: FloatArray) -> Policy:
-        """The committed policy continued from x0, holding its last state after its end."""
-        if self._committed is None or self._age >= self.config.horizon:
+        """The committed policy continued from x0; after its end it hovers at its last position.
+
+        A committed plan ends near rest, so holding its end at rest is the plan's own
+        continuation, as long as it takes: the plan the neighbours planned around never runs out.
+        """
+        if self._committed is None:
             return self.brake_rollout(x0)
-        c, a, T = self._committed, self._age, self.config.horizon
+        c, T, dyn = self._committed, self.config.horizon, self.dynamics
+        a = min(self._age, T)
+        end = c.states[T]
+        rest = dyn.hover_state(end[dyn.position_index], dyn.yaw(end))
         inputs = np.vstack([c.inputs[a:], np.tile(self._hover, (a, 1))])
-        states = np.vstack([c.states[a:T], np.tile(c.states[T], (a, 1)), c.states[T]])
+        states = np.vstack([c.states[a:T], np.tile(rest, (a + 1, 1))])
         gains = np.concatenate([c.gains[a:], np.repeat(c.gains[-1:], a, 0)])
         return self.track(x0, Policy(inputs, states, gains))
 
@@ -225,24 +348,29 @@ class HalfspaceController:
         alpha: float,
         d_min: float,
     ) -> ControlResult:
-        """One period: continue the committed policy, plan within the time budget, commit."""
+        """One period: continue the committed policy, plan within the time budget, commit.
+
+        `neighbours[j].plan` (when given) is the side of neighbour j's reciprocal half-spaces.
+        """
         start = time.perf_counter()
-        if len(neighbours) != self.n_neighbours:
+        if self.n_neighbours is not None and len(neighbours) != self.n_neighbours:
             raise ValueError(f"expected {self.n_neighbours} neighbours, got {len(neighbours)}")
         x0 = np.asarray(x0, float)
         if self._committed is not None:
             self._age += 1
-        has_plan = self._committed is not None and self._age < self.config.horizon
+        has_plan = self._committed is not None
         reference = self._continued(x0) if has_plan else self.brake_rollout(x0)
         if not np.all(np.isfinite(reference.states)):
             reference, has_plan = self.brake_rollout(x0), False
         # The period is planned from the very vectors the record keeps (not from the objects):
         # arrays unpacked from them sum in the same order, so `replay` repeats it bit for bit.
-        data = _pack_problem(x0, goal_state, theta, alpha, d_min, [*neighbours, *self.obstacles])
+        problem = self._problem(x0, goal_state, theta, alpha, d_min, list(neighbours), reference)
+        data = problem.pack()
         guess = np.concatenate([[float(has_plan)], _pack_policy(reference)])
-        result, best = self._plan(data, guess, start + self.config.time_budget_s)
-        if best is not None:
-            self._committed, self._age = best, 0
+        result, commit = self._plan(data, guess, start + self.config.time_budget_s)
+        if commit is not _KEEP:
+            self._committed, self._age = commit, 0
+        self._shared = result.states[:, self.dynamics.position_index].copy()
         return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
 
     def replay(self, params: FloatArray, initial_guess: FloatArray) -> ControlResult:
@@ -254,32 +382,77 @@ class HalfspaceController:
         result, _ = self._plan(np.asarray(params), np.asarray(initial_guess), np.inf)
         return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
 
-    def _plan(
-        self, data: FloatArray, guess: FloatArray, deadline: float
-    ) -> tuple[ControlResult, Policy | None]:
+    def _problem(self, x0, goal, theta, alpha, d_min, neighbours, reference) -> PeriodProblem:
+        """The period's data: near neighbours in full, far ones as balls, the reciprocal sides."""
+        T, dt = self.config.horizon, self.config.dt
+        pos = self.dynamics.position_index
+        given = [*neighbours, *self.obstacles]
+        speed = max(self._speed, float(np.linalg.norm(x0[self.dynamics.velocity_index])))
+        reach = speed * dt * np.arange(1, T + 1)
+        split = split_neighbours(
+            given,
+            reference.states[1:, pos],
+            x0[pos],
+            reach,
+            theta,
+            alpha,
+            d_min,
+            self.robust,
+            self.solver_config.max_neighbours,
+        )
+        near = tuple(given[j] for j in split.near)
+        plans = np.full((len(near), T, 3), np.nan)
+        for k, f in enumerate(near):
+            if f.plan is not None and self.reciprocal is not None:
+                plans[k] = f.plan
+        own_plan, own_half = None, np.zeros(3)
+        if self.reciprocal is not None:
+            if self.reciprocal == "plans" and self._shared is not None:
+                rows = np.minimum(np.arange(2, T + 2), len(self._shared) - 1)
+                own_plan = self._shared[rows]
+            else:
+                own_plan = np.tile(x0[pos], (T, 1))
+            yaw = self.dynamics.yaw(x0)
+            c, s = np.cos(yaw), np.sin(yaw)
+            rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            own_half = aligned_half(rotation, self.own_size / 2)
+        return PeriodProblem(
+            x0,
+            np.asarray(goal, float),
+            float(theta),
+            float(alpha),
+            float(d_min),
+            near,
+            plans,
+            own_plan,
+            own_half,
+            split.far,
+            np.asarray(split.near, float),
+        )
+
+    def _plan(self, data: FloatArray, guess: FloatArray, deadline: float):
         """The candidates, the choice and the fallback chain of one period, from recorded data.
 
         Args:
-            data: `_pack_problem` of the period.
+            data: `PeriodProblem.pack()` of the period.
             guess: 1.0 if the reference continues a committed plan (else it brakes), then
                 `_pack_policy` of the reference.
-            deadline: `time.perf_counter()` value after which no QP starts.
+            deadline: `time.perf_counter()` value after which nothing that takes time starts.
 
         Returns:
-            The result, and the policy to commit (None after a fallback).
+            The result, and what to commit: a policy, None (the braking law) or `_KEEP`.
         """
         T, dyn = self.config.horizon, self.dynamics
-        x0, goal, theta, alpha, d_min, neighbours = _unpack_problem(
-            data, dyn.n_x, T, self.n_neighbours + len(self.obstacles)
-        )
+        problem = PeriodProblem.unpack(data, dyn.n_x, T)
+        x0 = problem.x0
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
-        inflated = InflatedForecasts.from_forecasts(neighbours, theta, alpha, d_min, self.robust, T)
-        lin = self._linearisation(reference)
-        gains = self._lqr(lin)
+        period = self._period(problem, reference, deadline)
+        failures = period.failures
+        lin, gains = self._model_along(reference, failures)
         found: list[_Candidate] = []
         qps, cut = 0, False
-        for name in _CANDIDATES:
+        for name in _CANDIDATES if lin is not None else ():
             # Another way round only while none is settled: the committed way failed or is
             # blocked, and (keeping right) the right way was not accepted.
             settled = [c for c in found if c.accepted and not (c.name == "committed" and c.blocked)]
@@ -288,59 +461,172 @@ class HalfspaceController:
             if time.perf_counter() >= deadline:
                 cut = True
                 break
-            candidate, n = self._candidate(name, x0, goal, reference, lin, gains, inflated)
+            candidate, n = self._candidate(name, period, lin, gains)
             qps += n
             if candidate is not None:
                 found.append(candidate)
         best = self._choose(found)
-        pos, tol = dyn.position_index, self.solver_config.feasibility_tol
-        braking_law = False
+        commit: Policy | None | object = _KEEP
         if best is not None:
-            applied, status, certified = best.policy, SolveStatus.OK, True
-            text, slack = f"certified:{best.name}", best.certificate.min_slack
+            applied, status, text, checks = (
+                best.policy,
+                SolveStatus.OK,
+                f"certified:{best.name}",
+                best.checks,
+            )
+            commit = best.policy
         else:
-            check = certify(reference.states[1:, pos], inflated, tolerance=tol)
-            slack = check.min_slack
-            if check.certified and has_plan:
-                applied, status, text = reference, SolveStatus.FALLBACK_SHIFTED, "fallback:shifted"
+            continued = self._checks(reference, period)
+            if has_plan and continued.accepted:
+                applied, status, text, checks = (
+                    reference,
+                    SolveStatus.FALLBACK_SHIFTED,
+                    "fallback:shifted",
+                    continued,
+                )
             else:
-                # Brake: stop where the robot is, keeping as far outside every half-space as it
-                # can (a QP with the half-spaces softened); the model's braking input if even
-                # that fails or the budget is spent. Neither plan is certified.
-                status = SolveStatus.FALLBACK_BRAKE
-                hold = dyn.hover_state(x0[pos], dyn.yaw(x0))
-                normals = inflated.directions(reference.states[1:, pos])
                 stop = None
-                if time.perf_counter() < deadline:
+                if lin is not None and time.perf_counter() < deadline:
+                    hold = dyn.hover_state(x0[dyn.position_index], dyn.yaw(x0))
+                    normals = period.inflated.directions(reference.states[1:, dyn.position_index])
                     stop = self._solve(
-                        "brake", x0, hold, reference, lin, gains, normals, inflated, None, soft=True
+                        "brake", period, hold, reference, lin, gains, normals, None, soft=True
                     )
                     qps += 1
-                applied, text = (
-                    (stop.policy, "fallback:brake")
-                    if stop
-                    else (
-                        self.brake_rollout(x0),
-                        "fallback:brake-input",
+                    if stop is not None and not stop.checks.braking:
+                        failures["brake_qp_unsafe"] += 1
+                        stop = None
+                elif lin is not None:
+                    cut = True
+                if stop is not None:
+                    applied, status, text, checks = (
+                        stop.policy,
+                        SolveStatus.FALLBACK_BRAKE,
+                        "fallback:brake",
+                        stop.checks,
                     )
-                )
-                braking_law = stop is None
-            certified = status is SolveStatus.FALLBACK_SHIFTED
+                    commit = stop.policy
+                elif has_plan and continued.safe:
+                    applied, status, text, checks = (
+                        reference,
+                        SolveStatus.FALLBACK_SHIFTED,
+                        "fallback:committed",
+                        continued,
+                    )
+                else:
+                    applied = self.brake_rollout(x0)
+                    status, text = SolveStatus.FALLBACK_BRAKE, "fallback:brake-input"
+                    checks, commit = self._checks(applied, period), None
         result = ControlResult(
-            applied.inputs[0].copy(),
-            applied.states,
-            applied.inputs,
-            status,
-            text + (" (time budget)" if cut else ""),
-            0.0,
-            qps,
-            max(-slack, 0.0),
-            SolveRecord(data, guess, applied.inputs.ravel()),
-            certified=certified,
+            command=applied.inputs[0].copy(),
+            states=applied.states,
+            inputs=applied.inputs,
+            status=status,
+            solver_status=text + (" (time budget)" if cut else ""),
+            solve_time_s=0.0,
+            iterations=qps,
+            max_violation=max(-checks.min_slack, 0.0),
+            record=SolveRecord(data, guess, applied.inputs.ravel()),
+            active_neighbours=tuple(int(j) for j in problem.near_index),
+            full_neighbours=tuple(int(j) for j in problem.near_index),
+            certified=checks.certified and checks.bounds,
             # The braking law is its own feedback (its plan's gains are zero): say so.
-            gains=None if braking_law else applied.gains,
+            gains=None if commit is None else applied.gains,
+            failures=dict(failures),
+            budget_cut=cut,
         )
-        return result, None if best is None else best.policy
+        return result, commit
+
+    def _period(self, problem: PeriodProblem, reference: Policy, deadline: float) -> _Period:
+        """The inflated shapes and the reciprocal rows of a period (relaxed to the reference)."""
+        T, pos = self.config.horizon, self.dynamics.position_index
+        inflated = InflatedForecasts.from_forecasts(
+            list(problem.neighbours), problem.theta, problem.alpha, problem.d_min, self.robust, T
+        )
+        normals, offsets = np.zeros((0, T, 3)), np.zeros((0, T))
+        paired = np.zeros(len(problem.neighbours), dtype=bool)
+        if problem.own_plan is not None:
+            paired = ~np.isnan(problem.plans[:, 0, 0])
+            if np.any(paired):
+                halves = np.array(
+                    [
+                        aligned_half(frame.rotation, frame.half)
+                        for frame in (
+                            box_frame(f.A, f.b)
+                            for f, p in zip(problem.neighbours, paired, strict=True)
+                            if p
+                        )
+                    ]
+                )
+                normals, offsets = reciprocal_halfspaces(
+                    problem.own_plan, problem.own_half, problem.plans[paired], halves, problem.d_min
+                )
+                # Where the reference (the committed plan, rolled out from where the robot is)
+                # falls short of its own side by a tracking error, keep it no worse than that.
+                reached = np.einsum("rtk,tk->rt", normals, reference.states[1:, pos])
+                offsets = np.minimum(offsets, reached)
+        return _Period(problem, reference, inflated, normals, offsets, paired, Counter(), deadline)
+
+    def _model_along(self, reference: Policy, failures: Counter):
+        """Linearisation and LQR gains along the reference, or (None, None) if they diverge."""
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            lin = self._linearisation(reference)
+            if not all(np.all(np.isfinite(m)) for m in lin):
+                failures["linearisation"] += 1
+                return None, None
+            try:
+                gains = self._lqr(lin)
+            except np.linalg.LinAlgError:
+                gains = None
+        if gains is None or not np.all(np.isfinite(gains)):
+            failures["lqr"] += 1
+            return None, None
+        return lin, gains
+
+    def _checks(
+        self, policy: Policy, period: _Period, normals: FloatArray | None = None
+    ) -> _Checks:
+        """Check an applied plan: the paper's constraint (near and far), the reciprocal
+        half-spaces, the floor and the state bounds."""
+        pos, tol = self.dynamics.position_index, self.solver_config.feasibility_tol
+        positions = policy.states[1:, pos]
+        if not np.all(np.isfinite(policy.states)):
+            period.failures["rollout"] += 1
+            empty = Certificate(np.full((1, 1), -np.inf), 0, tol)
+            return _Checks(empty, -np.inf, -np.inf, -np.inf, False, tol)
+        certificate = certify(positions, period.inflated, normals, tol, period.deadline)
+        if certificate.exact_failed:
+            period.failures["exact_unsolved"] += certificate.exact_failed
+        if certificate.exact_skipped:
+            period.failures["exact_skipped"] += certificate.exact_skipped
+        far = period.problem.far
+        far_slack = float(far.slack(positions).min()) if len(far) else np.inf
+        if len(period.reciprocal_offsets):
+            margins = np.einsum("rtk,tk->rt", period.reciprocal_normals, positions)
+            reciprocal = float((margins - period.reciprocal_offsets).min())
+        else:
+            reciprocal = np.inf
+        unpaired = certificate.slack[~period.paired]
+        unpaired_slack = float(unpaired.min()) if unpaired.size else np.inf
+        bounds = self._within_bounds(policy.states, period.problem.x0)
+        checks = _Checks(certificate, far_slack, reciprocal, unpaired_slack, bounds, tol)
+        if not bounds:
+            period.failures["bounds"] += 1
+        return checks
+
+    def _within_bounds(self, states: FloatArray, x0: FloatArray) -> bool:
+        """The floor and the state bounds at steps 1..T, within _BOUND_TOL (never worse than x0)."""
+        lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
+        slack = _BOUND_TOL * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
+        xs, now = states[1:, self._bounded], x0[self._bounded]
+        above = xs > np.maximum(hi + slack, now)
+        below = xs < np.minimum(lo - slack, now)
+        ok = not bool(np.any(above | below))
+        if self._floor is not None:
+            # Anchored at the floor: a robot already below it (a disturbance) may only rise.
+            z = states[1:, self._z]
+            ok &= bool(np.all(z >= min(self._floor - _FLOOR_TOL_M, x0[self._z])))
+        return ok
 
     def _linearisation(self, policy: Policy) -> tuple[FloatArray, FloatArray]:
         """A_l, B_l along a policy's states and inputs, (T, n_x, n_x) and (T, n_x, n_u)."""
@@ -383,38 +669,55 @@ class HalfspaceController:
         ramp = np.arange(len(positions))[:, None] / max(len(positions) - 1, 1)
         return positions + side * self.solver_config.guide_offset_m * ramp * lateral
 
-    def _candidate(self, name, x0, goal, reference, lin, gains, inflated):
-        """One QP, and one re-linearised QP if its rollout fails; (candidate or None, QPs).
+    def _candidate(self, name: str, period: _Period, lin, gains) -> tuple[_Candidate | None, int]:
+        """One QP, then up to `_SQP_STEPS` more, each linearised along the last rollout, while
+        the rollout is not accepted; (the accepted candidate or None, QPs).
 
         A side candidate whose normals cannot be met (the way round is out of reach within the
         horizon) is tried again with the committed normals: it then slides along the
         neighbour's face towards the side, which a later period can turn round.
         """
         pos = self.dynamics.position_index
-        guides = self._guides(name, reference.states, x0, goal)
+        problem, reference, inflated = period.problem, period.reference, period.inflated
+        guides = self._guides(name, reference.states, problem.x0, problem.goal)
         pull = None if name == "committed" else guides
         normals = inflated.directions(guides)
-        first = self._solve(name, x0, goal, reference, lin, gains, normals, inflated, pull)
+        found = self._solve(name, period, problem.goal, reference, lin, gains, normals, pull)
         qps = 1
-        if first is None and pull is not None and len(inflated):
+        if found is None and pull is not None and len(inflated):
+            if time.perf_counter() >= period.deadline:
+                return None, qps
             normals = inflated.directions(reference.states[1:, pos])
-            first = self._solve(name, x0, goal, reference, lin, gains, normals, inflated, pull)
+            found = self._solve(name, period, problem.goal, reference, lin, gains, normals, pull)
             qps += 1
-        if first is None or first.accepted:
-            return first, qps
-        normals = inflated.directions(first.policy.states[1:, pos])
-        lin = self._linearisation(first.policy)
-        second = self._solve(
-            name, x0, goal, first.policy, lin, gains, normals, inflated, pull, first.missed
-        )
-        if second is not None and second.accepted:
-            return second, qps + 1
-        return None, qps + 1
+        for _ in range(_SQP_STEPS):
+            if found is None or found.accepted or time.perf_counter() >= period.deadline:
+                break
+            along = found.policy
+            lin, gains = self._model_along(along, period.failures)
+            if lin is None:
+                return None, qps
+            normals = inflated.directions(along.states[1:, pos])
+            found = self._solve(
+                name, period, problem.goal, along, lin, gains, normals, pull, found.missed
+            )
+            qps += 1
+        return (found if found is not None and found.accepted else None), qps
 
     def _solve(
-        self, name, x0, goal, reference, lin, gains, normals, inflated, pull, force=None, soft=False
+        self,
+        name,
+        period: _Period,
+        goal,
+        reference,
+        lin,
+        gains,
+        normals,
+        pull,
+        force=None,
+        soft=False,
     ) -> _Candidate | None:
-        """Condense, solve the QP, roll its solution out with feedback and certify it.
+        """Condense, solve the QP, roll its solution out with feedback and check it.
 
         Half-spaces are generated lazily: one enters the QP only where the reference comes
         near it (`_ROW_BAND_M`), or where `force` (a previous rollout's violations, (J, T))
@@ -423,13 +726,16 @@ class HalfspaceController:
 
         `pull` (T, 3), when given, adds position_weight * ||z_l - pull_l||^2 to the QP's cost
         (a side candidate's way round); candidates are compared without it. With `soft`, every
-        half-space row gets a slack with an exact L1 penalty, so the QP is always feasible (the
-        braking plan: as little inside the half-spaces as it can be).
+        row of the paper's half-spaces gets a slack with an exact L1 penalty, so that the QP is
+        feasible whenever the reciprocal rows, the floor and the bounds are (the braking plan:
+        as little inside the half-spaces as it can be).
         """
         dyn, cfg, sc = self.dynamics, self.config, self.solver_config
         T, nu = cfg.horizon, dyn.n_u
+        x0, inflated = period.problem.x0, period.inflated
         ref_x, ref_u = reference.states, reference.inputs
-        G = _condense(*lin)
+        with np.errstate(over="ignore", invalid="ignore"):
+            G = _condense(*lin)
         vel, pos = dyn.velocity_index, dyn.position_index
         # Cost 1/2 du^T H du + g^T du: the stage cost plus the terminal velocity penalty.
         flat = G.reshape(-1, T * nu)
@@ -437,67 +743,109 @@ class HalfspaceController:
         Gv = G[-1, vel]
         w_T = cfg.terminal_velocity_weight
         r = np.tile(self._r, T)
-        H = 2.0 * (flat.T @ qG + np.diag(r) + w_T * Gv.T @ Gv)
-        g = 2.0 * (
-            qG.T @ (ref_x[1:] - goal).ravel()
-            + r * (ref_u - self._hover).ravel()
-            + w_T * Gv.T @ ref_x[-1, vel]
-        )
+        with np.errstate(over="ignore", invalid="ignore"):
+            H = 2.0 * (flat.T @ qG + np.diag(r) + w_T * Gv.T @ Gv)
+            g = 2.0 * (
+                qG.T @ (ref_x[1:] - goal).ravel()
+                + r * (ref_u - self._hover).ravel()
+                + w_T * Gv.T @ ref_x[-1, vel]
+            )
         if pull is not None:
             Gp = G[:, pos].reshape(-1, T * nu)
             H += 2.0 * cfg.position_weight * Gp.T @ Gp
             g += 2.0 * cfg.position_weight * Gp.T @ (ref_x[1:, pos] - pull).ravel()
+        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):
+            period.failures["qp_data"] += 1
+            return None
         # State bounds, relaxed to contain the reference (du = 0 always meets them).
-        lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
+        lo, hi = self._qp_lb, self._x_ub[self._bounded]
         xb = ref_x[1:, self._bounded]
-        rows = [G[:, self._bounded].reshape(-1, T * nu)]
-        lba = [np.minimum(lo - xb, 0.0).ravel()]
-        uba = [np.maximum(hi - xb, 0.0).ravel()]
-        lower = np.zeros(0)
+        # The terminal set: at rest at step T (|v_T| <= _REST_MPS per axis, relaxed to contain
+        # the reference), so that every committed plan stops within the horizon and, held
+        # there, stays a plan the neighbours can plan around for as long as it takes.
+        v_T = ref_x[-1, vel]
+        bound_rows = np.vstack([G[:, self._bounded].reshape(-1, T * nu), G[-1, vel]])
+        bound_lo = np.concatenate(
+            [np.minimum(lo - xb, 0.0).ravel(), np.minimum(-_REST_MPS - v_T, 0.0)]
+        )
+        bound_hi = np.concatenate(
+            [np.maximum(hi - xb, 0.0).ravel(), np.maximum(_REST_MPS - v_T, 0.0)]
+        )
+        Gz = G[:, pos]
+        # Half-space rows n^T dz_l >= need (dz = the QP's change of the positions): the
+        # reciprocal ones (hard; relaxed to the reference in `_period`, tightened where it
+        # leaves room), then the paper's (soft in the braking plan).
+        families = []
+        if len(period.reciprocal_offsets):
+            gap = np.einsum("rtk,tk->rt", period.reciprocal_normals, ref_x[1:, pos])
+            need = period.reciprocal_offsets + sc.tightening_m - gap
+            families.append((period.reciprocal_normals, _relaxed(need, sc.tightening_m), None))
         if len(inflated):
             gap = np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
             need = inflated.halfspace_offsets(normals) + sc.tightening_m - gap
-            # Where the reference already meets a half-space, du = 0 may keep it (untightened):
-            # a plan that held at the margin must not become infeasible for the tightening.
-            need = np.where(need <= sc.tightening_m, np.minimum(need, 0.0), need)
-            close = need > -_ROW_BAND_M
-            if force is not None:
-                close |= force
-            j_idx, t_idx = np.nonzero(close)
-            lower = need[j_idx, t_idx]
-            rows.append(np.einsum("ck,cka->ca", normals[j_idx, t_idx], G[t_idx][:, pos]))
-            lba.append(lower)
-            uba.append(np.full(lower.size, np.inf))
-        A = np.vstack(rows)
+            families.append((normals, _relaxed(need, sc.tightening_m), force))
+        n_soft = len(inflated) > 0 and soft
+        # A row enters where the reference comes near it (or `force` says so), and then
+        # wherever the QP's own prediction breaks it: rows are added until it breaks none.
+        masks = [
+            (need > -_ROW_BAND_M) | (False if forced is None else forced)
+            for _, need, forced in families
+        ]
         lbx, ubx = (dyn.u_lb - ref_u).ravel(), (dyn.u_ub - ref_u).ravel()
-        if soft and lower.size:
-            n, m = A.shape[1], lower.size
-            H = np.block([[H, np.zeros((n, m))], [np.zeros((m, n)), _SLACK_WEIGHT * np.eye(m)]])
-            g = np.concatenate([g, np.full(m, _SLACK_PENALTY)])
-            A = np.hstack([A, np.vstack([np.zeros((A.shape[0] - m, m)), np.eye(m)])])
-            lbx, ubx = np.concatenate([lbx, np.zeros(m)]), np.concatenate([ubx, np.full(m, np.inf)])
-        solution = self._qp.solve(H, g, A, np.concatenate(lba), np.concatenate(uba), lbx, ubx)
-        if solution is None or not np.all(np.isfinite(solution)):
-            return None
-        du = solution[: T * nu]
-        A = A[:, : T * nu]
+        du = None
+        for _ in range(_ROW_ROUNDS):
+            picked = [np.nonzero(mask) for mask in masks]
+            rows = [bound_rows] + [
+                np.einsum("ck,cka->ca", n[j, t], Gz[t])
+                for (n, _, _), (j, t) in zip(families, picked, strict=True)
+            ]
+            lows = [bound_lo] + [
+                need[j, t] for (_, need, _), (j, t) in zip(families, picked, strict=True)
+            ]
+            highs = [bound_hi] + [np.full(j.size, np.inf) for j, _ in picked]
+            A, lba, uba = np.vstack(rows), np.concatenate(lows), np.concatenate(highs)
+            Hq, gq, lbq, ubq = H, g, lbx, ubx
+            m = picked[-1][0].size if n_soft else 0
+            if m:
+                n = A.shape[1]
+                Hq = np.block(
+                    [[H, np.zeros((n, m))], [np.zeros((m, n)), _SLACK_WEIGHT * np.eye(m)]]
+                )
+                gq = np.concatenate([g, np.full(m, _SLACK_PENALTY)])
+                A = np.hstack([A, np.vstack([np.zeros((A.shape[0] - m, m)), np.eye(m)])])
+                lbq, ubq = (
+                    np.concatenate([lbx, np.zeros(m)]),
+                    np.concatenate([ubx, np.full(m, np.inf)]),
+                )
+            solution = self._qp.solve(Hq, gq, A, lba, uba, lbq, ubq)
+            if solution is None or not np.all(np.isfinite(solution)):
+                period.failures["qp"] += 1
+                return None
+            du = solution[: T * nu]
+            moved = Gz @ du  # (T, 3)
+            added = False
+            for k, (n, need, _) in enumerate(families):
+                if n_soft and k == len(families) - 1:
+                    continue  # soft rows: a violation is the plan's choice, not a missing row
+                broken = ~masks[k] & (np.einsum("jtk,tk->jt", n, moved) < need - sc.feasibility_tol)
+                if np.any(broken):
+                    masks[k] = masks[k] | broken
+                    added = True
+            if not added:
+                break
+        else:
+            period.failures["qp_rows"] += 1
         planned = np.vstack([x0, ref_x[1:] + G @ du])
         policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
-        if not np.all(np.isfinite(policy.states)):
-            return None
-        certificate = certify(policy.states[1:, pos], inflated, normals, sc.feasibility_tol)
-        blocked = bool(lower.size) and bool(np.any(A[-lower.size :] @ du - lower < _BLOCKED_M))
-        xs = policy.states[1:, self._bounded]
-        slack = _BOUND_TOL + np.abs(xb) * _BOUND_TOL
-        outside = bool(
-            np.any((xs > np.maximum(hi, xb) + slack) | (xs < np.minimum(lo, xb) - slack))
+        checks = self._checks(policy, period, normals)
+        moved = Gz @ du
+        blocked = any(
+            bool(np.any((np.einsum("jtk,tk->jt", n, moved) - need)[mask] < _BLOCKED_M))
+            for (n, need, _), mask in zip(families, masks, strict=True)
         )
-        if self._floor is not None:
-            z, z_ref = policy.states[1:, pos.start + 2], ref_x[1:, pos.start + 2]
-            outside |= bool(np.any(z < np.minimum(self._floor, z_ref) - _FLOOR_TOL_M))
-        missed = certificate.slack < -sc.feasibility_tol
-        cost = self._cost(policy, goal)
-        return _Candidate(name, policy, cost, certificate, du, blocked, missed, outside)
+        missed = checks.certificate.slack < -sc.feasibility_tol
+        cost = self._cost(policy, goal) if np.all(np.isfinite(policy.states)) else np.inf
+        return _Candidate(name, policy, cost, checks, blocked, missed)
 
     def _cost(self, policy: Policy, goal: FloatArray) -> float:
         """The QP's objective evaluated on a nonlinear rollout, plus any bound excess."""
@@ -515,50 +863,33 @@ class HalfspaceController:
 
     @staticmethod
     def _choose(found: list[_Candidate]) -> _Candidate | None:
-        """The cheapest certified candidate; when the committed way is blocked, keep right.
+        """The cheapest accepted candidate; when the committed way is blocked, keep right.
 
-        A blocked robot passes its neighbours on the right whenever that way is certified: two
+        A blocked robot passes its neighbours on the right whenever that way is accepted: two
         robots that meet head on then both turn the same way, rather than each waiting for the
         other (a rule of the road, which the cost alone does not give within a short horizon).
         """
-        certified = [c for c in found if c.accepted]
-        if not certified:
+        accepted = [c for c in found if c.accepted]
+        if not accepted:
             return None
-        committed = next((c for c in certified if c.name == "committed"), None)
-        right = next((c for c in certified if c.name == "right"), None)
+        committed = next((c for c in accepted if c.name == "committed"), None)
+        right = next((c for c in accepted if c.name == "right"), None)
         if right is not None and (committed is None or committed.blocked):
             return right
-        best = min(certified, key=lambda c: c.cost)
+        best = min(accepted, key=lambda c: c.cost)
         if committed is not None and best.cost > (1 - _SWITCH_MARGIN) * committed.cost:
             return committed
         return best
 
 
-def _pack_problem(x0, goal, theta, alpha, d_min, neighbours: list[NeighbourForecast]) -> FloatArray:
-    """Everything one period is given, as one vector: x0, x_ref, theta, alpha, d_min, then per
-    neighbour its centers, A, b, samples and weights (the audit record's `params`)."""
-    parts = [np.asarray(x0, float), np.asarray(goal, float), [theta, alpha, d_min]]
-    for f in neighbours:
-        parts += [f.centers.ravel(), f.A.ravel(), f.b, f.samples.ravel(), f.weights.ravel()]
-    return np.concatenate(parts)
+# `_plan`'s "commit nothing new": the committed policy stays, one period older.
+_KEEP = object()
 
 
-def _unpack_problem(data: FloatArray, nx: int, T: int, J: int):
-    x0, goal = data[:nx], data[nx : 2 * nx]
-    theta, alpha, d_min = (float(v) for v in data[2 * nx : 2 * nx + 3])
-    rest = data[2 * nx + 3 :]
-    block = rest.size // J if J else 0
-    n_s = (block - 3 * T - 24) // (4 * T) if J else 0
-    neighbours = []
-    for j in range(J):
-        chunk, at = rest[j * block : (j + 1) * block], 0
-        arrays = []
-        for shape in ((T, 3), (6, 3), (6,), (T, n_s, 3), (T, n_s)):
-            size = int(np.prod(shape))
-            arrays.append(chunk[at : at + size].reshape(shape))
-            at += size
-        neighbours.append(NeighbourForecast(*arrays))
-    return x0, goal, theta, alpha, d_min, neighbours
+def _relaxed(need: FloatArray, tightening: float) -> FloatArray:
+    """Where the reference already meets a half-space (need <= tightening), du = 0 may keep it
+    (untightened): a plan that held at the margin must not become infeasible for the tightening."""
+    return np.where(need <= tightening, np.minimum(need, 0.0), need)
 
 
 def _pack_policy(policy: Policy) -> FloatArray:

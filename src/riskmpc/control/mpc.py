@@ -56,6 +56,12 @@ class ControlResult:
         gains: Feedback along the plan, u_l = inputs_l + gains_l (x - states_l), (T, n_u, n_x):
             how the plan was rolled out (halfspace path). None: no such feedback (the NLP
             path's open-loop plan, or the model's braking law, which is a feedback of its own).
+        failures: Numerical failures of the period by kind (a QP, a linearisation or rollout
+            that diverged, a projection that did not solve, ...), each handled by the fallback
+            chain; empty when there were none.
+        budget_cut: The time budget stopped the period before it had tried everything.
+        full_neighbours: Which of the agent's neighbours the period used in full (None: all);
+            the others entered as bounding balls, which `record.params` holds.
     """
 
     command: FloatArray
@@ -71,6 +77,9 @@ class ControlResult:
     pruning_resolves: int = 0
     certified: bool = False
     gains: FloatArray | None = None
+    failures: dict[str, int] = dataclasses.field(default_factory=dict)
+    budget_cut: bool = False
+    full_neighbours: tuple[int, ...] | None = None
 
 
 def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:
@@ -81,6 +90,8 @@ def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, Float
     q = np.full(dynamics.n_x, mpc.attitude_weight)
     q[dynamics.position_index] = mpc.position_weight
     q[dynamics.velocity_index] = mpc.velocity_weight
+    if "psi" in dynamics.state_names:
+        q[dynamics.state_names.index("psi")] = mpc.heading_weight
     span = dynamics.u_ub - dynamics.u_lb
     span = np.where(np.isfinite(span), span, 1.0)
     return q, mpc.input_weight / span**2

@@ -95,10 +95,11 @@ class Dynamics(ABC):
         return np.array([self.yaw(x) for x in np.atleast_2d(states)], dtype=float)
 
     @abstractmethod
-    def brake_input(self, x: npt.ArrayLike) -> FloatArray:
+    def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
         """Safe fallback input within the bounds that brings the robot to rest, shape (n_u,).
 
-        Used when the MPC fails and no previous plan is left; it only needs to be sane.
+        Used when the MPC has no checked plan left. With `floor_z` [m] (the floor plus its
+        clearance) it never lets the robot descend through that height (`floor_guard`).
         """
 
     def validate_state(self, x: npt.ArrayLike) -> FloatArray:
@@ -119,6 +120,33 @@ class Dynamics(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(n_x={self.n_x}, n_u={self.n_u})"
+
+
+# How long the floor guard assumes a braking command is held before its climb takes effect [s]:
+# one control period of the paper's 0.1 s.
+GUARD_HOLD_S = 0.1
+
+
+def floor_guard(z: float, vz: float, accel_z: float, floor_z: float | None, climb: float) -> float:
+    """The vertical acceleration [m/s^2] a braking law commands, overruled near the floor.
+
+    Below `floor_z`, or descending so fast that the climb acceleration `climb` held from the
+    next period on could not stop the descent above it (v^2 / 2 climb + |v| period), the law
+    climbs at `climb`; otherwise it keeps `accel_z`. The hold is `GUARD_HOLD_S`.
+
+    Args:
+        z, vz: Height [m] and vertical velocity [m/s].
+        accel_z: The law's own vertical acceleration [m/s^2].
+        floor_z: The lowest allowed height [m]; None: no floor.
+        climb: The largest upward acceleration the law may command [m/s^2], > 0.
+    """
+    if floor_z is None:
+        return accel_z
+    height = z - floor_z
+    stopping = vz * vz / (2.0 * climb) + abs(vz) * GUARD_HOLD_S if vz < 0 else 0.0
+    if height <= 0.0 or height <= stopping:
+        return max(accel_z, climb)
+    return accel_z
 
 
 def _vector(arg: str, value: npt.ArrayLike, n: int) -> FloatArray:

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from riskmpc.dynamics.base import Dynamics
+from riskmpc.dynamics.base import Dynamics, floor_guard
 from riskmpc.types import FloatArray
 
 
@@ -72,7 +72,11 @@ class DoubleIntegrator(Dynamics):
         self.validate_state(x)
         return 0.0
 
-    def brake_input(self, x: npt.ArrayLike) -> FloatArray:
-        """Velocity damping a = -v / tau clipped to the acceleration bounds, shape (3,)."""
-        v = self.validate_state(x)[self.velocity_index]
-        return np.clip(-v / self.brake_time_s, self.u_lb, self.u_ub)
+    def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
+        """Velocity damping a = -v / tau clipped to the acceleration bounds, shape (3,); with
+        `floor_z`, never a descent through it (`floor_guard`, at the full upward bound)."""
+        x = self.validate_state(x)
+        a = np.clip(-x[self.velocity_index] / self.brake_time_s, self.u_lb, self.u_ub)
+        if self.dim == 3:
+            a[2] = floor_guard(x[2], x[5], a[2], floor_z, self.max_accel)
+        return a

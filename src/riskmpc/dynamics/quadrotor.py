@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from riskmpc.dynamics.base import Dynamics
+from riskmpc.dynamics.base import Dynamics, floor_guard
 from riskmpc.dynamics.params import FIREFLY, QuadrotorParams
 from riskmpc.types import FloatArray
 
@@ -81,11 +81,13 @@ class Quadrotor(Dynamics):
             raise ValueError(f"states must be finite, of shape (n, {self.n_x}), got {x.shape}")
         return x[:, 8].copy()
 
-    def brake_input(self, x: npt.ArrayLike) -> FloatArray:
+    def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
         """Cascaded PD that stops translation, levels the airframe and holds the heading.
 
         Outer loop: desired acceleration a = -K_v v, with the horizontal part capped so the
-        commanded tilt stays within half of max_tilt and the vertical part within +-g/2.
+        commanded tilt stays within half of max_tilt and the vertical part within +-g/2; with
+        `floor_z`, the vertical part climbs at g/2 wherever a descent could not otherwise be
+        stopped above that height (`floor_guard`).
         The desired roll and pitch invert eq. nonlin to first order around hover,
         theta_d = (c psi a_x + s psi a_y) / g and phi_d = (s psi a_x - c psi a_y) / g.
         Inner loop: u_2,3 = I (K_att (angle_d - angle) - K_rate rate) for roll and pitch,
@@ -106,7 +108,9 @@ class Quadrotor(Dynamics):
         horizontal = np.hypot(accel[0], accel[1])
         if horizontal > max_horizontal:
             accel[:2] *= max_horizontal / horizontal
-        accel[2] = np.clip(accel[2], -_BRAKE_MAX_CLIMB_ACCEL * g, _BRAKE_MAX_CLIMB_ACCEL * g)
+        climb = _BRAKE_MAX_CLIMB_ACCEL * g
+        accel[2] = np.clip(accel[2], -climb, climb)
+        accel[2] = floor_guard(x[2], x[5], accel[2], floor_z, climb)
         phi, theta, psi = x[6:9]
         theta_des = (np.cos(psi) * accel[0] + np.sin(psi) * accel[1]) / g
         phi_des = (np.sin(psi) * accel[0] - np.cos(psi) * accel[1]) / g

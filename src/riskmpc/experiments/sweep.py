@@ -54,10 +54,21 @@ METRIC_COLUMNS = (
     "solve_time_median_ms",
     "solve_time_p95_ms",
     "time_to_goal_s",
+    "solve_time_p99_ms",
+    "solve_time_max_ms",
+    "budget_overrun_max_ms",
+    "certified_share",
+    "braking_share",
+    "min_altitude_plant_m",
+    "max_tilt_rad",
+    "path_ratio_mean",
+    "deadlocked_agents",
     "wall_time_s",
     "error",
 )
-_FLOAT_METRICS = frozenset(c for c in METRIC_COLUMNS if c.endswith(("_m", "_s", "_ms")))
+_FLOAT_METRICS = frozenset(
+    c for c in METRIC_COLUMNS if c.endswith(("_m", "_s", "_ms", "_rad", "_share", "_mean"))
+)
 
 
 @dataclass(frozen=True)
@@ -134,8 +145,12 @@ def execute(spec: RunSpec) -> dict[str, Any]:
         altitude at the control instants [m], the physics backend's robot-robot and robot-floor
         contacts [1 ms steps] (None on plants without contacts), fallbacks,
         simulated duration [s], mean/median/p95 solve time over all agents' solves [ms],
-        time_to_goal_s (the last agent's arrival, NaN unless every agent arrived), wall_time_s,
-        and error (None, or "ExceptionType: message").
+        time_to_goal_s (the last agent's arrival, NaN unless every agent arrived), p99 and max
+        solve time [ms], the largest overrun of the time budget [ms], the certified and braking
+        shares of the agent-periods, the lowest altitude at any plant step [m], the largest roll
+        or pitch [rad], the mean path-length ratio against the straight line, the deadlocked
+        agents, wall_time_s, and error (None, or "ExceptionType: message", also for a run that
+        ended in an error with its records kept).
     """
     start = time.perf_counter()
     row: dict[str, Any] = {
@@ -146,7 +161,8 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     }
     try:
         scenario = load_scenario(spec.scenario_path, {**spec.overrides, "seed": spec.seed})
-        metrics, error = _flat_metrics(summarize(run_scenario(scenario).rollout)), None
+        summary = summarize(run_scenario(scenario).rollout)
+        metrics, error = _flat_metrics(summary), summary.get("error")
     except Exception as exc:  # a failed run is a result of the sweep, kept rather than dropped
         metrics = {c: math.nan if c in _FLOAT_METRICS else None for c in METRIC_COLUMNS}
         error = f"{type(exc).__name__}: {exc}"
@@ -233,7 +249,33 @@ def _flat_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
         "solve_time_median_ms": float(solve["median_ms"]),
         "solve_time_p95_ms": float(solve["p95_ms"]),
         "time_to_goal_s": float(max(arrivals)) if reached and arrivals else math.nan,
+        "solve_time_p99_ms": _float(solve.get("p99_ms")),
+        "solve_time_max_ms": _float(solve.get("max_ms")),
+        "budget_overrun_max_ms": _float(summary.get("budget_overrun_max_ms")),
+        "certified_share": _float(summary.get("certified_share")),
+        "braking_share": _float(_braking_share(summary)),
+        "min_altitude_plant_m": _float(summary.get("plant", {}).get("min_altitude_plant_m")),
+        "max_tilt_rad": _float(summary.get("max_tilt_rad")),
+        "path_ratio_mean": _float(_mean(a.get("path_ratio") for a in summary["agents"].values())),
+        "deadlocked_agents": summary.get("deadlocked_agents"),
     }
+
+
+def _float(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _mean(values: Iterable[Any]) -> float | None:
+    known = [float(v) for v in values if v is not None]
+    return float(np.mean(known)) if known else None
+
+
+def _braking_share(summary: Mapping[str, Any]) -> float | None:
+    """The share of agent-periods on a braking branch (the braking QP or the braking law)."""
+    agents = summary["agents"].values()
+    periods = sum(a.get("steps", 0) for a in agents)
+    braking = sum(a.get("fallbacks_by_kind", {}).get("fallback_brake", 0) for a in agents)
+    return braking / periods if periods else None
 
 
 def _plain(value: Any) -> Any:

@@ -13,22 +13,56 @@ Support functions: h_K(n) = h_O(n) + h_S(n), and h_S(n) = CVaR_alpha(n^T w) (`ri
 
 from __future__ import annotations
 
+import dataclasses
+from ctypes import c_int
 from dataclasses import dataclass
 from typing import Any
 
-import clarabel
+import daqp
 import numpy as np
-import scipy.sparse as sp
 
 from riskmpc.geometry.polytope import Polytope
 from riskmpc.types import FloatArray
 
-__all__ = ["BoxFrame", "InflatedProjection", "box_frame", "project_inflated"]
+__all__ = [
+    "BoxFrame",
+    "InflatedDistance",
+    "InflatedProjection",
+    "box_frame",
+    "box_normals",
+    "capped_hull_support",
+    "inflated_distance",
+    "project_inflated",
+]
 
 _TOLERANCE = 1e-10
-_ACCEPTED = ("Solved", "AlmostSolved")
+_DAQP_OPTIMAL = 1
+# DAQP's proximal-point iterations for the projection's singular Hessian (rank 3): a positive
+# eps_prox forces them, and the iterates converge to the exact (unregularised) minimiser.
+_EPS_PROX = 1e-8
+_EQUALITY = 5  # DAQP's sense flag of an equality row
 # Relative tolerance for recognising a centred box among H-representations.
 _BOX_TOL = 1e-9
+
+
+def capped_hull_support(values: Any, weights: Any, alpha: float) -> FloatArray:
+    """h_S(n) of S_alpha from the atoms' projections values = n^T w_n, vectorised over (..., n).
+
+    The largest sum p_n values_n over 1^T p = 1, 0 <= p <= pi_n / alpha: fill the caps of the
+    largest values first. This is CVaR_alpha of the weighted atoms (`riskmpc.risk.tail_mean`).
+
+    Args:
+        values: Atoms, (..., n).
+        weights: Their probabilities pi_n, (..., n); each row >= 0 and summing to 1.
+        alpha: Tail mass in (0, 1].
+    """
+    x = np.asarray(values, dtype=np.float64)
+    p = np.broadcast_to(np.asarray(weights, dtype=np.float64), x.shape)
+    order = np.argsort(-x, axis=-1, kind="stable")
+    x, p = np.take_along_axis(x, order, -1), np.take_along_axis(p, order, -1)
+    mass_before = np.cumsum(p, axis=-1) - p
+    tail = np.clip(alpha - mass_before, 0.0, p)
+    return np.sum(tail * x, axis=-1) / alpha
 
 
 @dataclass(frozen=True)
@@ -53,15 +87,19 @@ class BoxFrame:
         Outside the box this is (p - proj(p)) / ||p - proj(p)||, the direction that makes
         n^T p - h_O(n) equal to dist(p, O); inside it is the normal of the nearest face.
         """
-        local = points @ self.rotation
-        excess = local - np.clip(local, -self.half, self.half)
-        norm = np.linalg.norm(excess, axis=-1, keepdims=True)
-        face = np.argmin(self.half - np.abs(local), axis=-1)
-        inside = np.zeros_like(local)
-        np.put_along_axis(inside, face[..., None], 1.0, axis=-1)
-        inside *= np.where(local >= 0, 1.0, -1.0)
-        direction = np.where(norm > 0, excess / np.where(norm > 0, norm, 1.0), inside)
-        return direction @ self.rotation.T
+        return box_normals(points @ self.rotation, self.half) @ self.rotation.T
+
+
+def box_normals(local: FloatArray, half: FloatArray) -> FloatArray:
+    """Outward unit normals of the boxes |q| <= half through the closest points of `local`
+    (body coordinates, (..., 3)); inside a box, the nearest face's normal."""
+    excess = local - np.clip(local, -half, half)
+    norm = np.linalg.norm(excess, axis=-1, keepdims=True)
+    face = np.argmin(half - np.abs(local), axis=-1)
+    inside = np.zeros_like(local)
+    np.put_along_axis(inside, face[..., None], 1.0, axis=-1)
+    inside *= np.where(local >= 0, 1.0, -1.0)
+    return np.where(norm > 0, excess / np.where(norm > 0, norm, 1.0), inside)
 
 
 def box_frame(A: Any, b: Any) -> BoxFrame | None:
@@ -102,11 +140,48 @@ class InflatedProjection:
     weights: FloatArray
 
 
+def _caps(samples: Any, caps: Any) -> tuple[FloatArray, FloatArray]:
+    W = np.asarray(samples, float).reshape(-1, 3)
+    caps = np.asarray(caps, float).reshape(-1)
+    n = W.shape[0]
+    if caps.shape != (n,) or np.any(caps < 0) or caps.sum() < 1 - 1e-12:
+        raise ValueError(f"caps must be (n,) = ({n},), >= 0, summing to >= 1; got {caps}")
+    return W, caps
+
+
+def _solve_projection(
+    r: FloatArray, M: FloatArray, A: FloatArray, lower: FloatArray, upper: FloatArray, n: int
+) -> FloatArray | None:
+    """min 1/2 ||r - M x||^2 over x = (o, p) with the simple bounds `lower`/`upper` of x, rows
+    A x <= upper_rows (the shape), and 1^T p = 1 as the last row; None unless DAQP is optimal."""
+    H = M.T @ M
+    f = -M.T @ r
+    simplex = np.zeros((1, M.shape[1]))
+    simplex[0, M.shape[1] - n :] = 1.0
+    rows = np.vstack([A, simplex])
+    sense = np.zeros(upper.size + 1, dtype=c_int)
+    sense[-1] = _EQUALITY
+    x, _, flag, _ = daqp.solve(
+        np.ascontiguousarray(H),
+        np.ascontiguousarray(f),
+        np.ascontiguousarray(rows),
+        np.concatenate([upper, [1.0]]),
+        np.concatenate([lower, [1.0]]),
+        sense,
+        eps_prox=_EPS_PROX,
+    )
+    x = np.asarray(x, float)
+    if flag != _DAQP_OPTIMAL or not np.all(np.isfinite(x)):
+        return None
+    return x
+
+
 def project_inflated(point: Any, shape: Polytope, samples: Any, caps: Any) -> InflatedProjection:
-    """Project r onto O ⊕ S with S = {W^T p : 1^T p = 1, 0 <= p <= caps} (Clarabel QP).
+    """Project r onto O ⊕ S with S = {W^T p : 1^T p = 1, 0 <= p <= caps} (a DAQP QP).
 
     Solves min 1/2 ||r - o - W^T p||^2 s.t. A o <= b, 1^T p = 1, 0 <= p <= caps over (o, p):
-    an independent, exact computation of the distance the DR-CVaR constraint bounds.
+    an exact computation of the distance the DR-CVaR constraint bounds, independent of the
+    support-function algebra the controller uses.
 
     Args:
         point: Query point r = z_i - z_j, (3,) [m].
@@ -116,43 +191,96 @@ def project_inflated(point: Any, shape: Polytope, samples: Any, caps: Any) -> In
 
     Returns:
         The distance, the closest point, the unit normal and the weights p.
+
+    Raises:
+        RuntimeError: DAQP did not report an optimal solution.
     """
     r = np.asarray(point, float).reshape(3)
-    W = np.asarray(samples, float).reshape(-1, 3)
-    caps = np.asarray(caps, float).reshape(-1)
-    n = W.shape[0]
-    if caps.shape != (n,) or np.any(caps < 0) or caps.sum() < 1 - 1e-12:
-        raise ValueError(f"caps must be (n,) = ({n},), >= 0, summing to >= 1; got {caps}")
-    m = shape.n_faces
-    # x = (o, p); the objective 1/2 ||r - M x||^2 with M = [I, W^T].
+    W, caps = _caps(samples, caps)
+    n, m = W.shape[0], shape.n_faces
     M = np.hstack([np.eye(3), W.T])
-    P = sp.csc_matrix(np.triu(M.T @ M))
-    q = -M.T @ r
-    A = np.zeros((1 + m + 2 * n, 3 + n))
-    A[0, 3:] = 1.0  # 1^T p = 1 (zero cone)
-    A[1 : 1 + m, :3] = shape.A  # A o <= b
-    A[1 + m : 1 + m + n, 3:] = -np.eye(n)  # -p <= 0
-    A[1 + m + n :, 3:] = np.eye(n)  # p <= caps
-    rhs = np.concatenate([[1.0], shape.b, np.zeros(n), caps])
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = _TOLERANCE
-    solver = clarabel.DefaultSolver(
-        P,
-        q,
-        sp.csc_matrix(A),
-        rhs,
-        [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(m + 2 * n)],
-        settings,
-    )
-    solution = solver.solve()
-    if str(solution.status) not in _ACCEPTED:
-        raise RuntimeError(f"Clarabel failed to project onto the inflated shape: {solution.status}")
-    x = np.asarray(solution.x)
+    # Simple bounds on x = (o, p) first (o is free: +-inf), then the rows A o <= b.
+    lower = np.concatenate([np.full(3, -1e30), np.zeros(n), np.full(m, -1e30)])
+    upper = np.concatenate([np.full(3, 1e30), caps, shape.b])
+    A = np.hstack([shape.A, np.zeros((m, n))])
+    x = _solve_projection(r, M, A, lower, upper, n)
+    if x is None:
+        raise RuntimeError("DAQP failed to project onto the inflated shape")
     closest = M @ x
     gap = r - closest
     distance = float(np.linalg.norm(gap))
-    normal = gap / distance if distance > _TOLERANCE else np.zeros(3)
-    return InflatedProjection(
-        distance if distance > _TOLERANCE else 0.0, closest, normal, np.clip(x[3:], 0, None)
+    inside = distance <= _TOLERANCE
+    normal = np.zeros(3) if inside else gap / distance
+    return InflatedProjection(0.0 if inside else distance, closest, normal, np.clip(x[3:], 0, None))
+
+
+@dataclass(frozen=True)
+class InflatedDistance:
+    """A certified lower bound of dist(r, K), K = O ⊕ S_alpha for a box O (see `inflated_distance`).
+
+    Attributes:
+        lower: n^T r - h_K(n) [m] for the unit normal n below: a lower bound of dist(r, K) for
+            any n, equal to it at the normal through the closest point; negative inside K.
+        normal: The normal used, (3,).
+        solved: Whether the projection QP solved (else `lower` comes from the guess normal).
+    """
+
+    lower: float
+    normal: FloatArray
+    solved: bool
+
+
+def inflated_distance(
+    point: Any,
+    frame: BoxFrame,
+    samples: Any,
+    weights: Any,
+    alpha: float,
+    guess_normal: Any,
+) -> InflatedDistance:
+    """dist(r, O ⊕ S_alpha) for a box O, as a bound that is sound whatever the solver does.
+
+    The projection QP (DAQP, over the box in body coordinates and the capped simplex) gives the
+    closest point c and the normal n = (r - c) / ||r - c||; the distance reported is then
+    n^T r - h_O(n) - CVaR_alpha(n^T w) with the closed-form support functions, which bounds the
+    distance from below for every unit n (weak duality) and equals it at the exact n. A QP that
+    fails, or a point inside K, leaves the bound of `guess_normal`: conservative, never unsafe.
+
+    Args:
+        point: r = z_i - z_j, (3,) [m].
+        frame: The box O at the origin.
+        samples: Error samples w_n, (n, 3) [m].
+        weights: Their weights pi_n, (n,), summing to 1; the caps are pi_n / alpha.
+        alpha: CVaR level alpha in (0, 1].
+        guess_normal: A unit normal to fall back on, (3,).
+    """
+    r = np.asarray(point, float).reshape(3)
+    W = np.asarray(samples, float).reshape(-1, 3)
+    weights = np.asarray(weights, float).reshape(-1)
+    n = W.shape[0]
+
+    def bound(normal: FloatArray) -> float:
+        return float(
+            normal @ r - frame.support(normal) - capped_hull_support(W @ normal, weights, alpha)
+        )
+
+    guess = np.asarray(guess_normal, float).reshape(3)
+    best = InflatedDistance(bound(guess), guess, False)
+    M = np.hstack([frame.rotation, W.T])
+    lower = np.concatenate([-frame.half, np.zeros(n)])
+    upper = np.concatenate([frame.half, weights / alpha])
+    x = _solve_projection(r, M, np.zeros((0, 3 + n)), lower, upper, n)
+    if x is None:
+        return best
+    gap = r - M @ x
+    distance = float(np.linalg.norm(gap))
+    if distance <= _TOLERANCE:
+        return InflatedDistance(best.lower, best.normal, True)
+    normal = gap / distance
+    exact = bound(normal)
+    # Inside K (a distance at the solver's accuracy) the guess may bound it better.
+    return (
+        InflatedDistance(exact, normal, True)
+        if exact >= best.lower
+        else dataclasses.replace(best, solved=True)
     )

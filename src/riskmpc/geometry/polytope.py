@@ -177,6 +177,13 @@ def _rotation_matrix(rotation: Any, name: str) -> FloatArray:
     return matrix
 
 
+def yaw_matrix(yaw: float) -> FloatArray:
+    """The rotation about +z by `yaw` [rad], (3, 3): scipy's `from_euler("z", yaw)`, in closed
+    form (this runs once per neighbour and period)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def _box_frame(
     size: Any, center: Any, rotation: Any, rotation_name: str
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -209,7 +216,7 @@ def box(
     if rotation is None:
         if not np.isfinite(yaw):
             raise ValueError(f"yaw must be finite, got {yaw}")
-        rotation = Rotation.from_euler("z", float(yaw)).as_matrix()
+        rotation = yaw_matrix(float(yaw))
     half, centre, matrix = _box_frame(size, center, rotation, "rotation")
     # Columns of the rotation are the body axes in the world frame, i.e. the face normals.
     A = np.vstack([matrix.T, -matrix.T])

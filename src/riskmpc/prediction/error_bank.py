@@ -8,7 +8,6 @@ form the empirical distribution behind the DR-CVaR constraint for horizon step l
 from __future__ import annotations
 
 import operator
-from collections import deque
 
 import numpy as np
 
@@ -32,21 +31,26 @@ def _positive_int(value: object, name: str, meaning: str) -> int:
 class ErrorBank:
     """The most recent N_s prediction errors for each q = 1..T, for ONE neighbour.
 
+    Kept in fixed arrays (ring buffers), so that an update and `as_arrays` cost a few array
+    operations whatever T and N_s are: an agent keeps one bank per neighbour of the swarm.
+
     Args:
         horizon: Number of horizon steps T >= 1 (errors are kept for q = 1..T).
         n_samples: Samples kept per q, N_s >= 1; older ones are evicted first.
     """
 
     def __init__(self, horizon: int, n_samples: int) -> None:
-        self._horizon = _positive_int(horizon, "horizon", "horizon steps T")
-        self._n_samples = _positive_int(n_samples, "n_samples", "samples per step N_s")
-        self._buffers: list[deque[FloatArray]] = [
-            deque(maxlen=self._n_samples) for _ in range(self._horizon)
-        ]
-        # Predictions made at the last T steps, keyed by the step they were made at.
-        self._predictions: dict[int, FloatArray] = {}
+        self._horizon = T = _positive_int(horizon, "horizon", "horizon steps T")
+        self._n_samples = n = _positive_int(n_samples, "n_samples", "samples per step N_s")
+        self._errors = np.zeros((T, n, 3))
+        self._count = np.zeros(T, dtype=np.int64)  # samples held per q
+        self._next = np.zeros(T, dtype=np.int64)  # slot the next sample of q goes to
+        # The predictions made at the last T steps, in slot step % T (valid where made_at says).
+        self._predictions = np.zeros((T, T + 1, 3))
+        self._made_at = np.full(T, np.iinfo(np.int64).min, dtype=np.int64)
+        self._q = np.arange(1, T + 1)
         self._last_step: int | None = None
-        self._last_errors = np.full((self._horizon, 3), np.nan)
+        self._last_errors = np.full((T, 3), np.nan)
 
     @property
     def horizon(self) -> int:
@@ -102,20 +106,27 @@ class ErrorBank:
                 f"(rows l = 0..T), got shape {predicted.shape}"
             )
 
-        self._last_errors = np.full((self._horizon, 3), np.nan)
-        for q in range(1, self._horizon + 1):
-            past = self._predictions.get(k - q)
-            if past is not None:
-                error = observed - past[q]
-                self._buffers[q - 1].append(error)
-                self._last_errors[q - 1] = error
+        T, q = self._horizon, self._q
+        slots = (k - q) % T
+        made = self._made_at[slots] == k - q  # a prediction from step k - q is held
+        rows = q[made] - 1
+        errors = observed - self._predictions[slots[made], q[made]]
+        self._errors[rows, self._next[rows]] = errors
+        self._next[rows] = (self._next[rows] + 1) % self._n_samples
+        self._count[rows] = np.minimum(self._count[rows] + 1, self._n_samples)
+        self._last_errors = np.full((T, 3), np.nan)
+        self._last_errors[rows] = errors
 
         if predicted is not None:
-            self._predictions[k] = predicted
-        # A prediction made at k-T or earlier would only serve q > T at the next step.
-        for old in [s for s in self._predictions if s <= k - self._horizon]:
-            del self._predictions[old]
+            self._predictions[k % T] = predicted
+            self._made_at[k % T] = k
         self._last_step = k
+
+    def _oldest_first(self) -> FloatArray:
+        """The slots of each row in age order, oldest first, (T, N_s)."""
+        n = self._n_samples
+        start = np.where(self._count < n, 0, self._next)
+        return (start[:, None] + np.arange(n)) % n
 
     def samples(self, q: int) -> FloatArray:
         """The stored q-step errors w^(q), oldest first.
@@ -132,30 +143,26 @@ class ErrorBank:
             or not 1 <= q <= self._horizon
         ):
             raise ValueError(f"q must be an integer in 1..{self._horizon}, got {q!r}")
-        buffer = self._buffers[q - 1]
-        if not buffer:
-            return np.zeros((0, 3))
-        return np.array(buffer, dtype=np.float64)
+        order = self._oldest_first()[q - 1, : self._count[q - 1]]
+        return self._errors[q - 1, order].copy()
 
     def as_arrays(self) -> tuple[FloatArray, FloatArray]:
         """All samples as fixed-size arrays, ready to be passed as NLP parameters.
 
-        Row q-1 holds the samples of w^(q), zero-padded after the n available ones, with
-        weight 1/n on each available slot and 0 on padding. Warm-up rule (ours): with
-        fewer than N_s samples the empirical distribution uses the ones there are; a row of
-        zero weights (none yet) tells the controller to impose the deterministic constraint.
+        Row q-1 holds the samples of w^(q), oldest first, zero-padded after the n available
+        ones, with weight 1/n on each available slot and 0 on padding. Warm-up rule (ours):
+        with fewer than N_s samples the empirical distribution uses the ones there are; a row
+        of zero weights (none yet) tells the controller to impose the deterministic constraint.
 
         Returns:
             samples of shape (T, N_s, 3), metres, and weights of shape (T, N_s); each
             weight row sums to 1, or to 0 when no sample exists for that q.
         """
-        samples = np.zeros((self._horizon, self._n_samples, 3))
-        weights = np.zeros((self._horizon, self._n_samples))
-        for row, buffer in enumerate(self._buffers):
-            n = len(buffer)
-            if n:
-                samples[row, :n] = np.array(buffer)
-                weights[row, :n] = 1.0 / n
+        order = self._oldest_first()
+        samples = np.take_along_axis(self._errors, order[..., None], axis=1)
+        used = np.arange(self._n_samples) < self._count[:, None]
+        samples = np.where(used[..., None], samples, 0.0)
+        weights = used / np.maximum(self._count, 1)[:, None]
         return samples, weights
 
     @property

@@ -23,7 +23,7 @@ import numpy as np
 
 from riskmpc.agent import Agent
 from riskmpc.config import ScenarioConfig
-from riskmpc.runner import build_agents, make_dynamics
+from riskmpc.runner import build_agents, describe, make_dynamics
 from riskmpc.runtime.faults import Faults, ProcessFault
 from riskmpc.runtime.node import NodeReport, NodeSpec, StepReport, node_main
 from riskmpc.runtime.transport import free_ports
@@ -220,6 +220,7 @@ def _rollout(report: WorldReport, launcher: _Launcher) -> Rollout:
     rollout.pairs, rollout.goal_times = report.pairs, report.goal_times
     rollout.path_length = report.path_length
     rollout.plant_report = report.plant
+    describe(rollout, launcher.scenario)
     n_periods = len(report.times) - 1
     for agent_id, children in launcher.agents.items():
         steps = {

@@ -31,6 +31,10 @@ class Rollout:
         path_length: Per agent, travelled distance [m].
         plant_report: What the plant reports beyond the contract (a physics backend's contact
             counts and instability; see `MujocoSimulator.report`), JSON-ready; {} if nothing.
+        error: With exit status ERROR, the exception that ended the run ("Type: message").
+        goals: Per agent, its goal position [m], (3,) (for the deadlock metric; {}: unknown).
+        goal_tolerance: The distance [m] within which a goal counts as reached (None: unknown).
+        time_budget_s: The controllers' time budget per period [s] (None: unknown).
     """
 
     times: list[float] = field(default_factory=list)
@@ -41,6 +45,10 @@ class Rollout:
     goal_times: dict[str, float | None] = field(default_factory=dict)
     path_length: dict[str, float] = field(default_factory=dict)
     plant_report: dict[str, Any] = field(default_factory=dict)
+    error: str | None = None
+    goals: dict[str, FloatArray] = field(default_factory=dict)
+    goal_tolerance: float | None = None
+    time_budget_s: float | None = None
 
     @property
     def collided(self) -> bool:
@@ -90,7 +98,10 @@ def run_closed_loop(
     seed: int = 0,
     on_step: Callable[[int, float], None] | None = None,
 ) -> Rollout:
-    """Run until every agent is at its goal, a collision, or the time limit.
+    """Run until every agent is at its goal, a collision, the time limit, or an exception.
+
+    An exception in a period ends the run with exit status ERROR and `Rollout.error` set; the
+    periods before it are kept whole (no agent has a step more than the others).
 
     All agents solve synchronously: at step k each receives the plans its neighbours broadcast
     at step k-1 (distributed setting), as in the paper's ROS setup.
@@ -108,23 +119,29 @@ def run_closed_loop(
     rollout = Rollout(times=[sim.time], states={a: [states[a].copy()] for a in agents})
     rollout.steps = {a: [] for a in agents}
     plans: dict[str, SharedPlan] = {}
-    k = 0
-    while True:
-        outputs = {
-            a: agent.step(_observe(k, a, states, sim, plans, setting, noise[a]))
-            for a, agent in agents.items()
-        }
-        states, status, info = sim.step({a: out.result.command for a, out in outputs.items()})
-        plans = {a: out.plan for a, out in outputs.items()}
-        for a, out in outputs.items():
-            rollout.steps[a].append(out)
-            rollout.states[a].append(states[a].copy())
-        rollout.times.append(info.time)
-        k += 1
-        if on_step is not None:
-            on_step(k, info.time)
-        if status.is_terminal:
-            break
+    k, status = 0, ExitStatus.RUNNING
+    try:
+        while True:
+            outputs = {
+                a: agent.step(_observe(k, a, states, sim, plans, setting, noise[a]))
+                for a, agent in agents.items()
+            }
+            states, status, info = sim.step({a: out.result.command for a, out in outputs.items()})
+            plans = {a: out.plan for a, out in outputs.items()}
+            for a, out in outputs.items():
+                rollout.steps[a].append(out)
+                rollout.states[a].append(states[a].copy())
+            rollout.times.append(info.time)
+            k += 1
+            if on_step is not None:
+                on_step(k, info.time)
+            if status.is_terminal:
+                break
+    # A bug must not lose the run: everything up to the last whole period is kept, and the
+    # status says why it ended. KeyboardInterrupt and SystemExit still stop it at once.
+    except Exception as exc:
+        status = ExitStatus.ERROR
+        rollout.error = f"{type(exc).__name__}: {exc}"
     rollout.exit_status = status
     rollout.pairs = dict(sim.pairs)
     rollout.goal_times = dict(sim.goal_times)

@@ -161,6 +161,10 @@ class RunMonitor:
         self.goal_times: dict[str, float | None] = {}
         self.path_length: dict[str, float] = {}
         self.lowest_altitude = np.inf  # [m], over every plant sample of every robot
+        # Roll and pitch, where the model has them: the largest |angle| per robot [rad].
+        names = dynamics.state_names
+        self._tilt = [names.index(n) for n in ("phi", "theta") if n in names]
+        self.max_tilt: dict[str, float] = {}
 
     def reset(self, states: Mapping[str, FloatArray]) -> None:
         """Start a run from `states` (n_x,) per agent at time 0."""
@@ -171,6 +175,7 @@ class RunMonitor:
         self.path_length = {a: 0.0 for a in self.ids}
         z = self.dynamics.position_index.start + 2
         self.lowest_altitude = min(float(np.asarray(x)[z]) for x in states.values())
+        self.max_tilt = {a: 0.0 for a in self.ids} if self._tilt else {}
         self.obstacles = {
             (a, k): ObstacleMetrics() for a in self.ids for k in range(len(self._obstacles))
         }
@@ -191,6 +196,9 @@ class RunMonitor:
             pos = trajectories[a][:, pos_index]
             self.path_length[a] += float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
             self.lowest_altitude = min(self.lowest_altitude, float(pos[:, 2].min()))
+            if self._tilt:
+                tilt = float(np.abs(trajectories[a][:, self._tilt]).max())
+                self.max_tilt[a] = max(self.max_tilt[a], tilt)
         collided = self._check(trajectories, times)
         now = float(times[-1])
         for a in self.ids:
@@ -244,8 +252,11 @@ class RunMonitor:
         return collided
 
     def report(self) -> dict[str, object]:
-        """The lowest altitude at any plant sample and the obstacle metrics, JSON-ready."""
+        """The lowest altitude and the largest roll or pitch per robot at any plant sample, and
+        the obstacle metrics, JSON-ready."""
         out: dict[str, object] = {"min_altitude_plant_m": self.lowest_altitude}
+        if self.max_tilt:
+            out["max_tilt_rad"] = dict(self.max_tilt)
         if not self.obstacles:
             return out
         return {

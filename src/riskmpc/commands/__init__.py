@@ -1,0 +1,1 @@
+"""Sub-command groups of the `riskmpc` command line (each a typer app that cli.py mounts)."""

@@ -1,0 +1,231 @@
+"""The halfspace controller when things go wrong: the floor in every braking branch, plans that
+leave the bounds, numerical failures, the time budget, far neighbours, and a run that fails."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from riskmpc.cli import app
+from riskmpc.config import MPCConfig, SolverConfig
+from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.halfspace import HalfspaceController, Policy
+from riskmpc.control.qp import DaqpQP
+from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor, simulate_zoh
+from riskmpc.geometry import box
+from riskmpc.geometry.inflated import project_inflated
+from riskmpc.types import SolveStatus
+
+T, NS = 10, 4
+ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
+FLOOR = 0.3  # z_floor + clearance
+CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
+
+
+def _quadrotor(**mpc) -> HalfspaceController:
+    return HalfspaceController(
+        Quadrotor(FIREFLY), MPCConfig(horizon=T, **mpc), SolverConfig(), floor_z=FLOOR
+    )
+
+
+def _forecast(centers, size=(1.0, 1.0, 1.0), spread=0.05, seed=0):
+    shape = box(size)
+    rng = np.random.default_rng(seed)
+    centers = np.asarray(centers, float).reshape(-1, 3)
+    centers = np.repeat(centers, T // len(centers), axis=0) if len(centers) < T else centers
+    return NeighbourForecast(
+        centers,
+        shape.A,
+        shape.b,
+        np.tile(rng.normal(scale=spread, size=(NS, 3)), (T, 1, 1)),
+        np.full((T, NS), 1.0 / NS),
+    )
+
+
+def _fly(controller, x, neighbour_at, periods):
+    """Closed loop on the 1 ms plant; the lowest height at any plant step and the statuses."""
+    dyn, lowest, texts = controller.dynamics, np.inf, []
+    goal = dyn.hover_state([0.0, 0.0, 0.5])
+    for k in range(periods):
+        r = controller.step(x, goal, [neighbour_at(k)], THETA, ALPHA, DMIN)
+        texts.append(r.solver_status)
+        trajectory = simulate_zoh(dyn, x, r.command, 0.1, 1e-3)
+        lowest = min(lowest, float(trajectory[:, 2].min()))
+        x = trajectory[-1]
+    return lowest, texts
+
+
+def _pressing_down(k):
+    """A neighbour coming down on the robot from above and the side, then staying there."""
+    z = max(1.45 - 0.1 * k, 0.95)
+    x = max(0.9 - 0.05 * k, 0.6)
+    return _forecast([[x, 0.0, z - 0.1 * l] for l in range(T)])
+
+
+def test_a_robot_pressed_down_by_a_neighbour_never_brakes_through_the_floor():
+    """The braking QP keeps the floor as a hard bound (its paper's rows are soft)."""
+    c = _quadrotor()
+    x0 = c.dynamics.hover_state([0.0, 0.0, 0.6])
+    lowest, texts = _fly(c, x0, _pressing_down, 25)
+    assert "fallback:brake" in texts  # the braking QP did the work
+    assert lowest >= FLOOR - 0.01
+
+
+def test_the_braking_law_never_descends_through_the_floor():
+    """No time for any QP: the model's braking law, from a fast descent, stops above it."""
+    c = _quadrotor(time_budget_s=1e-9)
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.2])
+    x0[5] = -2.5  # falling at 2.5 m/s
+    lowest, texts = _fly(c, x0, _pressing_down, 25)
+    assert set(texts) == {"fallback:brake-input (time budget)"}
+    assert lowest >= FLOOR - 0.01
+    # Without the floor, the same law falls through it.
+    free = HalfspaceController(
+        Quadrotor(FIREFLY), MPCConfig(horizon=T, time_budget_s=1e-9), SolverConfig()
+    )
+    assert _fly(free, x0, _pressing_down, 25)[0] < FLOOR - 0.1
+
+
+def test_a_continued_plan_that_leaves_the_floor_is_not_applied():
+    c = _quadrotor()
+    dyn = c.dynamics
+    x0, goal = dyn.hover_state([0.0, 0.0, 1.0]), dyn.hover_state([3.0, 0.0, 1.0])
+    far = _forecast([[40.0, 40.0, 1.0]])
+    c.step(x0, goal, [far], THETA, ALPHA, DMIN)
+    committed, _, shared = c.snapshot()
+    # The same plan, but diving: its states sink to 1 m under the floor.
+    states = committed.states.copy()
+    states[:, 2] = np.linspace(1.0, -1.0, T + 1)
+    diving = Policy(committed.inputs, states, committed.gains)
+    broke = _quadrotor(time_budget_s=1e-9)
+    broke.restore((diving, 0, shared))
+    r = broke.step(x0, goal, [far], THETA, ALPHA, DMIN)
+    assert r.solver_status.startswith("fallback:brake-input")
+    assert r.failures["bounds"] >= 1
+    np.testing.assert_allclose(r.command, dyn.brake_input(x0, floor_z=FLOOR))
+
+
+def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
+    c = _quadrotor()
+    x0, goal = c.dynamics.hover_state([0.0, 0.0, 1.0]), c.dynamics.hover_state([3.0, 0.0, 1.0])
+    blown = lambda policy: (np.full((T, 12, 12), np.inf), np.full((T, 12, 4), np.inf))  # noqa: E731
+    monkeypatch.setattr(c, "_linearisation", blown)
+    r = c.step(x0, goal, [_forecast([[40.0, 40.0, 1.0]])], THETA, ALPHA, DMIN)
+    assert r.failures == {"linearisation": 1} and r.iterations == 0
+    assert r.status is SolveStatus.FALLBACK_BRAKE and np.all(np.isfinite(r.command))
+
+
+class _SlowFailingQP(DaqpQP):
+    def __init__(self, delay_s: float) -> None:
+        self.delay_s, self.calls = delay_s, 0
+
+    def solve(self, *args):
+        self.calls += 1
+        time.sleep(self.delay_s)
+        return None
+
+
+def test_nothing_starts_after_the_time_budget():
+    """A QP slower than the budget (and failing): it is the period's only QP (no other way
+    round, no braking QP), and the record says the budget cut the period short."""
+    c = HalfspaceController(
+        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
+        MPCConfig(horizon=T, time_budget_s=0.01),
+        SolverConfig(),
+    )
+    c._qp = slow = _SlowFailingQP(0.05)
+    x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
+    blocking = _forecast([[2.5, 0.0, 1.0]], size=(1.0, 1.0, 1.0))
+    r = c.step(x0, goal, [blocking], THETA, ALPHA, DMIN)
+    assert slow.calls == 1 and r.iterations == 1 and r.failures == {"qp": 1}
+    assert r.budget_cut and r.solver_status == "fallback:brake-input (time budget)"
+
+
+def test_far_neighbours_get_no_rows_and_the_nearest_are_capped():
+    c = HalfspaceController(
+        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
+        MPCConfig(horizon=T),
+        SolverConfig(max_neighbours=2),
+    )
+    x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
+    neighbours = [
+        _forecast([[3.0, 3.0, 1.0]], seed=1),
+        _forecast([[60.0, 0.0, 1.0]], seed=2),  # beyond reach: far
+        _forecast([[2.0, -2.5, 1.0]], seed=3),
+        _forecast([[4.0, 5.0, 1.0]], seed=4),  # near, but beyond the cap of two
+    ]
+    r = c.step(x0, goal, neighbours, THETA, ALPHA, DMIN)
+    assert r.active_neighbours == (2, 0)  # the two nearest, nearest first
+    assert r.certified
+    # Certified against every neighbour, by an exact projection (DAQP) for each one.
+    for f in neighbours:
+        for l in range(T):
+            gap = project_inflated(
+                r.states[l + 1, :3] - f.centers[l],
+                box((1.0, 1.0, 1.0)),
+                f.samples[l],
+                f.weights[l] / ALPHA,
+            ).distance
+            assert gap >= DMIN + THETA / ALPHA - 1e-6
+
+
+def test_a_run_that_fails_is_saved_up_to_the_failure_and_the_cli_says_so(tmp_path, monkeypatch):
+    original = HalfspaceController._plan
+    calls = {"n": 0}
+
+    def failing(self, *args):
+        calls["n"] += 1
+        if calls["n"] == 11:  # agent a1 in period 5
+            raise FloatingPointError("injected failure")
+        return original(self, *args)
+
+    monkeypatch.setattr(HalfspaceController, "_plan", failing)
+    out = tmp_path / "run"
+    done = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(CROSSING),
+            "--out",
+            str(out),
+            "--no-progress",
+            "--set",
+            "model.kind=double_integrator",
+        ],
+    )
+    assert done.exit_code == 1, done.output
+    assert "injected failure" in done.output and "Traceback" not in done.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["exit_status"] == "error"
+    assert summary["error"] == "FloatingPointError: injected failure"
+    steps = pd.read_parquet(out / "steps.parquet")
+    # Five whole periods (0..4) for both agents, plus the state they reached.
+    assert sorted(steps.groupby("agent")["step"].max()) == [5, 5]
+    assert set(steps[steps["status"] != "final"]["step"]) == {0, 1, 2, 3, 4}
+    for name in ("audit_a1.npz", "audit_a2.npz", "flight.mcap", "trajectory.png"):
+        assert (out / name).is_file()
+
+
+@pytest.mark.parametrize("setting", ["distributed", "decentralized"])
+def test_the_summary_reports_failures_overruns_tilt_and_deadlocks(setting, tmp_path):
+    out = tmp_path / "run"
+    done = CliRunner().invoke(
+        app, ["run", str(CROSSING), "--out", str(out), "--no-progress", "--setting", setting]
+    )
+    assert done.exit_code == 0, done.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["time_to_all_goals_s"] == max(
+        a["time_to_goal_s"] for a in summary["agents"].values()
+    )
+    assert summary["deadlocked_agents"] == 0 and summary["failures"] == {}
+    assert summary["budget_overrun_max_ms"] >= 0.0
+    tilt = pd.read_parquet(out / "steps.parquet")[["phi", "theta"]].abs().to_numpy().max()
+    assert summary["max_tilt_rad"] >= tilt  # every plant step, not only the control instants
+    for a in summary["agents"].values():
+        assert 1.0 <= a["path_ratio"] < 1.2

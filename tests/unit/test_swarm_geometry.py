@@ -1,0 +1,262 @@
+"""The swarm layer's geometry against independent computations: the reciprocal half-spaces,
+the bounding balls of the far neighbours, and the exact check on degenerate samples."""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+from scipy.spatial.transform import Rotation
+
+from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.neighbourhood import split_neighbours
+from riskmpc.control.problem import FarNeighbours, PeriodProblem
+from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces
+from riskmpc.geometry import Polytope, box, box_point_distance, point_distance
+from riskmpc.geometry.inflated import box_frame, inflated_distance
+from riskmpc.geometry.polytope import yaw_matrix
+
+
+def test_yaw_matrix_is_scipys_rotation_about_z():
+    for yaw in np.random.default_rng(0).uniform(-7, 7, 20):
+        np.testing.assert_allclose(
+            yaw_matrix(yaw), Rotation.from_euler("z", yaw).as_matrix(), atol=1e-15
+        )
+
+
+def _aabb(size, yaw):
+    """Half extents of the world-aligned box around a yawed box, from its corners."""
+    corners = box(size, yaw=yaw).vertices()
+    return np.abs(corners).max(axis=0)
+
+
+def test_aligned_half_holds_the_rotated_box():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        size, yaw = rng.uniform(0.2, 3.0, 3), rng.uniform(-np.pi, np.pi)
+        np.testing.assert_allclose(
+            aligned_half(yaw_matrix(yaw), size / 2), _aabb(size, yaw), atol=1e-12
+        )
+
+
+def _pair(rng, T=6):
+    size_i, size_j = rng.uniform(0.5, 2.0, 3), rng.uniform(0.5, 2.0, 3)
+    yaw_i, yaw_j = rng.uniform(-0.3, 0.3, 2)
+    p_i = rng.normal(scale=2.0, size=(T, 3))
+    p_j = p_i + rng.normal(scale=2.0, size=(T, 3))
+    return size_i, yaw_i, p_i, size_j, yaw_j, p_j
+
+
+def test_both_robots_build_the_same_plane_and_their_old_plans_keep_it():
+    """Computed independently by each robot, the rows are one plane seen from its two sides,
+    with the gap min(G, s) between them; each robot's own last plan meets its row exactly or
+    with room (so the plan continued is always feasible)."""
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        size_i, yaw_i, p_i, size_j, yaw_j, p_j = _pair(rng)
+        half_i = aligned_half(yaw_matrix(yaw_i), size_i / 2)
+        half_j = aligned_half(yaw_matrix(yaw_j), size_j / 2)
+        n_i, c_i = reciprocal_halfspaces(p_i, half_i, p_j[None], half_j[None], 0.3)
+        n_j, c_j = reciprocal_halfspaces(p_j, half_j, p_i[None], half_i[None], 0.3)
+        np.testing.assert_allclose(n_i, -n_j, atol=1e-12)
+        gap = c_i + c_j  # n^T z_i >= c_i and n^T z_j <= -c_j
+        separation = np.einsum("tk,tk->t", n_i[0], p_i - p_j)
+        assert np.all(gap <= separation + 1e-12)
+        assert np.all(np.einsum("tk,tk->t", n_i[0], p_i) >= c_i[0] - 1e-12)
+        assert np.all(np.einsum("tk,tk->t", n_j[0], p_j) >= c_j[0] - 1e-12)
+
+
+def test_plans_on_their_own_sides_keep_both_boxes_d_min_apart():
+    """Any two positions on their sides of the plane are at least d_min from the other's box
+    (closed-form point-box distance, both directions), whenever the plans the plane came from
+    were that far apart."""
+    rng = np.random.default_rng(3)
+    d_min, checked = 0.3, 0
+    for _ in range(300):
+        size_i, yaw_i, p_i, size_j, yaw_j, p_j = _pair(rng, T=1)
+        half_i = aligned_half(yaw_matrix(yaw_i), size_i / 2)
+        half_j = aligned_half(yaw_matrix(yaw_j), size_j / 2)
+        n, c_i = reciprocal_halfspaces(p_i, half_i, p_j[None], half_j[None], d_min)
+        _, c_j = reciprocal_halfspaces(p_j, half_j, p_i[None], half_i[None], d_min)
+        M = np.maximum(half_i, half_j)
+        if box_point_distance(p_i[0] - p_j[0], 2 * M, np.zeros(3)) < d_min:
+            continue  # the plans were too close: the rows only keep them no closer
+        n = n[0, 0]
+        for _ in range(5):
+            # Random points pushed onto their sides of the plane (on it, or beyond it).
+            z_i = p_i[0] + rng.normal(scale=1.0, size=3)
+            z_j = p_j[0] + rng.normal(scale=1.0, size=3)
+            z_i += max(0.0, c_i[0, 0] - n @ z_i) * n + rng.uniform(0, 0.2) * n
+            z_j -= max(0.0, c_j[0, 0] + n @ z_j) * n
+            R_i, R_j = yaw_matrix(yaw_i), yaw_matrix(yaw_j)
+            assert box_point_distance(z_i - z_j, size_j, np.zeros(3), R_j) >= d_min - 1e-9
+            assert box_point_distance(z_j - z_i, size_i, np.zeros(3), R_i) >= d_min - 1e-9
+            checked += 1
+    assert checked > 500
+
+
+def _forecast(rng, center, n_s=5, T=4, spread=0.3, warm=False):
+    shape = box(rng.uniform(0.5, 2.0, 3), yaw=rng.uniform(-np.pi, np.pi))
+    samples = rng.normal(scale=spread, size=(T, n_s, 3))
+    weights = np.zeros((T, n_s)) if warm else rng.dirichlet(np.ones(n_s), size=T)
+    return NeighbourForecast(
+        np.asarray(center, float) + rng.normal(scale=0.5, size=(T, 3)),
+        shape.A,
+        shape.b,
+        samples,
+        weights,
+    )
+
+
+def _exact_distance(point, forecast, l, alpha):
+    """dist(point - c, O ⊕ S_alpha) by brute force: the hull of box vertices plus the capped
+    simplex's extreme points (convex hull of the samples when the caps are >= 1)."""
+    shape = Polytope(forecast.A, forecast.b)
+    w, samples = forecast.weights[l], forecast.samples[l]
+    if w.sum() == 0:
+        return point_distance(point - forecast.centers[l], shape)
+    caps = w / alpha
+    n = len(w)
+    vertices = []
+    # Extreme points of {p : sum p = 1, 0 <= p <= caps}: fill caps greedily in every order of
+    # a random sample of orders (all orders for small n).
+    import itertools
+
+    for order in itertools.permutations(range(n)):
+        p, mass = np.zeros(n), 1.0
+        for k in order:
+            p[k] = min(caps[k], mass)
+            mass -= p[k]
+        vertices.append(p @ samples)
+    points = (shape.vertices()[:, None] + np.array(vertices)[None]).reshape(-1, 3)
+    hull = ConvexHull(points)
+    K = Polytope(hull.equations[:, :3], -hull.equations[:, 3])
+    return point_distance(point - forecast.centers[l], K)
+
+
+def test_the_ball_bound_of_a_far_neighbour_is_below_the_exact_distance():
+    rng = np.random.default_rng(4)
+    alpha, theta, d_min = 0.25, 1e-3, 0.3
+    for _ in range(40):
+        forecast = _forecast(rng, rng.normal(scale=3.0, size=3), warm=rng.random() < 0.2)
+        reference = rng.normal(scale=3.0, size=(4, 3))
+        split = split_neighbours(
+            [forecast], reference, reference[0], np.zeros(4), theta, alpha, d_min, True, 0
+        )
+        far = split.far  # max_near = 0: it is checked by its ball
+        slack = far.slack(reference)
+        for l in range(4):
+            exact = _exact_distance(reference[l], forecast, l, alpha) - far.margin[0, l]
+            assert slack[0, l] <= exact + 1e-7
+
+
+def test_a_neighbour_left_out_cannot_be_reached_and_the_nearest_are_kept():
+    rng = np.random.default_rng(5)
+    origin = np.zeros(3)
+    reach = 1.0 * np.arange(1, 5)  # 1 m per step
+    near_one = _forecast(rng, [2.0, 0, 0])
+    far_one = _forecast(rng, [30.0, 0, 0])
+    nearer = _forecast(rng, [1.0, 0, 0])
+    reference = np.tile(origin, (4, 1))
+    split = split_neighbours(
+        [near_one, far_one, nearer], reference, origin, reach, 1e-3, 0.1, 0.3, True, 1
+    )
+    assert split.near == [2]  # the nearest, within the cap of one
+    np.testing.assert_array_equal(split.far.index, [0, 1])
+    # Whatever plan stays within the reach, the far one's ball bound keeps it certified.
+    plans = origin + reach[:, None] * rng.normal(size=(200, 4, 3)) / np.sqrt(3) / 2
+    for plan in plans:
+        assert np.all(split.far.slack(plan)[1] > 0)
+
+
+@pytest.mark.parametrize(
+    "kind",
+    ["coincident", "collinear", "coplanar", "tiny", "wide", "capped", "unequal", "inside"],
+)
+def test_the_exact_check_is_sound_and_tight_on_degenerate_samples(kind):
+    """The bound n^T r - h_K(n) never exceeds the brute-force distance, and equals it."""
+    rng = np.random.default_rng(zlib.crc32(kind.encode()))
+    for _ in range(25):
+        n_s = 5
+        size = rng.uniform(0.3, 2.0, 3)
+        shape = box(size, yaw=rng.uniform(-np.pi, np.pi))
+        frame = box_frame(shape.A, shape.b)
+        spread = {"tiny": 1e-9, "wide": 10.0}.get(kind, 0.3)
+        samples = rng.normal(scale=spread, size=(n_s, 3))
+        if kind == "coincident":
+            samples[:] = samples[0]
+        elif kind == "collinear":
+            samples = np.outer(rng.normal(size=n_s), rng.normal(size=3))
+        elif kind == "coplanar":
+            samples[:, 2] = 0.0
+        weights = rng.dirichlet(np.ones(n_s)) if kind == "unequal" else np.full(n_s, 1 / n_s)
+        alpha = 0.6 if kind == "capped" else 0.15  # alpha N_s > 1: a capped hull
+        point = rng.normal(scale=0.2 if kind == "inside" else 3.0, size=3)
+        f = NeighbourForecast(np.zeros((1, 3)), shape.A, shape.b, samples[None], weights[None])
+        exact = _exact_distance(point, f, 0, alpha)
+        found = inflated_distance(point, frame, samples, weights, alpha, np.array([1.0, 0, 0]))
+        assert found.solved
+        assert found.lower <= exact + 1e-7
+        if exact > 1e-6:
+            assert found.lower >= exact - 1e-6
+        else:
+            assert found.lower <= 1e-6  # inside K: never reported as clear
+
+
+def test_a_failed_projection_leaves_the_guess_bound_and_says_so(monkeypatch):
+    from riskmpc.geometry import inflated
+
+    rng = np.random.default_rng(6)
+    shape = box((1.0, 1.0, 1.0))
+    frame = box_frame(shape.A, shape.b)
+    samples, weights = rng.normal(scale=0.2, size=(4, 3)), np.full(4, 0.25)
+    guess = np.array([0.0, 1.0, 0.0])
+    monkeypatch.setattr(inflated, "_solve_projection", lambda *a: None)
+    found = inflated_distance([0.3, 3.0, 0.2], frame, samples, weights, 0.25, guess)
+    assert not found.solved
+    np.testing.assert_array_equal(found.normal, guess)
+    f = NeighbourForecast(np.zeros((1, 3)), shape.A, shape.b, samples[None], weights[None])
+    assert found.lower <= _exact_distance(np.array([0.3, 3.0, 0.2]), f, 0, 0.25) + 1e-9
+
+
+def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout():
+    rng = np.random.default_rng(7)
+    T = 4
+    near = tuple(_forecast(rng, rng.normal(size=3), T=T) for _ in range(3))
+    far = FarNeighbours(
+        rng.normal(size=(2, T, 3)),
+        rng.uniform(1, 2, (2, T)),
+        rng.uniform(0.3, 0.4, (2, T)),
+        np.array([3.0, 4.0]),
+    )
+    plans = rng.normal(size=(3, T, 3))
+    plans[1] = np.nan  # an obstacle: no reciprocal plane
+    problem = PeriodProblem(
+        rng.normal(size=12),
+        rng.normal(size=12),
+        1e-3,
+        0.1,
+        0.3,
+        near,
+        plans,
+        rng.normal(size=(T, 3)),
+        rng.uniform(0.4, 0.6, 3),
+        far,
+        np.array([0.0, 2.0, 1.0]),
+    )
+    back = PeriodProblem.unpack(problem.pack(), 12, T)
+    for name in ("x0", "goal", "own_plan", "own_half", "near_index"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(problem, name))
+    np.testing.assert_array_equal(back.plans, plans)
+    for a, b in zip(back.neighbours, near, strict=True):
+        for field in ("centers", "A", "b", "samples", "weights"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    np.testing.assert_array_equal(back.far.radius, far.radius)
+    old = problem.pack()
+    old[0] = 3
+    with pytest.raises(ValueError, match="layout 3"):
+        PeriodProblem.unpack(old, 12, T)
+    with pytest.raises(ValueError, match="cut short"):
+        PeriodProblem.unpack(problem.pack()[:-5], 12, T)
