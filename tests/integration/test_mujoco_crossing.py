@@ -30,10 +30,11 @@ def test_short_crossing_holds_altitude_without_contact():
     assert summary["plant"]["instability"] is None
     for agent, spec in zip(("a1", "a2"), scenario.agents, strict=True):
         x = result.rollout.state_array(agent)
-        # Start and goal are at z = 1 m; the halfspace path trades up to ~0.6 m of climb for
-        # forward acceleration (thrust is cheap in the stage cost), and never nears the floor.
+        # Start and goal are at z = 1 m; the halfspace path trades up to ~0.9 m of climb for
+        # forward acceleration (thrust is cheap in the stage cost, and at T = 8 every plan must
+        # end hovering 0.8 s ahead), and never nears the floor.
         floor = scenario.world.floor_z + scenario.world.floor_clearance
-        assert np.all(x[:, 2] > floor + 0.3) and np.all(x[:, 2] - spec.start[2] < 0.7)
+        assert np.all(x[:, 2] > floor + 0.3) and np.all(x[:, 2] - spec.start[2] < 1.0)
         # Each robot covers more than 4 of the 12 m towards its goal in 3 s.
         progress = np.abs(x[-1, 0] - spec.start[0])
         assert progress > 4.0

@@ -25,7 +25,8 @@ def test_robots_whose_goals_lie_below_the_floor_stop_at_the_clearance():
     assert result.rollout.exit_status is ExitStatus.TIME_LIMIT  # the goals are out of reach
     assert not result.rollout.collided
     floor = scenario.world.floor_z + scenario.world.floor_clearance
-    assert floor - 0.01 <= lowest <= floor + 0.05  # down to the bound, not through it
+    # Down to the QP's floor (the bound plus a 0.1 m margin for the rollout), not through it.
+    assert floor + 0.09 <= lowest <= floor + 0.12
     ends = [result.rollout.state_array(a)[-1, :2] for a in ("a1", "a2")]
     np.testing.assert_allclose(ends, [[6.0, -0.2], [-6.0, 0.2]], atol=0.3)
 

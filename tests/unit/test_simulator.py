@@ -356,3 +356,41 @@ def test_the_time_limit_ends_the_run_at_t_final():
     sim = _goal_simulator(3.0, t_final=0.3)
     statuses = [sim.step(HOLD)[1] for _ in range(3)]
     assert statuses == [ExitStatus.RUNNING, ExitStatus.RUNNING, ExitStatus.TIME_LIMIT]
+
+
+def test_a_swarm_s_pair_metrics_equal_an_exact_distance_per_pair():
+    """Six robots with their own sizes and yaws, moving: every pair's closest approach is the
+    smaller of both directed point-to-box distances, each an exact QP projection (Clarabel)."""
+    from riskmpc.geometry import box, point_distance
+    from riskmpc.sim.monitor import RunMonitor
+
+    rng = np.random.default_rng(11)
+    ids = [f"r{k}" for k in range(6)]
+    sizes = {a: tuple(rng.uniform(0.3, 2.0, 3)) for a in ids}
+    agents = [
+        AgentConfig(
+            id=a, start=tuple(rng.normal(scale=4.0, size=3)), goal=(0, 0, 0), shape_size=sizes[a]
+        )
+        for a in ids
+    ]
+    monitor = RunMonitor(QUAD, agents, SimConfig())
+    starts = {a.id: QUAD.hover_state(a.start) for a in agents}
+    monitor.reset(starts)
+    samples = {}
+    for a in ids:
+        path = np.array(starts[a][:3]) + np.cumsum(rng.normal(scale=0.3, size=(8, 3)), axis=0)
+        yaws = rng.uniform(-np.pi, np.pi, 8)
+        samples[a] = np.array([QUAD.hover_state(p, y) for p, y in zip(path, yaws, strict=True)])
+    monitor.update(samples, 1e-3 * np.arange(8))
+    for (a, b), metrics in monitor.pairs.items():
+        exact = np.inf
+        for k in range(8):
+            pa, pb = samples[a][k], samples[b][k]
+            exact = min(
+                exact,
+                point_distance(pa[:3], box(sizes[b], pb[:3], yaw=pb[8])),
+                point_distance(pb[:3], box(sizes[a], pa[:3], yaw=pa[8])),
+            )
+        exact = min(exact, point_distance(starts[a][:3], box(sizes[b], starts[b][:3])))
+        exact = min(exact, point_distance(starts[b][:3], box(sizes[a], starts[a][:3])))
+        assert metrics.point_to_shape == pytest.approx(exact, abs=1e-7)

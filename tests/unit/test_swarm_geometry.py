@@ -231,8 +231,6 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
         rng.uniform(0.3, 0.4, (2, T)),
         np.array([3.0, 4.0]),
     )
-    plans = rng.normal(size=(3, T, 3))
-    plans[1] = np.nan  # an obstacle: no reciprocal plane
     problem = PeriodProblem(
         rng.normal(size=12),
         rng.normal(size=12),
@@ -240,16 +238,19 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
         0.1,
         0.3,
         near,
-        plans,
         rng.normal(size=(T, 3)),
         rng.uniform(0.4, 0.6, 3),
+        rng.normal(size=(4, T, 3)),  # four paired neighbours (one near one is an obstacle)
+        rng.uniform(0.4, 0.6, (4, 3)),
+        np.array([0.0, 2.0, 3.0, 4.0]),
         far,
         np.array([0.0, 2.0, 1.0]),
     )
     back = PeriodProblem.unpack(problem.pack(), 12, T)
     for name in ("x0", "goal", "own_plan", "own_half", "near_index"):
         np.testing.assert_array_equal(getattr(back, name), getattr(problem, name))
-    np.testing.assert_array_equal(back.plans, plans)
+    for name in ("pair_plans", "pair_halves", "pair_index"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(problem, name))
     for a, b in zip(back.neighbours, near, strict=True):
         for field in ("centers", "A", "b", "samples", "weights"):
             np.testing.assert_array_equal(getattr(a, field), getattr(b, field))

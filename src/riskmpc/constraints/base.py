@@ -7,12 +7,14 @@ parameters, so the problem is built once and only re-parameterised each control 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Protocol
 
 import casadi as ca
 import numpy as np
 
+from riskmpc.geometry.inflated import BoxFrame, box_frame
 from riskmpc.nlp import ProblemBuilder
 from riskmpc.types import FloatArray
 
@@ -140,6 +142,11 @@ class NeighbourForecast:
     samples: FloatArray
     weights: FloatArray
     plan: FloatArray | None = None
+
+    @functools.cached_property
+    def frame(self) -> BoxFrame | None:
+        """The shape as a centred box (`riskmpc.geometry.inflated.box_frame`), or None."""
+        return box_frame(self.A, self.b)
 
     def at(self, step: int, theta: float, alpha: float, d_min: float) -> NeighbourData:
         """The data of horizon step `step` (1-based), with the warm-up rule applied."""

@@ -24,7 +24,7 @@ import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.geometry import box_point_distance
-from riskmpc.geometry.inflated import BoxFrame, box_frame, box_normals, inflated_distance
+from riskmpc.geometry.inflated import BoxFrame, box_normals, inflated_distance
 from riskmpc.risk import tail_mean
 from riskmpc.types import FloatArray
 
@@ -72,7 +72,7 @@ class InflatedForecasts:
         Raises:
             ValueError: A shape is not a centred box (the form `riskmpc.geometry.box` gives).
         """
-        frames = [box_frame(f.A, f.b) for f in forecasts]
+        frames = [f.frame for f in forecasts]
         if any(frame is None for frame in frames):
             raise ValueError(
                 "the halfspace solver path needs box shapes (riskmpc.geometry.box); "

@@ -3,24 +3,31 @@
 Each period (shared DESIGN.md, "The collision constraint as geometry"):
 
 1. The reference is the committed policy (plan plus LQR feedback) continued from the current
-   state through the MPC's own model (RK4 at dt), holding its last state after its end.
+   state through the MPC's own model (RK4 at dt); after its end it hovers where the plan ended.
 2. The neighbours are split (`riskmpc.control.neighbourhood`): the near ones, nearest first and
-   at most `solver.max_neighbours`, get half-spaces; the others are certified by bounding balls.
-3. The model is linearised along the reference once and condensed to a dense QP in the input
+   at most `solver.max_neighbours`, get the paper's half-spaces; the others are certified by
+   bounding balls. Every neighbour with a plan (near or far) shares a reciprocal plane with this
+   robot (`riskmpc.control.reciprocal`), which both keep, so that plans made at once stay clear.
+3. The model is linearised along the reference and condensed to a dense QP in the input
    deviations. Each near (neighbour, step) gets one half-space
    n^T z_i >= n^T z_j + h_K(n) + d_min + theta / alpha, which any unit n makes a certified inner
    approximation of the paper's constraint (eq. drcvar_final, support R^3;
-   `riskmpc.control.certificate`), and each pair of robots one reciprocal half-space that both
-   robots keep (`riskmpc.control.reciprocal`), so that plans made at once stay clear of each other.
+   `riskmpc.control.certificate`). Rows enter where the reference comes near them, and then
+   wherever the QP's own prediction breaks one, until it breaks none.
 4. A candidate is a choice of normals: through the closest points of K to the reference (the
    committed way round every neighbour), or to the reference pushed sideways to the left or right
    (the other ways round, as in topology-guided MPC). Each is one QP (DAQP, dense). Its
    solution is rolled out through the nonlinear model with LQR feedback towards the QP's own
-   prediction, and the rollout is checked. A rollout that fails is re-linearised once, with the
-   normals through its own closest points.
+   prediction, and the rollout is checked; one that fails is linearised along its rollout and
+   solved again, up to `_SQP_STEPS` times (sequential quadratic programming).
 5. The cheapest accepted rollout is committed. The other ways round are only tried when the
-   committed way is blocked (a collision row at its bound) or fails, and nothing that takes time
-   starts after the time budget.
+   committed way is blocked (a row at its bound while the plan makes little headway) or fails,
+   and nothing that takes time starts after the time budget.
+
+Terminal set: every plan ends hovering (at rest and level, within 5 cm/s and 0.05 rad or rad/s;
+rows of the QP, and the rollout must end within five times that). Continued past its end, the
+plan hovers there as long as it takes, held by an LQR gain of the hover: the committed plan,
+which the neighbours have planned around, never runs out.
 
 "Accepted" (`_Checks`) means: the paper's constraint certified against every neighbour, the
 reciprocal half-spaces kept, the floor and the state bounds (attitude, rates, speed) kept. Without
@@ -31,17 +38,14 @@ checks (every branch is checked; none is applied blindly):
 - `fallback:brake`: a braking QP that stops the robot with the paper's half-spaces softened and
   the reciprocal half-spaces, the floor and the state bounds hard; it is committed and shared,
   so the others plan around it;
-- `fallback:committed`: the committed policy continued, if it keeps the floor, the bounds and
-  the reciprocal half-spaces (the plan every neighbour has planned around), certified or not;
+- `fallback:committed`: the committed policy continued, if it keeps the floor, the bounds, the
+  reciprocal half-spaces and the paper's constraint against every neighbour without one (the
+  plan every paired neighbour has planned around), certified or not;
 - `fallback:brake-input`: the model's braking law, which never descends through the floor bound.
 
-Terminal condition: every plan ends at rest (|v_T| <= 5 cm/s per axis, a hard row of the QP,
-relaxed only to contain the reference), and ||v_T||^2 is penalised besides; held at its last
-position by the feedback, the continued plan stays a dynamically consistent fallback that the
-certificate can check period after period, however long it is continued.
-
 A numerical failure (a QP, a linearisation or rollout that diverges, a projection) makes that
-candidate or check fail; it is counted by kind in `ControlResult.failures`, never raised.
+candidate or check fail; it is counted by kind in `ControlResult.failures`, never raised, and
+so is every candidate rejected after its last QP (`rejected:<reason>`).
 """
 
 from __future__ import annotations
@@ -64,14 +68,17 @@ from riskmpc.control.problem import PeriodProblem
 from riskmpc.control.qp import DaqpQP
 from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces
 from riskmpc.dynamics import Dynamics, rk4_step
-from riskmpc.geometry.inflated import box_frame
+from riskmpc.geometry.polytope import yaw_matrix
 from riskmpc.types import FloatArray, SolveStatus
 
 __all__ = ["HalfspaceController", "Policy", "RECIPROCAL_BASES"]
 
-# A collision row this close to its bound [m] means the committed way round holds the plan back,
-# which is when the other ways round are worth a QP each.
+# A collision row this close to its bound [m], in a plan that gets less far towards the goal
+# than half a free flight would, means the committed way round holds the plan back: then the
+# other ways round are worth a QP each. Within _AT_GOAL_M of its goal nothing blocks a robot
+# (else it circles its goal, keeping right of neighbours that wait at theirs).
 _BLOCKED_M = 0.05
+_AT_GOAL_M = 1.5
 # Another way round must be this much cheaper (relative) to replace the committed one, so that
 # the choice does not chatter between periods.
 _SWITCH_MARGIN = 0.05
@@ -81,15 +88,21 @@ _ROW_BAND_M = 1.0
 # quadratic term that keeps the QP strictly convex.
 _SLACK_PENALTY = 1e4
 _SLACK_WEIGHT = 1.0
-# How far [m] an applied plan may dip below the floor bound (a robot below it may only rise).
+# How far [m] an applied plan may dip below the floor bound (a robot below it may only rise),
+# and how far above it the QP keeps its plans (so that their rollouts keep it).
 _FLOOR_TOL_M = 0.01
+_FLOOR_MARGIN_M = 0.1
 # An applied plan may exceed a state bound by this much, absolute plus relative to the bound
 # (or the present state, if beyond it), before it is refused: the QP's linear prediction keeps
 # the bound, the rollout around it may overshoot a little (a flip or a dive far more).
 _BOUND_TOL = 0.25
 _CANDIDATES = ("committed", "right", "left")
-# The terminal set's speed bound per axis [m/s]: every committed plan ends (all but) at rest.
+# The terminal set: every committed plan ends hovering, within these of rest per state (speed
+# [m/s], attitude and body rates [rad, rad/s]); the rollout of a QP plan may end within
+# _REST_SLACK times that (its linearisation error).
 _REST_MPS = 0.05
+_REST_RAD = 0.05
+_REST_SLACK = 5.0
 # Rounds of one QP that add the rows its own prediction breaks (rarely more than two are needed).
 _ROW_ROUNDS = 4
 # QPs after a candidate's first, each linearised along the previous one's rollout, while that
@@ -122,8 +135,9 @@ class _Checks:
     certificate: Certificate  # the paper's constraint against the near neighbours
     far_slack: float  # the smallest ball bound over the far ones [m] (inf: none)
     reciprocal_slack: float  # the smallest margin of the reciprocal half-spaces [m] (inf: none)
-    unpaired_slack: float  # the certificate's smallest slack over near neighbours with no
-    # reciprocal half-space (static obstacles, robots without a plan) [m] (inf: none)
+    unpaired_slack: float  # the smallest slack (certificate or ball) over the neighbours with
+    # no reciprocal half-space (static obstacles, robots without a plan) [m] (inf: none)
+    unpaired_far_slack: float  # the same over the far ones only [m]
     bounds: bool  # floor and state bounds kept
     tolerance: float
 
@@ -137,15 +151,16 @@ class _Checks:
         """The floor and the state bounds are kept, every paired neighbour's reciprocal
         half-spaces too, and the paper's constraint against every other neighbour: what
         keeps a plan clear when its paired neighbours keep to their sides."""
-        clear = min(self.reciprocal_slack, self.far_slack, self.unpaired_slack)
+        clear = min(self.reciprocal_slack, self.unpaired_slack)
         return self.bounds and clear >= -self.tolerance
 
     @property
     def braking(self) -> bool:
         """What a braking plan must keep: the floor, the bounds, the reciprocal half-spaces and
-        the far balls (it may stay inside a near neighbour's inflated shape while it stops, as
-        little as it can)."""
-        return self.bounds and min(self.reciprocal_slack, self.far_slack) >= -self.tolerance
+        the far balls of the unpaired neighbours (it may stay inside a near neighbour's
+        inflated shape while it stops, as little as it can)."""
+        clear = min(self.reciprocal_slack, self.unpaired_far_slack)
+        return self.bounds and clear >= -self.tolerance
 
     @property
     def accepted(self) -> bool:
@@ -166,10 +181,25 @@ class _Candidate:
     checks: _Checks
     blocked: bool  # a collision or reciprocal row of its QP is within _BLOCKED_M of its bound
     missed: FloatArray  # (J, T): the half-spaces its rollout violates
+    at_rest: bool  # its rollout ends in the terminal set, within _REST_SLACK of it
 
     @property
     def accepted(self) -> bool:
-        return self.checks.accepted
+        """Checked, and at rest at its end: only such a plan may be committed, since its
+        continuation (hovering there) is the fallback the neighbours plan around."""
+        return self.checks.accepted and self.at_rest
+
+    @property
+    def rejection(self) -> str:
+        """Why it is not accepted (the first reason of: bounds, reciprocal, certificate, rest)."""
+        c = self.checks
+        if not c.bounds:
+            return "bounds"
+        if c.reciprocal_slack < -c.tolerance:
+            return "reciprocal"
+        if not c.certified or not c.safe:
+            return "certificate"
+        return "rest" if not self.at_rest else ""
 
 
 @dataclass(frozen=True)
@@ -183,6 +213,7 @@ class _Period:
     reciprocal_normals: FloatArray  # (R, T, 3)
     reciprocal_offsets: FloatArray  # (R, T)
     paired: FloatArray  # (J,) bool: which near neighbours have reciprocal rows
+    far_paired: FloatArray  # (F,) bool: which far ones have
     failures: Counter
     deadline: float
 
@@ -251,18 +282,27 @@ class HalfspaceController:
         if self._floor is not None:
             self._x_lb[self._z] = max(self._x_lb[self._z], self._floor)
         self._bounded = np.flatnonzero(np.isfinite(self._x_lb) | np.isfinite(self._x_ub))
-        # The QP keeps the floor with the rows' tightening, so that its rollout keeps the floor.
+        # The QP keeps the floor with a margin, so that its rollout keeps the floor.
         self._qp_lb = self._x_lb[self._bounded].copy()
         if self._floor is not None:
-            self._qp_lb[self._bounded == self._z] += solver.tightening_m
+            self._qp_lb[self._bounded == self._z] += _FLOOR_MARGIN_M
         # How far the robot can fly by step l: its speed bound per axis, with the rollout's
         # tolerance, along the diagonal.
         speed = dynamics.x_ub[dynamics.velocity_index]
         self._speed = float(np.sqrt(3.0) * np.max(speed) * (1 + _BOUND_TOL))
+        self._cruise = float(np.min(speed))  # a free flight's speed, for `_stalled`
+        # The terminal set: every state but the position and the heading, at its hover value
+        # (zero for the models here), within a tolerance.
+        free = set(range(dynamics.position_index.start, dynamics.position_index.stop))
+        free |= {k for k, name in enumerate(dynamics.state_names) if name == "psi"}
+        self._rest = np.array([k for k in range(nx) if k not in free])
+        velocity = set(range(dynamics.velocity_index.start, dynamics.velocity_index.stop))
+        self._rest_tol = np.array([_REST_MPS if k in velocity else _REST_RAD for k in self._rest])
         self._qp = DaqpQP()
         self._committed: Policy | None = None
         self._age = 0  # periods since it was committed
         self._shared: FloatArray | None = None  # the positions of the plan applied last period
+        self._hold: tuple[tuple[float, ...], FloatArray] | None = None  # `_hold_gain`'s last
 
     @property
     def constraint(self):
@@ -335,8 +375,22 @@ class HalfspaceController:
         rest = dyn.hover_state(end[dyn.position_index], dyn.yaw(end))
         inputs = np.vstack([c.inputs[a:], np.tile(self._hover, (a, 1))])
         states = np.vstack([c.states[a:T], np.tile(rest, (a + 1, 1))])
-        gains = np.concatenate([c.gains[a:], np.repeat(c.gains[-1:], a, 0)])
+        gains = np.concatenate([c.gains[a:], np.repeat(self._hold_gain(rest)[None], a, 0)])
         return self.track(x0, Policy(inputs, states, gains))
+
+    def _hold_gain(self, rest: FloatArray) -> FloatArray:
+        """The feedback that holds the robot at rest at `rest`, (n_u, n_x): the first gain of
+        the LQR over the horizon along hover there (a plan's own last gain looks one step ahead
+        only, and does not hold it)."""
+        key = tuple(np.round(rest, 9))
+        if self._hold is None or self._hold[0] != key:
+            T = self.config.horizon
+            hover = Policy(
+                np.tile(self._hover, (T, 1)), np.tile(rest, (T + 1, 1)), np.zeros((T, 1, 1))
+            )
+            gains = self._lqr(self._linearisation(hover))[0]
+            self._hold = (key, gains)
+        return self._hold[1]
 
     # ----------------------------------------------------------------- solve
     def step(
@@ -401,21 +455,16 @@ class HalfspaceController:
             self.solver_config.max_neighbours,
         )
         near = tuple(given[j] for j in split.near)
-        plans = np.full((len(near), T, 3), np.nan)
-        for k, f in enumerate(near):
-            if f.plan is not None and self.reciprocal is not None:
-                plans[k] = f.plan
         own_plan, own_half = None, np.zeros(3)
+        paired = []
         if self.reciprocal is not None:
             if self.reciprocal == "plans" and self._shared is not None:
                 rows = np.minimum(np.arange(2, T + 2), len(self._shared) - 1)
                 own_plan = self._shared[rows]
             else:
                 own_plan = np.tile(x0[pos], (T, 1))
-            yaw = self.dynamics.yaw(x0)
-            c, s = np.cos(yaw), np.sin(yaw)
-            rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            own_half = aligned_half(rotation, self.own_size / 2)
+            own_half = aligned_half(yaw_matrix(self.dynamics.yaw(x0)), self.own_size / 2)
+            paired = [j for j, f in enumerate(given) if f.plan is not None]
         return PeriodProblem(
             x0,
             np.asarray(goal, float),
@@ -423,9 +472,13 @@ class HalfspaceController:
             float(alpha),
             float(d_min),
             near,
-            plans,
             own_plan,
             own_half,
+            np.array([given[j].plan for j in paired]).reshape(len(paired), T, 3),
+            np.array(
+                [aligned_half(given[j].frame.rotation, given[j].frame.half) for j in paired]
+            ).reshape(len(paired), 3),
+            np.asarray(paired, float),
             split.far,
             np.asarray(split.near, float),
         )
@@ -544,28 +597,23 @@ class HalfspaceController:
             list(problem.neighbours), problem.theta, problem.alpha, problem.d_min, self.robust, T
         )
         normals, offsets = np.zeros((0, T, 3)), np.zeros((0, T))
-        paired = np.zeros(len(problem.neighbours), dtype=bool)
-        if problem.own_plan is not None:
-            paired = ~np.isnan(problem.plans[:, 0, 0])
-            if np.any(paired):
-                halves = np.array(
-                    [
-                        aligned_half(frame.rotation, frame.half)
-                        for frame in (
-                            box_frame(f.A, f.b)
-                            for f, p in zip(problem.neighbours, paired, strict=True)
-                            if p
-                        )
-                    ]
-                )
-                normals, offsets = reciprocal_halfspaces(
-                    problem.own_plan, problem.own_half, problem.plans[paired], halves, problem.d_min
-                )
-                # Where the reference (the committed plan, rolled out from where the robot is)
-                # falls short of its own side by a tracking error, keep it no worse than that.
-                reached = np.einsum("rtk,tk->rt", normals, reference.states[1:, pos])
-                offsets = np.minimum(offsets, reached)
-        return _Period(problem, reference, inflated, normals, offsets, paired, Counter(), deadline)
+        if problem.own_plan is not None and len(problem.pair_index):
+            normals, offsets = reciprocal_halfspaces(
+                problem.own_plan,
+                problem.own_half,
+                problem.pair_plans,
+                problem.pair_halves,
+                problem.d_min,
+            )
+            reached = np.einsum("rtk,tk->rt", normals, reference.states[1:, pos])
+            # Where the reference (the committed plan, rolled out from where the robot is)
+            # falls short of its own side by a tracking error, keep it no worse than that.
+            offsets = np.minimum(offsets, reached)
+        paired = np.isin(problem.near_index, problem.pair_index)
+        far_paired = np.isin(problem.far.index, problem.pair_index)
+        return _Period(
+            problem, reference, inflated, normals, offsets, paired, far_paired, Counter(), deadline
+        )
 
     def _model_along(self, reference: Policy, failures: Counter):
         """Linearisation and LQR gains along the reference, or (None, None) if they diverge."""
@@ -593,23 +641,28 @@ class HalfspaceController:
         if not np.all(np.isfinite(policy.states)):
             period.failures["rollout"] += 1
             empty = Certificate(np.full((1, 1), -np.inf), 0, tol)
-            return _Checks(empty, -np.inf, -np.inf, -np.inf, False, tol)
+            return _Checks(empty, -np.inf, -np.inf, -np.inf, -np.inf, False, tol)
         certificate = certify(positions, period.inflated, normals, tol, period.deadline)
         if certificate.exact_failed:
             period.failures["exact_unsolved"] += certificate.exact_failed
         if certificate.exact_skipped:
             period.failures["exact_skipped"] += certificate.exact_skipped
         far = period.problem.far
-        far_slack = float(far.slack(positions).min()) if len(far) else np.inf
+        balls = far.slack(positions)
+        far_slack = float(balls.min()) if balls.size else np.inf
+        alone = balls[~period.far_paired]
+        unpaired_far = float(alone.min()) if alone.size else np.inf
         if len(period.reciprocal_offsets):
             margins = np.einsum("rtk,tk->rt", period.reciprocal_normals, positions)
             reciprocal = float((margins - period.reciprocal_offsets).min())
         else:
             reciprocal = np.inf
         unpaired = certificate.slack[~period.paired]
-        unpaired_slack = float(unpaired.min()) if unpaired.size else np.inf
+        unpaired_slack = min(float(unpaired.min()) if unpaired.size else np.inf, unpaired_far)
         bounds = self._within_bounds(policy.states, period.problem.x0)
-        checks = _Checks(certificate, far_slack, reciprocal, unpaired_slack, bounds, tol)
+        checks = _Checks(
+            certificate, far_slack, reciprocal, unpaired_slack, unpaired_far, bounds, tol
+        )
         if not bounds:
             period.failures["bounds"] += 1
         return checks
@@ -702,7 +755,10 @@ class HalfspaceController:
                 name, period, problem.goal, along, lin, gains, normals, pull, found.missed
             )
             qps += 1
-        return (found if found is not None and found.accepted else None), qps
+        if found is not None and not found.accepted:
+            period.failures[f"rejected:{found.rejection}"] += 1
+            found = None
+        return found, qps
 
     def _solve(
         self,
@@ -760,17 +816,13 @@ class HalfspaceController:
         # State bounds, relaxed to contain the reference (du = 0 always meets them).
         lo, hi = self._qp_lb, self._x_ub[self._bounded]
         xb = ref_x[1:, self._bounded]
-        # The terminal set: at rest at step T (|v_T| <= _REST_MPS per axis, relaxed to contain
-        # the reference), so that every committed plan stops within the horizon and, held
-        # there, stays a plan the neighbours can plan around for as long as it takes.
-        v_T = ref_x[-1, vel]
-        bound_rows = np.vstack([G[:, self._bounded].reshape(-1, T * nu), G[-1, vel]])
-        bound_lo = np.concatenate(
-            [np.minimum(lo - xb, 0.0).ravel(), np.minimum(-_REST_MPS - v_T, 0.0)]
-        )
-        bound_hi = np.concatenate(
-            [np.maximum(hi - xb, 0.0).ravel(), np.maximum(_REST_MPS - v_T, 0.0)]
-        )
+        # The terminal set: hovering at step T (at rest and level, the heading free; rows of
+        # the QP), so that every committed plan stops within the horizon and, held there,
+        # stays a plan the neighbours can plan around for as long as it takes.
+        end = ref_x[-1, self._rest]
+        bound_rows = np.vstack([G[:, self._bounded].reshape(-1, T * nu), G[-1, self._rest]])
+        bound_lo = np.concatenate([np.minimum(lo - xb, 0.0).ravel(), -self._rest_tol - end])
+        bound_hi = np.concatenate([np.maximum(hi - xb, 0.0).ravel(), self._rest_tol - end])
         Gz = G[:, pos]
         # Half-space rows n^T dz_l >= need (dz = the QP's change of the positions): the
         # reciprocal ones (hard; relaxed to the reference in `_period`, tightened where it
@@ -839,13 +891,25 @@ class HalfspaceController:
         policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
         checks = self._checks(policy, period, normals)
         moved = Gz @ du
-        blocked = any(
+        held = any(
             bool(np.any((np.einsum("jtk,tk->jt", n, moved) - need)[mask] < _BLOCKED_M))
             for (n, need, _), mask in zip(families, masks, strict=True)
         )
+        blocked = held and self._stalled(x0, policy.states[-1], goal)
         missed = checks.certificate.slack < -sc.feasibility_tol
         cost = self._cost(policy, goal) if np.all(np.isfinite(policy.states)) else np.inf
-        return _Candidate(name, policy, cost, checks, blocked, missed)
+        at_rest = bool(
+            np.all(np.abs(policy.states[-1, self._rest]) <= _REST_SLACK * self._rest_tol)
+        )
+        return _Candidate(name, policy, cost, checks, blocked, missed, at_rest)
+
+    def _stalled(self, x0: FloatArray, end: FloatArray, goal: FloatArray) -> bool:
+        """Whether a plan that ends at `end` gets less far towards the goal than half a free
+        flight at the speed bound over the horizon would (and the goal is not at hand)."""
+        pos = self.dynamics.position_index
+        start, finish = np.linalg.norm(x0[pos] - goal[pos]), np.linalg.norm(end[pos] - goal[pos])
+        free = min(start, 0.5 * self._cruise * self.config.horizon * self.config.dt)
+        return bool(start > _AT_GOAL_M and start - finish < free)
 
     def _cost(self, policy: Policy, goal: FloatArray) -> float:
         """The QP's objective evaluated on a nonlinear rollout, plus any bound excess."""

@@ -16,7 +16,6 @@ import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.problem import FarNeighbours
-from riskmpc.geometry.inflated import box_frame
 from riskmpc.types import FloatArray
 
 __all__ = ["Neighbourhood", "split_neighbours"]
@@ -58,7 +57,7 @@ def split_neighbours(
     T = reference.shape[0]
     if not forecasts:
         return Neighbourhood([], FarNeighbours.empty(T))
-    frames = [box_frame(f.A, f.b) for f in forecasts]
+    frames = [f.frame for f in forecasts]
     if any(frame is None for frame in frames):
         raise ValueError(
             "the halfspace solver path needs box shapes (riskmpc.geometry.box); "

@@ -1,9 +1,9 @@
 """What one period of the halfspace path is given, and its packing into the audit record.
 
-A `PeriodProblem` holds the near neighbours in full (their forecasts, and the plans the
-reciprocal half-spaces are built from) and the far ones as bounding balls. `pack` writes it as
-one float vector whose header says how many of each it holds, so that `unpack` needs no
-knowledge of the run; `riskmpc replay` plans again from exactly these numbers.
+A `PeriodProblem` holds the near neighbours in full (their forecasts), the far ones as
+bounding balls, and every neighbour's side of its reciprocal half-spaces (near or far). `pack`
+writes it as one float vector whose header says how many of each it holds, so that `unpack`
+needs no knowledge of the run; `riskmpc replay` plans again from exactly these numbers.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ __all__ = ["FarNeighbours", "PeriodProblem", "PROBLEM_LAYOUT_VERSION"]
 
 # Bumped whenever the packing below changes; `unpack` refuses any other.
 PROBLEM_LAYOUT_VERSION = 4
-_HEADER = 6  # version, J (near), F (far), N_s, m (faces per shape), own plan given (0/1)
+_HEADER = 7  # version, J (near), F (far), P (paired), N_s, m (faces per shape), own plan (0/1)
 
 
 @dataclass(frozen=True)
@@ -63,10 +63,12 @@ class PeriodProblem:
         goal: Reference state x_ref (n_x,).
         theta, alpha, d_min: The risk parameters [m, -, m].
         neighbours: The near neighbours (static obstacles included), in full.
-        plans: Per near neighbour, the plan positions both robots build their shared
-            half-space from, (J, T, 3); NaN rows for a neighbour without one (an obstacle).
-        own_plan: This robot's side of those half-spaces, (T, 3); None: no reciprocal rows.
+        own_plan: This robot's side of the reciprocal half-spaces, (T, 3); None: none.
         own_half: Half extents of this robot's box, aligned with the world axes [m], (3,).
+        pair_plans: Where both robots of each pair take the neighbour to be [m], (P, T, 3):
+            its shared plan, or its present position.
+        pair_halves: Each paired neighbour's world-aligned half extents [m], (P, 3).
+        pair_index: Each paired neighbour's position in the list the controller was given, (P,).
         far: The other neighbours, as bounding balls.
         near_index: Each near neighbour's position in the list the controller was given, (J,).
     """
@@ -77,19 +79,21 @@ class PeriodProblem:
     alpha: float
     d_min: float
     neighbours: tuple[NeighbourForecast, ...]
-    plans: FloatArray
     own_plan: FloatArray | None
     own_half: FloatArray
+    pair_plans: FloatArray
+    pair_halves: FloatArray
+    pair_index: FloatArray
     far: FarNeighbours
     near_index: FloatArray
 
     def pack(self) -> FloatArray:
         """One float vector: a header, then every array in a fixed order."""
-        J, F = len(self.neighbours), len(self.far)
+        J, F, P = len(self.neighbours), len(self.far), len(self.pair_index)
         n_s = self.neighbours[0].samples.shape[1] if J else 0
         m = self.neighbours[0].A.shape[0] if J else 0
         parts = [
-            [PROBLEM_LAYOUT_VERSION, J, F, n_s, m, float(self.own_plan is not None)],
+            [PROBLEM_LAYOUT_VERSION, J, F, P, n_s, m, float(self.own_plan is not None)],
             self.x0,
             self.goal,
             [self.theta, self.alpha, self.d_min],
@@ -99,7 +103,8 @@ class PeriodProblem:
             parts.append(self.own_plan.ravel())
         for f in self.neighbours:
             parts += [f.centers.ravel(), f.A.ravel(), f.b, f.samples.ravel(), f.weights.ravel()]
-        parts += [self.plans.ravel(), self.near_index]
+        parts += [self.pair_plans.ravel(), self.pair_halves.ravel(), self.pair_index]
+        parts.append(self.near_index)
         far = self.far
         parts += [far.centers.ravel(), far.radius.ravel(), far.margin.ravel(), far.index]
         return np.concatenate([np.asarray(p, float).ravel() for p in parts])
@@ -119,7 +124,7 @@ class PeriodProblem:
                 f"{PROBLEM_LAYOUT_VERSION} only (the record was written by another version: "
                 "run the scenario again to record it anew)"
             )
-        J, F, n_s, m, has_own = (int(v) for v in data[1:_HEADER])
+        J, F, P, n_s, m, has_own = (int(v) for v in data[1:_HEADER])
         T = horizon
         reader = _Reader(data, _HEADER)
         x0, goal = reader.take(n_x), reader.take(n_x)
@@ -136,7 +141,9 @@ class PeriodProblem:
             )
             for _ in range(J)
         )
-        plans = reader.take(J * T * 3).reshape(J, T, 3)
+        pair_plans = reader.take(P * T * 3).reshape(P, T, 3)
+        pair_halves = reader.take(P * 3).reshape(P, 3)
+        pair_index = reader.take(P)
         near_index = reader.take(J)
         far = FarNeighbours(
             reader.take(F * T * 3).reshape(F, T, 3),
@@ -146,7 +153,19 @@ class PeriodProblem:
         )
         reader.done()
         return cls(
-            x0, goal, theta, alpha, d_min, neighbours, plans, own_plan, own_half, far, near_index
+            x0,
+            goal,
+            theta,
+            alpha,
+            d_min,
+            neighbours,
+            own_plan,
+            own_half,
+            pair_plans,
+            pair_halves,
+            pair_index,
+            far,
+            near_index,
         )
 
 

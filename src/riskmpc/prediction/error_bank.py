@@ -31,8 +31,8 @@ def _positive_int(value: object, name: str, meaning: str) -> int:
 class ErrorBank:
     """The most recent N_s prediction errors for each q = 1..T, for ONE neighbour.
 
-    Kept in fixed arrays (ring buffers), so that an update and `as_arrays` cost a few array
-    operations whatever T and N_s are: an agent keeps one bank per neighbour of the swarm.
+    Kept in one fixed array, each row oldest first, so that an update and `as_arrays` cost a
+    few array operations whatever T and N_s are: an agent keeps a bank per neighbour.
 
     Args:
         horizon: Number of horizon steps T >= 1 (errors are kept for q = 1..T).
@@ -43,8 +43,7 @@ class ErrorBank:
         self._horizon = T = _positive_int(horizon, "horizon", "horizon steps T")
         self._n_samples = n = _positive_int(n_samples, "n_samples", "samples per step N_s")
         self._errors = np.zeros((T, n, 3))
-        self._count = np.zeros(T, dtype=np.int64)  # samples held per q
-        self._next = np.zeros(T, dtype=np.int64)  # slot the next sample of q goes to
+        self._count = np.zeros(T, dtype=np.int64)  # samples held per q (zeros beyond them)
         # The predictions made at the last T steps, in slot step % T (valid where made_at says).
         self._predictions = np.zeros((T, T + 1, 3))
         self._made_at = np.full(T, np.iinfo(np.int64).min, dtype=np.int64)
@@ -111,9 +110,11 @@ class ErrorBank:
         made = self._made_at[slots] == k - q  # a prediction from step k - q is held
         rows = q[made] - 1
         errors = observed - self._predictions[slots[made], q[made]]
-        self._errors[rows, self._next[rows]] = errors
-        self._next[rows] = (self._next[rows] + 1) % self._n_samples
+        # Each row holds its samples oldest first: a full row moves up one slot to make room.
+        full = rows[self._count[rows] == self._n_samples]
+        self._errors[full, :-1] = self._errors[full, 1:]
         self._count[rows] = np.minimum(self._count[rows] + 1, self._n_samples)
+        self._errors[rows, self._count[rows] - 1] = errors
         self._last_errors = np.full((T, 3), np.nan)
         self._last_errors[rows] = errors
 
@@ -121,12 +122,6 @@ class ErrorBank:
             self._predictions[k % T] = predicted
             self._made_at[k % T] = k
         self._last_step = k
-
-    def _oldest_first(self) -> FloatArray:
-        """The slots of each row in age order, oldest first, (T, N_s)."""
-        n = self._n_samples
-        start = np.where(self._count < n, 0, self._next)
-        return (start[:, None] + np.arange(n)) % n
 
     def samples(self, q: int) -> FloatArray:
         """The stored q-step errors w^(q), oldest first.
@@ -143,8 +138,7 @@ class ErrorBank:
             or not 1 <= q <= self._horizon
         ):
             raise ValueError(f"q must be an integer in 1..{self._horizon}, got {q!r}")
-        order = self._oldest_first()[q - 1, : self._count[q - 1]]
-        return self._errors[q - 1, order].copy()
+        return self._errors[q - 1, : self._count[q - 1]].copy()
 
     def as_arrays(self) -> tuple[FloatArray, FloatArray]:
         """All samples as fixed-size arrays, ready to be passed as NLP parameters.
@@ -158,12 +152,9 @@ class ErrorBank:
             samples of shape (T, N_s, 3), metres, and weights of shape (T, N_s); each
             weight row sums to 1, or to 0 when no sample exists for that q.
         """
-        order = self._oldest_first()
-        samples = np.take_along_axis(self._errors, order[..., None], axis=1)
         used = np.arange(self._n_samples) < self._count[:, None]
-        samples = np.where(used[..., None], samples, 0.0)
         weights = used / np.maximum(self._count, 1)[:, None]
-        return samples, weights
+        return self._errors.copy(), weights
 
     @property
     def last_errors(self) -> FloatArray:

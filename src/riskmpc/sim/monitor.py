@@ -9,10 +9,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from itertools import permutations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from riskmpc.config import AgentConfig, ObstacleConfig, SimConfig
 from riskmpc.dynamics import Dynamics
@@ -171,6 +169,12 @@ class RunMonitor:
         self.pairs = {
             (a, b): PairMetrics() for i, a in enumerate(self.ids) for b in self.ids[i + 1 :]
         }
+        self._pair_keys = list(self.pairs)
+        self._pair_index = (
+            np.array([self.ids.index(a) for a, _ in self._pair_keys], dtype=int),
+            np.array([self.ids.index(b) for _, b in self._pair_keys], dtype=int),
+        )
+        self._closest = (np.full(len(self.pairs), np.inf), np.full(len(self.pairs), np.inf))
         self.goal_times = {a: None for a in self.ids}
         self.path_length = {a: 0.0 for a in self.ids}
         z = self.dynamics.position_index.start + 2
@@ -216,25 +220,47 @@ class RunMonitor:
         return ExitStatus.RUNNING
 
     def _check(self, trajectories: Mapping[str, FloatArray], times: FloatArray) -> bool:
-        """Update pair metrics from (n, n_x) trajectories sampled at `times`; True on collision."""
+        """Update pair metrics from (n, n_x) trajectories sampled at `times`; True on collision.
+
+        Every pair at every sample in one array operation (a swarm of 64 has 2016 pairs).
+        """
         pos_index, collided = self.dynamics.position_index, False
-        for (a, b), metrics in self.pairs.items():
-            pa, pb = trajectories[a][:, pos_index], trajectories[b][:, pos_index]
-            centre = np.linalg.norm(pa - pb, axis=1)
-            directed = [
-                self._point_to_box(trajectories[me], trajectories[other], self._sizes[other])
-                for me, other in permutations((a, b))
-            ]
-            point_to_shape = np.minimum(*directed)
-            metrics.center_distance = min(metrics.center_distance, float(centre.min()))
-            metrics.point_to_shape = min(metrics.point_to_shape, float(point_to_shape.min()))
+        if self.pairs:
+            first, second = self._pair_index
+            P = np.stack([trajectories[a][:, pos_index] for a in self.ids])  # (N, S, 3)
+            yaws = np.stack([self.dynamics.yaws(trajectories[a]) for a in self.ids])  # (N, S)
+            halves = np.stack([self._sizes[a] / 2 for a in self.ids])
+            rel = P[first] - P[second]  # z_a - z_b, (M, S, 3)
+            centre = np.linalg.norm(rel, axis=-1)
+            # dist(z_a, O_b): the offset in b's body frame; dist(z_b, O_a) likewise (the box is
+            # symmetric, so the sign of the offset does not matter).
+            point_to_shape = np.minimum(
+                _box_gap(rel, yaws[second], halves[second]),
+                _box_gap(rel, yaws[first], halves[first]),
+            )
             hit = point_to_shape <= 0.0
             if self.config.collision == "shapes":
-                hit[-1] |= self._shapes_touch(trajectories[a][-1], trajectories[b][-1], a, b)
-            if hit.any():
-                collided = True
-                if metrics.collision_time is None:
-                    metrics.collision_time = float(times[int(np.argmax(hit))])
+                radius = np.linalg.norm(halves, axis=1)
+                maybe = centre[:, -1] <= radius[first] + radius[second]
+                for m in np.flatnonzero(maybe):
+                    a, b = self.ids[first[m]], self.ids[second[m]]
+                    hit[m, -1] |= self._shapes_touch(trajectories[a][-1], trajectories[b][-1], a, b)
+            closest_centre, closest_shape = centre.min(axis=1), point_to_shape.min(axis=1)
+            changed = (
+                (closest_centre < self._closest[0]) | (closest_shape < self._closest[1])
+            ) | hit.any(axis=1)
+            self._closest = (
+                np.minimum(self._closest[0], closest_centre),
+                np.minimum(self._closest[1], closest_shape),
+            )
+            for m in np.flatnonzero(changed):
+                metrics = self.pairs[self._pair_keys[m]]
+                metrics.center_distance = float(self._closest[0][m])
+                metrics.point_to_shape = float(self._closest[1][m])
+                if hit[m].any():
+                    collided = True
+                    if metrics.collision_time is None:
+                        metrics.collision_time = float(times[int(np.argmax(hit[m]))])
         for (a, k), metrics in self.obstacles.items():
             obstacle = self._obstacles[k]
             c, s = np.cos(obstacle.yaw), np.sin(obstacle.yaw)
@@ -270,21 +296,22 @@ class RunMonitor:
             },
         }
 
-    def _point_to_box(self, me: FloatArray, other: FloatArray, size: FloatArray) -> FloatArray:
-        """dist(z_me(t), O_other(t)) at every sample; the box turns with the other's yaw."""
-        pos = self.dynamics.position_index
-        yaws = self.dynamics.yaws(other)
-        rel = me[:, pos] - other[:, pos]
-        # Express the offset in the other's body frame (inverse yaw rotation), then the box is
-        # axis-aligned at the origin.
-        local = Rotation.from_euler("z", -yaws[:, None]).apply(rel)
-        return np.atleast_1d(box_point_distance(local, size, np.zeros(3)))
-
     def _shapes_touch(self, xa: FloatArray, xb: FloatArray, a: str, b: str) -> bool:
         pos, dyn = self.dynamics.position_index, self.dynamics
         shape_a = box(self._sizes[a], xa[pos], yaw=dyn.yaw(xa))
         shape_b = box(self._sizes[b], xb[pos], yaw=dyn.yaw(xb))
         return polytope_distance(shape_a, shape_b) <= 0.0
+
+
+def _box_gap(offsets: FloatArray, yaws: FloatArray, halves: FloatArray) -> FloatArray:
+    """dist(offset, box) for offsets (M, S, 3) from boxes with half extents halves (M, 3) turned
+    by yaws (M, S) about z: the offset in the box's body frame (the inverse yaw rotation),
+    then ||max(|q| - half, 0)||."""
+    c, s = np.cos(yaws), np.sin(yaws)
+    x, y, z = offsets[..., 0], offsets[..., 1], offsets[..., 2]
+    local = np.stack([c * x + s * y, -s * x + c * y, z], axis=-1)
+    excess = np.maximum(np.abs(local) - halves[:, None, :], 0.0)
+    return np.linalg.norm(excess, axis=-1)
 
 
 class MonitoredPlant:
