@@ -107,7 +107,7 @@ def test_a_continued_plan_that_leaves_the_floor_is_not_applied():
     broke.restore((diving, 0, shared))
     r = broke.step(x0, goal, [far], THETA, ALPHA, DMIN)
     assert r.solver_status.startswith("fallback:brake-input")
-    assert r.failures["bounds"] >= 1
+    assert r.failures["bounds:floor"] >= 1
     np.testing.assert_allclose(r.command, dyn.brake_input(x0, floor_z=FLOOR))
 
 

@@ -88,6 +88,8 @@ _ROW_BAND_M = 1.0
 # quadratic term that keeps the QP strictly convex.
 _SLACK_PENALTY = 1e4
 _SLACK_WEIGHT = 1.0
+# The last braking plan's slacks on the reciprocal half-spaces, ten times dearer.
+_RECIPROCAL_PENALTY = 1e5
 # How far [m] an applied plan may dip below the floor bound (a robot below it may only rise),
 # and how far above it the QP keeps its plans (so that their rollouts keep it).
 _FLOOR_TOL_M = 0.01
@@ -139,7 +141,9 @@ class _Checks:
     # no reciprocal half-space (static obstacles, robots without a plan) [m] (inf: none)
     unpaired_far_slack: float  # the same over the far ones only [m]
     bounds: bool  # floor and state bounds kept
-    tolerance: float
+    tolerance: float  # [m] of the certificate (solver round-off)
+    reciprocal_tolerance: float  # [m] of the reciprocal rows: the QP's tightening, which a
+    # rollout may use up (a row at its limit is moved off it by that much in every QP)
 
     @property
     def certified(self) -> bool:
@@ -151,16 +155,16 @@ class _Checks:
         """The floor and the state bounds are kept, every paired neighbour's reciprocal
         half-spaces too, and the paper's constraint against every other neighbour: what
         keeps a plan clear when its paired neighbours keep to their sides."""
-        clear = min(self.reciprocal_slack, self.unpaired_slack)
-        return self.bounds and clear >= -self.tolerance
+        rows = self.reciprocal_slack >= -self.reciprocal_tolerance
+        return self.bounds and rows and self.unpaired_slack >= -self.tolerance
 
     @property
     def braking(self) -> bool:
         """What a braking plan must keep: the floor, the bounds, the reciprocal half-spaces and
         the far balls of the unpaired neighbours (it may stay inside a near neighbour's
         inflated shape while it stops, as little as it can)."""
-        clear = min(self.reciprocal_slack, self.unpaired_far_slack)
-        return self.bounds and clear >= -self.tolerance
+        rows = self.reciprocal_slack >= -self.reciprocal_tolerance
+        return self.bounds and rows and self.unpaired_far_slack >= -self.tolerance
 
     @property
     def accepted(self) -> bool:
@@ -195,11 +199,21 @@ class _Candidate:
         c = self.checks
         if not c.bounds:
             return "bounds"
-        if c.reciprocal_slack < -c.tolerance:
+        if c.reciprocal_slack < -c.reciprocal_tolerance:
             return "reciprocal"
         if not c.certified or not c.safe:
             return "certificate"
         return "rest" if not self.at_rest else ""
+
+
+@dataclass(frozen=True)
+class _Fallback:
+    """The branch the fallback chain applied: (plan, status, text, checks, what to commit),
+    with the QPs it took and whether the time budget cut it short."""
+
+    branch: tuple
+    qps: int
+    cut: bool
 
 
 @dataclass(frozen=True)
@@ -497,7 +511,6 @@ class HalfspaceController:
         """
         T, dyn = self.config.horizon, self.dynamics
         problem = PeriodProblem.unpack(data, dyn.n_x, T)
-        x0 = problem.x0
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
         period = self._period(problem, reference, deadline)
@@ -529,47 +542,10 @@ class HalfspaceController:
             )
             commit = best.policy
         else:
-            continued = self._checks(reference, period)
-            if has_plan and continued.accepted:
-                applied, status, text, checks = (
-                    reference,
-                    SolveStatus.FALLBACK_SHIFTED,
-                    "fallback:shifted",
-                    continued,
-                )
-            else:
-                stop = None
-                if lin is not None and time.perf_counter() < deadline:
-                    hold = dyn.hover_state(x0[dyn.position_index], dyn.yaw(x0))
-                    normals = period.inflated.directions(reference.states[1:, dyn.position_index])
-                    stop = self._solve(
-                        "brake", period, hold, reference, lin, gains, normals, None, soft=True
-                    )
-                    qps += 1
-                    if stop is not None and not stop.checks.braking:
-                        failures["brake_qp_unsafe"] += 1
-                        stop = None
-                elif lin is not None:
-                    cut = True
-                if stop is not None:
-                    applied, status, text, checks = (
-                        stop.policy,
-                        SolveStatus.FALLBACK_BRAKE,
-                        "fallback:brake",
-                        stop.checks,
-                    )
-                    commit = stop.policy
-                elif has_plan and continued.safe:
-                    applied, status, text, checks = (
-                        reference,
-                        SolveStatus.FALLBACK_SHIFTED,
-                        "fallback:committed",
-                        continued,
-                    )
-                else:
-                    applied = self.brake_rollout(x0)
-                    status, text = SolveStatus.FALLBACK_BRAKE, "fallback:brake-input"
-                    checks, commit = self._checks(applied, period), None
+            fallback = self._fallback(period, has_plan, lin, gains)
+            applied, status, text, checks, commit = fallback.branch
+            qps += fallback.qps
+            cut |= fallback.cut
         result = ControlResult(
             command=applied.inputs[0].copy(),
             states=applied.states,
@@ -589,6 +565,66 @@ class HalfspaceController:
             budget_cut=cut,
         )
         return result, commit
+
+    def _fallback(self, period: _Period, has_plan: bool, lin, gains) -> _Fallback:
+        """The fallback chain (module docstring), the first branch whose checks pass."""
+        dyn, reference, x0 = self.dynamics, period.reference, period.problem.x0
+        continued = self._checks(reference, period)
+        if has_plan and continued.accepted:
+            shifted = (
+                reference,
+                SolveStatus.FALLBACK_SHIFTED,
+                "fallback:shifted",
+                continued,
+                _KEEP,
+            )
+            return _Fallback(shifted, 0, False)
+        hold = dyn.hover_state(x0[dyn.position_index], dyn.yaw(x0))
+        normals = period.inflated.directions(reference.states[1:, dyn.position_index])
+        qps, cut = 0, False
+        # The braking QP with the reciprocal rows hard, then (last before the braking law)
+        # with them soft too, which stays feasible where the robot can still keep the floor,
+        # the bounds and the terminal set: as far inside its neighbours' sides as it must.
+        for soft_rows, text in ((False, "fallback:brake"), (True, "fallback:brake-soft")):
+            if soft_rows and has_plan and continued.safe:
+                committed = (reference, SolveStatus.FALLBACK_SHIFTED, "fallback:committed")
+                return _Fallback((*committed, continued, _KEEP), qps, cut)
+            if lin is None:
+                continue
+            if time.perf_counter() >= period.deadline:
+                cut = True
+                continue
+            stop = self._solve(
+                "brake",
+                period,
+                hold,
+                reference,
+                lin,
+                gains,
+                normals,
+                None,
+                soft=True,
+                soft_reciprocal=soft_rows,
+            )
+            qps += 1
+            good = stop is not None and (stop.checks.bounds if soft_rows else stop.checks.braking)
+            if good:
+                return _Fallback(
+                    (stop.policy, SolveStatus.FALLBACK_BRAKE, text, stop.checks, stop.policy),
+                    qps,
+                    cut,
+                )
+            if stop is not None:
+                period.failures[f"{text.removeprefix('fallback:')}_qp_unsafe"] += 1
+        law = self.brake_rollout(x0)
+        branch = (
+            law,
+            SolveStatus.FALLBACK_BRAKE,
+            "fallback:brake-input",
+            self._checks(law, period),
+            None,
+        )
+        return _Fallback(branch, qps, cut)
 
     def _period(self, problem: PeriodProblem, reference: Policy, deadline: float) -> _Period:
         """The inflated shapes and the reciprocal rows of a period (relaxed to the reference)."""
@@ -641,7 +677,7 @@ class HalfspaceController:
         if not np.all(np.isfinite(policy.states)):
             period.failures["rollout"] += 1
             empty = Certificate(np.full((1, 1), -np.inf), 0, tol)
-            return _Checks(empty, -np.inf, -np.inf, -np.inf, -np.inf, False, tol)
+            return _Checks(empty, -np.inf, -np.inf, -np.inf, -np.inf, False, tol, tol)
         certificate = certify(positions, period.inflated, normals, tol, period.deadline)
         if certificate.exact_failed:
             period.failures["exact_unsolved"] += certificate.exact_failed
@@ -659,27 +695,37 @@ class HalfspaceController:
             reciprocal = np.inf
         unpaired = certificate.slack[~period.paired]
         unpaired_slack = min(float(unpaired.min()) if unpaired.size else np.inf, unpaired_far)
-        bounds = self._within_bounds(policy.states, period.problem.x0)
+        broken = self._bound_broken(policy.states, period.problem.x0)
         checks = _Checks(
-            certificate, far_slack, reciprocal, unpaired_slack, unpaired_far, bounds, tol
+            certificate,
+            far_slack,
+            reciprocal,
+            unpaired_slack,
+            unpaired_far,
+            broken is None,
+            tol,
+            max(tol, self.solver_config.tightening_m),
         )
-        if not bounds:
-            period.failures["bounds"] += 1
+        if broken is not None:
+            period.failures[f"bounds:{broken}"] += 1
         return checks
 
-    def _within_bounds(self, states: FloatArray, x0: FloatArray) -> bool:
-        """The floor and the state bounds at steps 1..T, within _BOUND_TOL (never worse than x0)."""
+    def _bound_broken(self, states: FloatArray, x0: FloatArray) -> str | None:
+        """The first state whose bound the plan breaks at steps 1..T (the floor: "floor"), or
+        None: within _BOUND_TOL of each bound, never worse than x0, the floor within 1 cm."""
+        if self._floor is not None:
+            # Anchored at the floor: a robot already below it (a disturbance) may only rise.
+            if np.any(states[1:, self._z] < min(self._floor - _FLOOR_TOL_M, x0[self._z])):
+                return "floor"
         lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
         slack = _BOUND_TOL * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
         xs, now = states[1:, self._bounded], x0[self._bounded]
-        above = xs > np.maximum(hi + slack, now)
-        below = xs < np.minimum(lo - slack, now)
-        ok = not bool(np.any(above | below))
-        if self._floor is not None:
-            # Anchored at the floor: a robot already below it (a disturbance) may only rise.
-            z = states[1:, self._z]
-            ok &= bool(np.all(z >= min(self._floor - _FLOOR_TOL_M, x0[self._z])))
-        return ok
+        broken = np.any(
+            (xs > np.maximum(hi + slack, now)) | (xs < np.minimum(lo - slack, now)), axis=0
+        )
+        if np.any(broken):
+            return self.dynamics.state_names[self._bounded[int(np.argmax(broken))]]
+        return None
 
     def _linearisation(self, policy: Policy) -> tuple[FloatArray, FloatArray]:
         """A_l, B_l along a policy's states and inputs, (T, n_x, n_x) and (T, n_x, n_u)."""
@@ -772,6 +818,7 @@ class HalfspaceController:
         pull,
         force=None,
         soft=False,
+        soft_reciprocal=False,
     ) -> _Candidate | None:
         """Condense, solve the QP, roll its solution out with feedback and check it.
 
@@ -825,23 +872,26 @@ class HalfspaceController:
         bound_hi = np.concatenate([np.maximum(hi - xb, 0.0).ravel(), self._rest_tol - end])
         Gz = G[:, pos]
         # Half-space rows n^T dz_l >= need (dz = the QP's change of the positions): the
-        # reciprocal ones (hard; relaxed to the reference in `_period`, tightened where it
-        # leaves room), then the paper's (soft in the braking plan).
-        families = []
+        # reciprocal ones (hard unless `soft_reciprocal`), then the paper's (soft in the
+        # braking plan). A soft family's rows get slacks with an exact L1 penalty.
+        families: list[tuple[FloatArray, FloatArray, FloatArray | None, float | None]] = []
         if len(period.reciprocal_offsets):
             gap = np.einsum("rtk,tk->rt", period.reciprocal_normals, ref_x[1:, pos])
             need = period.reciprocal_offsets + sc.tightening_m - gap
-            families.append((period.reciprocal_normals, _relaxed(need, sc.tightening_m), None))
+            # Not relaxed: a reference at its side's limit moves the tightening off it, so that
+            # the rollout (checked to within the tightening) never eats into the neighbour's.
+            penalty = _RECIPROCAL_PENALTY if soft_reciprocal else None
+            families.append((period.reciprocal_normals, need, None, penalty))
         if len(inflated):
             gap = np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
             need = inflated.halfspace_offsets(normals) + sc.tightening_m - gap
-            families.append((normals, _relaxed(need, sc.tightening_m), force))
-        n_soft = len(inflated) > 0 and soft
+            penalty = _SLACK_PENALTY if soft else None
+            families.append((normals, _relaxed(need, sc.tightening_m), force, penalty))
         # A row enters where the reference comes near it (or `force` says so), and then
         # wherever the QP's own prediction breaks it: rows are added until it breaks none.
         masks = [
             (need > -_ROW_BAND_M) | (False if forced is None else forced)
-            for _, need, forced in families
+            for _, need, forced, _ in families
         ]
         lbx, ubx = (dyn.u_lb - ref_u).ravel(), (dyn.u_ub - ref_u).ravel()
         du = None
@@ -849,26 +899,34 @@ class HalfspaceController:
             picked = [np.nonzero(mask) for mask in masks]
             rows = [bound_rows] + [
                 np.einsum("ck,cka->ca", n[j, t], Gz[t])
-                for (n, _, _), (j, t) in zip(families, picked, strict=True)
+                for (n, *_), (j, t) in zip(families, picked, strict=True)
             ]
             lows = [bound_lo] + [
-                need[j, t] for (_, need, _), (j, t) in zip(families, picked, strict=True)
+                need[j, t] for (_, need, *_), (j, t) in zip(families, picked, strict=True)
             ]
             highs = [bound_hi] + [np.full(j.size, np.inf) for j, _ in picked]
             A, lba, uba = np.vstack(rows), np.concatenate(lows), np.concatenate(highs)
+            # Slack columns for the soft rows: A gets +I on them, the cost their penalties.
+            penalties = np.concatenate(
+                [np.zeros(bound_rows.shape[0])]
+                + [
+                    np.full(j.size, 0.0 if p is None else p)
+                    for (*_, p), (j, _) in zip(families, picked, strict=True)
+                ]
+            )
+            soft_rows = np.flatnonzero(penalties > 0)
             Hq, gq, lbq, ubq = H, g, lbx, ubx
-            m = picked[-1][0].size if n_soft else 0
-            if m:
-                n = A.shape[1]
+            if soft_rows.size:
+                n, m = A.shape[1], soft_rows.size
                 Hq = np.block(
                     [[H, np.zeros((n, m))], [np.zeros((m, n)), _SLACK_WEIGHT * np.eye(m)]]
                 )
-                gq = np.concatenate([g, np.full(m, _SLACK_PENALTY)])
-                A = np.hstack([A, np.vstack([np.zeros((A.shape[0] - m, m)), np.eye(m)])])
-                lbq, ubq = (
-                    np.concatenate([lbx, np.zeros(m)]),
-                    np.concatenate([ubx, np.full(m, np.inf)]),
-                )
+                gq = np.concatenate([g, penalties[soft_rows]])
+                columns = np.zeros((A.shape[0], m))
+                columns[soft_rows, np.arange(m)] = 1.0
+                A = np.hstack([A, columns])
+                lbq = np.concatenate([lbx, np.zeros(m)])
+                ubq = np.concatenate([ubx, np.full(m, np.inf)])
             solution = self._qp.solve(Hq, gq, A, lba, uba, lbq, ubq)
             if solution is None or not np.all(np.isfinite(solution)):
                 period.failures["qp"] += 1
@@ -876,8 +934,8 @@ class HalfspaceController:
             du = solution[: T * nu]
             moved = Gz @ du  # (T, 3)
             added = False
-            for k, (n, need, _) in enumerate(families):
-                if n_soft and k == len(families) - 1:
+            for k, (n, need, _, penalty) in enumerate(families):
+                if penalty is not None:
                     continue  # soft rows: a violation is the plan's choice, not a missing row
                 broken = ~masks[k] & (np.einsum("jtk,tk->jt", n, moved) < need - sc.feasibility_tol)
                 if np.any(broken):
@@ -893,7 +951,7 @@ class HalfspaceController:
         moved = Gz @ du
         held = any(
             bool(np.any((np.einsum("jtk,tk->jt", n, moved) - need)[mask] < _BLOCKED_M))
-            for (n, need, _), mask in zip(families, masks, strict=True)
+            for (n, need, *_), mask in zip(families, masks, strict=True)
         )
         blocked = held and self._stalled(x0, policy.states[-1], goal)
         missed = checks.certificate.slack < -sc.feasibility_tol

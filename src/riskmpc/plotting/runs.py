@@ -42,11 +42,13 @@ def plot_run(run_dir: str | os.PathLike[str]) -> dict[str, list[Path]]:
         f"alpha={risk['alpha']}, theta={risk['theta']}"
     )
     written = {}
-    fig = trajectory_figure(times, positions, sizes, yaws, goals, title=title)
+    obstacles = scenario.get("world", {}).get("obstacles", [])
+    fig = trajectory_figure(times, positions, sizes, yaws, goals, title=title, obstacles=obstacles)
     written["trajectory"] = save_figure(fig, run / "trajectory")
     if len(positions) > 2:
         written["trajectory_3d"] = save_figure(
-            formation_figure_3d(times, positions, goals, title=title), run / "trajectory_3d"
+            formation_figure_3d(times, positions, goals, title=title, obstacles=obstacles),
+            run / "trajectory_3d",
         )
     errors = []
     for audit in sorted(run.glob("audit_*.npz")):

@@ -6,7 +6,7 @@ they render headless and can be remade from saved runs.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import matplotlib
 import numpy as np
@@ -14,12 +14,17 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from riskmpc.types import FloatArray
 
 __all__ = ["formation_figure_3d", "trajectory_figure"]
 
 _SNAPSHOT_ALPHA_RANGE = (0.12, 0.6)  # faint for the first snapshot, strongest for the last
+# With more agents than these, time labels go on a few agents only, and the legend lists none.
+_LABELLED_AGENTS = 8
+_LISTED_AGENTS = 16
+_OBSTACLE_COLOUR = (0.35, 0.35, 0.35, 0.55)
 
 
 def _agent_colours(n: int) -> list[tuple[float, float, float, float]]:
@@ -89,6 +94,7 @@ def _draw_snapshots(
     yaw: FloatArray,
     colour: tuple[float, float, float, float],
     n_snapshots: int,
+    labelled: bool = True,
 ) -> None:
     indices = np.unique(np.linspace(0, times.size - 1, n_snapshots).round().astype(int))
     alphas = np.linspace(*_SNAPSHOT_ALPHA_RANGE, indices.size)
@@ -97,6 +103,8 @@ def _draw_snapshots(
         ax.add_patch(
             Polygon(corners, closed=True, facecolor=colour, edgecolor=colour, alpha=float(alpha))
         )
+        if not labelled:
+            continue
         ax.annotate(
             f"{times[index]:.1f} s",
             xy=(path[index, 0], path[index, 1]),
@@ -109,6 +117,13 @@ def _draw_snapshots(
         )
 
 
+def _obstacle_corners(obstacle: Mapping[str, object]) -> FloatArray:
+    """Footprint corners (4, 2) of a static box {center, size, yaw} (a scenario's obstacle)."""
+    centre = np.asarray(obstacle["center"], float)
+    size = np.asarray(obstacle["size"], float)
+    return _rectangle_corners(centre, size[:2], float(obstacle.get("yaw", 0.0)))
+
+
 def trajectory_figure(
     times: FloatArray,
     positions: Mapping[str, FloatArray],
@@ -117,13 +132,17 @@ def trajectory_figure(
     goals: Mapping[str, FloatArray],
     title: str = "",
     n_snapshots: int = 6,
+    obstacles: Sequence[Mapping[str, object]] = (),
 ) -> Figure:
     """Top view (x-y) of the agents' paths with their shapes at a few instants (paper Fig. 3).
 
     Each agent gets one path line (labelled with its id), its rectangular cross-section
     (size[:2] rotated by yaw) at `n_snapshots` evenly spaced times with increasing opacity
     and time labels, a start marker (o) and a goal marker (x). The closest centre-to-centre
-    approach over all pairs (3-D distance) is drawn as a dashed line and annotated.
+    approach over all pairs (3-D distance) is drawn as a dashed line and annotated. Static
+    obstacles are grey footprints. With more than 8 agents only a few carry time labels (the
+    snapshots are at the same instants for all), and with more than 16 the legend lists no
+    agents (colour runs with the agent's index).
 
     Args:
         times: Sample times, shape (n,), seconds.
@@ -133,6 +152,7 @@ def trajectory_figure(
         goals: Agent id -> goal position, shape (3,), metres.
         title: Axes title.
         n_snapshots: Number of shape snapshots per agent, >= 1.
+        obstacles: Static boxes ({"center", "size", "yaw"}, as in a scenario), drawn grey.
 
     Returns:
         The figure (one axes).
@@ -146,16 +166,34 @@ def trajectory_figure(
     if isinstance(n_snapshots, bool) or not isinstance(n_snapshots, int) or n_snapshots < 1:
         raise ValueError(f"n_snapshots must be an integer >= 1, got {n_snapshots!r}")
 
-    fig = Figure(figsize=(6.4, 6.0), layout="constrained")
+    many = len(agents) > _LISTED_AGENTS
+    fig = Figure(figsize=(7.6, 7.0) if many else (6.4, 6.0), layout="constrained")
     ax = fig.add_subplot()
+    for obstacle in obstacles:
+        ax.add_patch(Polygon(_obstacle_corners(obstacle), closed=True, color=_OBSTACLE_COLOUR))
+    every = max(1, -(-len(agents) // _LABELLED_AGENTS))  # ceil: at most 8 labelled agents
+    width = 1.0 if many else 1.8
     handles: list[Line2D] = []
-    for agent, colour in zip(agents, _agent_colours(len(agents)), strict=True):
+    for k, (agent, colour) in enumerate(zip(agents, _agent_colours(len(agents)), strict=True)):
         path = paths[agent]
-        (line,) = ax.plot(path[:, 0], path[:, 1], color=colour, linewidth=1.8, label=agent)
-        handles.append(line)
-        _draw_snapshots(ax, t, path, sizes[agent][:2], yaw[agent], colour, n_snapshots)
+        (line,) = ax.plot(path[:, 0], path[:, 1], color=colour, linewidth=width, label=agent)
+        if not many:
+            handles.append(line)
+        _draw_snapshots(
+            ax, t, path, sizes[agent][:2], yaw[agent], colour, n_snapshots, k % every == 0
+        )
         ax.plot(path[0, 0], path[0, 1], marker="o", color=colour, linestyle="none")
         ax.plot(goal[agent][0], goal[agent][1], marker="x", markersize=9, mew=2, color=colour)
+    if many:
+        handles.append(
+            Line2D(
+                [], [], color="grey", label=f"{len(agents)} agents, coloured a1 … a{len(agents)}"
+            )
+        )
+    if len(obstacles):
+        handles.append(
+            Polygon(np.zeros((3, 2)), color=_OBSTACLE_COLOUR, label=f"{len(obstacles)} obstacles")
+        )
 
     handles.append(Line2D([], [], marker="o", color="grey", linestyle="none", label="start"))
     handles.append(Line2D([], [], marker="x", color="grey", linestyle="none", mew=2, label="goal"))
@@ -185,11 +223,24 @@ def trajectory_figure(
     return fig
 
 
+def _box_faces(obstacle: Mapping[str, object]) -> FloatArray:
+    """The six faces (6, 4, 3) of a static box {center, size, yaw}."""
+    centre = np.asarray(obstacle["center"], float)
+    size = np.asarray(obstacle["size"], float)
+    foot = _obstacle_corners(obstacle)
+    low, high = centre[2] - size[2] / 2, centre[2] + size[2] / 2
+    bottom = np.c_[foot, np.full(4, low)]
+    top = np.c_[foot, np.full(4, high)]
+    sides = [np.array([bottom[k], bottom[(k + 1) % 4], top[(k + 1) % 4], top[k]]) for k in range(4)]
+    return np.array([bottom, top, *sides])
+
+
 def formation_figure_3d(
     times: FloatArray,
     positions: Mapping[str, FloatArray],
     goals: Mapping[str, FloatArray],
     title: str = "",
+    obstacles: Sequence[Mapping[str, object]] = (),
 ) -> Figure:
     """3-D paths of many agents, e.g. a formation swap (paper Fig. 6).
 
@@ -198,6 +249,7 @@ def formation_figure_3d(
         positions: Agent id -> positions, shape (n, 3), metres.
         goals: Agent id -> goal position, shape (3,), metres.
         title: Axes title.
+        obstacles: Static boxes ({"center", "size", "yaw"}), drawn as grey boxes.
 
     Returns:
         The figure (one 3-D axes, box aspect equal to the data's extent).
@@ -207,16 +259,31 @@ def formation_figure_3d(
     agents = list(paths)
     goal = _check_per_agent(goals, agents, (3,), "goals")
 
+    many = len(agents) > _LISTED_AGENTS
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     ax = fig.add_subplot(projection="3d")
+    for obstacle in obstacles:
+        ax.add_collection3d(Poly3DCollection(_box_faces(obstacle), color=_OBSTACLE_COLOUR))
     for agent, colour in zip(agents, _agent_colours(len(agents)), strict=True):
         path = paths[agent]
-        ax.plot(path[:, 0], path[:, 1], path[:, 2], color=colour, linewidth=1.6, label=agent)
+        ax.plot(
+            path[:, 0],
+            path[:, 1],
+            path[:, 2],
+            color=colour,
+            linewidth=1.0 if many else 1.6,
+            label=None if many else agent,
+        )
         ax.plot([path[0, 0]], [path[0, 1]], [path[0, 2]], marker="o", color=colour)
         g = goal[agent]
         ax.plot([g[0]], [g[1]], [g[2]], marker="x", markersize=8, mew=2, color=colour)
 
     every = np.concatenate([np.vstack(list(paths.values())), np.vstack(list(goal.values()))])
+    if len(obstacles):
+        # Obstacles widen the box sideways only: their height would flatten the robots' space.
+        level = float(every[:, 2].mean())
+        footprints = np.vstack([_obstacle_corners(o) for o in obstacles])
+        every = np.concatenate([every, np.c_[footprints, np.full(len(footprints), level)]])
     extent = np.ptp(every, axis=0)
     # Equal box aspect keeps distances comparable; a floor avoids a flat, degenerate box.
     # zoom < 1 leaves room for the z label, which a 3-D axes otherwise clips.
@@ -224,6 +291,8 @@ def formation_figure_3d(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
+    if many:
+        ax.plot([], [], color="grey", label=f"{len(agents)} agents")
     ax.legend(loc="upper left", fontsize=8, title=f"t = {t[0]:.1f}–{t[-1]:.1f} s")
     if title:
         ax.set_title(title)
