@@ -16,7 +16,14 @@ from types import ModuleType
 import pytest
 
 # Import name -> the extra that installs it (pyproject.toml optional-dependencies).
-EXTRAS = {"ray": "ray", "do_mpc": "paper-stack", "mujoco": "mujoco", "zenoh": "runtime"}
+EXTRAS = {
+    "ray": "ray",
+    "do_mpc": "paper-stack",
+    "mujoco": "mujoco",
+    "zenoh": "runtime",
+    "msgspec": "runtime",
+    "hypothesis": "test",
+}
 
 
 def _under_ci() -> bool:

@@ -11,7 +11,6 @@ from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.mpc import ControlResult, MPCController
 from riskmpc.control.pruning import PrunedController
-from riskmpc.geometry.polytope import box_rows
 from riskmpc.prediction import (
     ErrorBank,
     NeighbourTrack,
@@ -135,9 +134,10 @@ class Agent:
         bank = self._banks[nbr.id]
         learn = nbr.plan is not None or self.learn_without_plan
         bank.update(step, nbr.position, predicted if learn else None)
-        A, b = box_rows(nbr.shape_size, nbr.yaw)
         samples, weights = bank.as_arrays()
-        forecast = NeighbourForecast(predicted[1:], A, b, samples, weights, plan)
+        forecast = NeighbourForecast.of_box(
+            predicted[1:], nbr.shape_size, nbr.yaw, samples, weights, plan
+        )
         return forecast, bank.last_errors
 
     def step(self, obs: Observation) -> AgentStep:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,13 @@ from riskmpc.runner import make_agent_controller, make_dynamics, run_scenario
 from riskmpc.sim.metrics import solve_time_stats
 from riskmpc.types import SolveStatus
 
-__all__ = ["PAPER_TABLE_II_MS", "bench_grid", "bench_neighbours", "bench_scenario"]
+__all__ = [
+    "PAPER_TABLE_II_MS",
+    "bench_grid",
+    "bench_neighbours",
+    "bench_projections",
+    "bench_scenario",
+]
 
 # Paper Table II (IPOPT + MA27 through do-mpc, Ryzen 5800H): mean and std per (T, N_s) [ms].
 PAPER_TABLE_II_MS = {
@@ -192,6 +199,50 @@ def bench_scenario(scenario: ScenarioConfig) -> dict:
             k: [s.result.status.value for s in steps].count(k)
             for k in {s.result.status.value for s in steps}
         },
+        "wall_time_s": time.perf_counter() - start,
+        "versions": versions(),
+    }
+
+
+def bench_projections(
+    count: int,
+    scenarios: Sequence[ScenarioConfig] = (),
+    seed: int = 0,
+    corpus_out: str | Path | None = None,
+) -> dict:
+    """The exact check's projections onto K = O ⊕ S_alpha: failures and time per method.
+
+    The corpus is every projection the controller asks for in one run of each of `scenarios`
+    (up to `count`), topped up to `count` with `riskmpc.geometry.corpus.stress_cases(seed)`; every
+    method (DAQP as the controller uses it, Clarabel, the half-space bound alone) runs on it,
+    and Clarabel's closest points check that each answer is a sound lower bound.
+
+    Args:
+        count: Cases in the corpus (>= 1).
+        scenarios: The runs to record from; none: generated cases only.
+        seed: Seed of the generated cases.
+        corpus_out: Write the corpus there (.npz, `riskmpc.geometry.corpus.save_corpus`).
+    """
+    from riskmpc.geometry.corpus import METHODS, evaluate, recording, save_corpus, stress_cases
+
+    if count < 1:
+        raise ValueError(f"--projections: must be >= 1, got {count}")
+    start = time.perf_counter()
+    recorded: list = []
+    for scenario in scenarios:
+        with recording() as cases:
+            run_scenario(scenario)
+        recorded.extend(cases)
+    cases = recorded[:count] + stress_cases(max(0, count - len(recorded)), seed)
+    if corpus_out is not None:
+        save_corpus(corpus_out, cases)
+    result = evaluate(cases, list(METHODS))
+    return {
+        "benchmark": "projections",
+        "recorded_from": [scenario.name for scenario in scenarios],
+        "recorded": min(len(recorded), count),
+        "generated": len(cases) - min(len(recorded), count),
+        **result,
         "wall_time_s": time.perf_counter() - start,
         "versions": versions(),
     }

@@ -27,6 +27,8 @@ from riskmpc.types import Mode, Setting
 
 app = typer.Typer(
     add_completion=False,
+    # Plain help: rich markup would eat the units in brackets ([m]) and label flags <bool>.
+    rich_markup_mode=None,
     no_args_is_help=True,
     help="Data-driven distributionally robust CVaR MPC for multi-robot navigation.",
 )
@@ -120,6 +122,13 @@ def run(
             help="zenoh only, repeatable: an agent started elsewhere with `riskmpc agent`.",
         ),
     ] = None,
+    audit: Annotated[
+        bool,
+        typer.Option(
+            help="Write the audit record (audit_<agent>.npz, for replay and the prediction "
+            "error figure); about 25 MB per robot-minute at 64 robots."
+        ),
+    ] = True,
 ) -> None:
     """Run one closed-loop scenario and write its figures, summary and audit record."""
     from riskmpc.plotting import plot_run
@@ -172,7 +181,7 @@ def run(
     summary["wall_time_s"] = result.wall_time_s
     summary["runtime"] = getattr(result, "runtime", {"runtime": "lockstep"})
     summary["command"] = shlex.join(["riskmpc", *sys.argv[1:]])
-    save_run(out, config, result.rollout, result.controllers, summary)
+    save_run(out, config, result.rollout, result.controllers, summary, audit=audit)
     flight = _write_flight(out, config, result)
     figures = plot_run(out)
     if result.rollout.error is not None:
@@ -183,7 +192,8 @@ def run(
         )
         raise typer.Exit(code=1)
     _print_summary(config.name, summary)
-    console.print(f"wrote {out}/: summary.json, steps.parquet, audit_<agent>.npz{flight}")
+    audits = ", audit_<agent>.npz" if audit else ""
+    console.print(f"wrote {out}/: summary.json, steps.parquet{audits}{flight}")
     for files in figures.values():
         console.print(f"figure: {files[0]}")
 
@@ -504,13 +514,13 @@ def _print_sweep(name: str, frame: Any, axes: list[str]) -> None:
     console.print(table)
 
 
-def _ints(text: str, name: str) -> list[int]:
+def _ints(text: str, name: str, minimum: int = 1) -> list[int]:
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise ScenarioError(name, [f"'{text}' is not a comma-separated list of integers"]) from None
-    if not values or min(values) < 1:
-        raise ScenarioError(name, [f"'{text}': every value must be an integer >= 1"])
+    if not values or min(values) < minimum:
+        raise ScenarioError(name, [f"'{text}': every value must be an integer >= {minimum}"])
     return values
 
 
@@ -529,7 +539,9 @@ def bench(
     scenario: Annotated[Path, typer.Option(help="Two-agent scenario.")] = Path(
         "scenarios/crossing.yaml"
     ),
-    horizons: Annotated[str, typer.Option(help="Horizons T, comma-separated.")] = "5,10,20",
+    horizons: Annotated[
+        str, typer.Option(help="Horizons T, comma-separated ('' to skip the grid).")
+    ] = "5,10,20",
     samples: Annotated[str, typer.Option(help="Sample sizes N_s, comma-separated.")] = "10,20,30",
     vs_paper_stack: Annotated[
         bool, typer.Option("--vs-paper-stack", help="Also solve with do-mpc as the paper did.")
@@ -545,16 +557,32 @@ def bench(
         list[Path] | None,
         typer.Option("--run", help="Also run this scenario once and time it (repeatable)."),
     ] = None,
+    projections: Annotated[
+        int,
+        typer.Option(
+            min=0,
+            help="Also bench the exact check's projections on a corpus of this many cases "
+            "(0: no); it is written beside --out as .npz.",
+        ),
+    ] = 0,
+    projection_run: Annotated[
+        list[Path] | None,
+        typer.Option(help="Record the corpus's first cases from this scenario's run (repeatable)."),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", help="JSON file to write.")] = Path(
         "runs/bench.json"
     ),
 ) -> None:
-    """Time the paper's Table II grid, neighbour scaling and whole runs; JSON to --out."""
-    from riskmpc.bench import bench_grid, bench_neighbours, bench_scenario
+    """Time the paper's Table II grid, neighbour scaling, whole runs and the exact check's
+    projections; JSON to --out."""
+    from riskmpc.bench import bench_grid, bench_neighbours, bench_projections, bench_scenario
+    from riskmpc.record import versions
 
     try:
         config = load_scenario(scenario)
-        grid_h, grid_s = _ints(horizons, "--horizons"), _ints(samples, "--samples")
+        grid_h = _ints(horizons, "--horizons") if horizons.strip() else []
+        grid_s = _ints(samples, "--samples")
+        recorded_from = [load_scenario(path) for path in projection_run or []]
         counts = _ints(neighbours, "--neighbours") if neighbours.strip() else []
         runs = [load_scenario(path) for path in run or []]
     except ScenarioError as exc:
@@ -568,23 +596,25 @@ def bench(
         raise _fail(
             ImportError("--vs-paper-stack needs do-mpc: pip install 'riskmpc[paper-stack]'")
         ) from None
-    console.print(
-        f"Table II grid on {scenario} (closed loop, both agents), "
-        f"also handed to: {', '.join(paths) or 'none'}"
-    )
-    grid = bench_grid(
-        config,
-        grid_h,
-        grid_s,
-        paths,
-        on_cell=lambda c: console.print(
-            f"  T={c['horizon']:>2} N_s={c['n_samples']:>2}: riskmpc median "
-            f"{c['paths']['riskmpc']['median_ms']:.1f} ms, {c['exit_status']} "
-            f"({c['wall_time_s']:.0f} s)"
-        ),
-    )
-    _print_grid(grid, ["riskmpc", *paths])
-    result: dict[str, Any] = {"grid": grid}
+    result: dict[str, Any] = {"versions": versions()}
+    if grid_h:
+        console.print(
+            f"Table II grid on {scenario} (closed loop, both agents), "
+            f"also handed to: {', '.join(paths) or 'none'}"
+        )
+        grid = bench_grid(
+            config,
+            grid_h,
+            grid_s,
+            paths,
+            on_cell=lambda c: console.print(
+                f"  T={c['horizon']:>2} N_s={c['n_samples']:>2}: riskmpc median "
+                f"{c['paths']['riskmpc']['median_ms']:.1f} ms, {c['exit_status']} "
+                f"({c['wall_time_s']:.0f} s)"
+            ),
+        )
+        _print_grid(grid, ["riskmpc", *paths])
+        result["grid"] = grid
     if counts:
         scaling = bench_neighbours(config, counts, nlp=vs_ipopt)
         table = Table(title="Solve time per agent vs neighbours (T, N_s of the scenario)")
@@ -611,9 +641,38 @@ def bench(
                 f"p95 {st['p95_ms']:.1f}, max {st['max_ms']:.1f}, {r['over_period']} of "
                 f"{r['n_solves']} solves over the period, certified {r['certified_share']:.1%}"
             )
+    if projections:
+        corpus = out.with_name(f"{out.stem}_projections.npz")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            found = bench_projections(projections, recorded_from, corpus_out=corpus)
+        except ValueError as exc:
+            raise _fail(exc) from None
+        _print_projections(found)
+        result["projections"] = found
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
-    console.print(f"wrote {out}  (CPU: {grid['versions']['cpu']})")
+    console.print(f"wrote {out}  (CPU: {result['versions']['cpu']})")
+
+
+def _print_projections(found: dict[str, Any]) -> None:
+    table = Table(
+        title=f"Exact check: {found['cases']} projections ({found['recorded']} recorded, "
+        f"{found['generated']} generated; {found['outside']} outside K)"
+    )
+    for column in ("method", "failures", "unsound", "p50 µs", "p99 µs", "max µs", "short p99 m"):
+        table.add_column(column)
+    for name, m in found["methods"].items():
+        table.add_row(
+            name,
+            str(m["failures"]),
+            str(m["unsound"]),
+            f"{m['p50_us']:.0f}",
+            f"{m['p99_us']:.0f}",
+            f"{m['max_us']:.0f}",
+            f"{m['shortfall_p99_m']:.2g}",
+        )
+    console.print(table)
 
 
 def _print_grid(grid: dict[str, Any], paths: list[str]) -> None:
@@ -666,6 +725,7 @@ class ExperimentName(StrEnum):
     FORMATION6 = "formation6"
     NOISE = "noise"
     TIMING = "timing"
+    SCALING = "scaling"
 
 
 def _experiment_command(
@@ -679,6 +739,8 @@ def _experiment_command(
     seeds: int | None = None,
     set_: list[str] | None = None,
     sigmas: str | None = None,
+    sizes: str | None = None,
+    pillars: str | None = None,
 ) -> str:
     """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
     args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
@@ -694,6 +756,10 @@ def _experiment_command(
         args += ["--seeds", str(seeds)]
     if sigmas is not None:
         args += ["--sigmas", sigmas]
+    if sizes is not None:
+        args += ["--sizes", sizes]
+    if pillars is not None:
+        args += ["--pillars", pillars]
     for item in set_ or []:
         args += ["--set", item]
     return shlex.join(args)
@@ -701,7 +767,12 @@ def _experiment_command(
 
 @app.command()
 def experiment(
-    name: Annotated[ExperimentName, typer.Argument(help="Which of the paper's experiments.")],
+    name: Annotated[
+        ExperimentName,
+        typer.Argument(
+            help="One of the paper's experiments, or scaling (swarms, not the paper's)."
+        ),
+    ],
     quick: Annotated[
         bool, typer.Option("--quick", help="Small version (double integrator, 2 seeds).")
     ] = False,
@@ -720,8 +791,19 @@ def experiment(
         int | None,
         typer.Option(
             min=1,
-            help="Seeds per point for alpha-theta and noise (default 50, --quick 2); "
-            "a smaller count is a prefix of the full sweep.",
+            help="Seeds per point for alpha-theta and noise (default 50, --quick 2) and "
+            "scaling (default 5, --quick 1); a smaller count is a prefix of the full sweep.",
+        ),
+    ] = None,
+    sizes: Annotated[
+        str | None,
+        typer.Option(help="scaling only: circle sizes N, e.g. 8,16,32 (default 2..64)."),
+    ] = None,
+    pillars: Annotated[
+        str | None,
+        typer.Option(
+            help="scaling only: pillar counts of the 16-robot forests, e.g. 40 (default "
+            "20,40,60; none for no forest)."
         ),
     ] = None,
     sigmas: Annotated[
@@ -743,13 +825,28 @@ def experiment(
     """
     from riskmpc.experiments import LocalBackend, RayBackend
     from riskmpc.experiments.paper import EXPERIMENTS
+    from riskmpc.experiments.scaling import scaling
 
     command = _experiment_command(
-        name.value, quick, out, backend, address, workers, scenarios, seeds, set_, sigmas
+        name.value,
+        quick,
+        out,
+        backend,
+        address,
+        workers,
+        scenarios,
+        seeds,
+        set_,
+        sigmas,
+        sizes,
+        pillars,
     )
+    sweeps = (ExperimentName.ALPHA_THETA, ExperimentName.NOISE, ExperimentName.SCALING)
     try:
-        if seeds is not None and name not in (ExperimentName.ALPHA_THETA, ExperimentName.NOISE):
-            raise ValueError("--seeds: only for the sweeps, alpha-theta and noise")
+        if seeds is not None and name not in sweeps:
+            raise ValueError("--seeds: only for the sweeps, alpha-theta, noise and scaling")
+        if (sizes is not None or pillars is not None) and name is not ExperimentName.SCALING:
+            raise ValueError("--sizes, --pillars: only for scaling")
         if sigmas is not None and name is not ExperimentName.NOISE:
             raise ValueError("--sigmas: only for noise")
         if set_ and name is ExperimentName.TIMING:
@@ -759,6 +856,12 @@ def experiment(
             extra["seeds"] = seeds
         if sigmas is not None:
             extra["sigmas"] = _floats(sigmas, "--sigmas")
+        if sizes is not None:
+            extra["sizes"] = _ints(sizes, "--sizes")
+        if pillars is not None:
+            extra["pillars"] = (
+                [] if pillars.strip() == "none" else _ints(pillars, "--pillars", minimum=0)
+            )
         if set_:
             extra["settings"] = _parse_set(set_)
         if backend is SweepBackend.LOCAL and address is not None:
@@ -766,7 +869,7 @@ def experiment(
         if backend is SweepBackend.RAY and workers is not None:
             raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
         runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
-        meta = EXPERIMENTS[name.value](
+        meta = {**EXPERIMENTS, "scaling": scaling}[name.value](
             out,
             quick,
             runner,

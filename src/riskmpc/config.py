@@ -106,6 +106,12 @@ class MPCConfig(_Settings):
     horizon: int = Field(20, ge=1, le=200, description="Horizon T [steps].")
     dt: float = Field(0.1, gt=0, le=1.0, description="Sampling time [s].")
     position_weight: float = Field(10.0, gt=0, description="Q entries on position error.")
+    altitude_weight: float | None = Field(
+        None,
+        gt=0,
+        description="Q entry on the altitude error z; None: position_weight. Larger keeps a "
+        "swarm at its flight level, trading vertical dodges for horizontal ones.",
+    )
     velocity_weight: float = Field(1.0, ge=0, description="Q entries on velocity error.")
     attitude_weight: float = Field(1.0, ge=0, description="Q entries on angles and body rates.")
     heading_weight: float = Field(

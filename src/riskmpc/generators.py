@@ -42,7 +42,7 @@ def circle_scenario(
     height: float = 1.5,
     seed: int = 0,
     jitter_m: float = 0.1,
-    max_speed: float = 3.0,
+    max_speed: float = 2.0,
 ) -> dict[str, Any]:
     """The antipodal circle of `n_agents` robots.
 
@@ -99,7 +99,7 @@ def forest_scenario(
     seed: int = 0,
     field_m: float | None = None,
     height: float = 1.5,
-    max_speed: float = 3.0,
+    max_speed: float = 2.0,
 ) -> dict[str, Any]:
     """Two orthogonal streams of robots through a field of pillars.
 

@@ -1,9 +1,9 @@
 """Run directories on disk: summary.json, the per-step table and the audit record.
 
 The audit record (one NPZ per agent, `audit_<id>.npz`, no pickle) is public interface; its
-arrays are documented in README.md. The human-readable neighbour arrays (predictions, shapes,
-samples) come from the same `NeighbourForecast.at` calls that fill the NLP parameters, for the
-pruned neighbours too; `params` is the exact vector each solve was given.
+arrays are documented in docs/method.md ("Audit record"). The human-readable neighbour arrays
+(predictions, shapes, samples) come from the same `NeighbourForecast.at` calls that fill the NLP
+parameters, for the pruned neighbours too; `params` is the exact vector each solve was given.
 """
 
 from __future__ import annotations
@@ -117,7 +117,7 @@ def _padded(rows: list[FloatArray]) -> FloatArray:
 
 
 def audit_arrays(agent_id: str, rollout: Rollout, controller: AgentController) -> dict[str, Any]:
-    """The audit arrays of one agent (see README, "Audit record").
+    """The audit arrays of one agent (see docs/method.md, "Audit record").
 
     The neighbour arrays have one slot per neighbour the controller worked on at that step
     (all of them unless it chose, nearest first on the halfspace path): `slot_neighbour` says
@@ -237,15 +237,20 @@ def save_run(
     rollout: Rollout,
     controllers: dict[str, AgentController],
     summary: dict[str, Any],
+    audit: bool = True,
 ) -> dict[str, Path]:
-    """Write summary.json, steps.parquet and one audit NPZ per agent; returns the paths."""
+    """Write summary.json, steps.parquet and (unless `audit` is False) one audit NPZ per agent;
+    returns the paths. An earlier run's audit files in `out_dir` are removed either way, so
+    that none is taken for this run's."""
     out = Path(out_dir)
     paths = {"summary": out / "summary.json", "steps": out / "steps.parquet"}
     full = {**summary, "scenario": scenario.model_dump(mode="json"), "versions": versions()}
     atomic_write(paths["summary"], lambda p: p.write_text(json.dumps(full, indent=2)))
     table = _step_table(rollout, controllers)
     atomic_write(paths["steps"], lambda p: table.to_parquet(p, index=False))
-    for agent_id, controller in controllers.items():
+    for stale in out.glob("audit_*.npz"):
+        stale.unlink()
+    for agent_id, controller in (controllers if audit else {}).items():
         arrays = audit_arrays(agent_id, rollout, controller)
         path = out / f"audit_{agent_id}.npz"
         atomic_write(path, lambda p, a=arrays: _savez(p, a))

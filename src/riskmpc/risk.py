@@ -97,7 +97,7 @@ def tail_mean(values: Any, weights: Any, alpha: float) -> FloatArray:
     """CVaR_{1-alpha} of weighted atoms along the last axis, vectorised over the leading ones.
 
     With values = n^T w_n this is the support function h_S(n) of the capped hull
-    S_alpha = {sum p_n w_n : sum p_n = 1, 0 <= p_n <= pi_n / alpha} (shared DESIGN.md): the
+    S_alpha = {sum p_n w_n : sum p_n = 1, 0 <= p_n <= pi_n / alpha} (docs/method.md): the
     largest mean of n^T w over a distribution that puts at most pi_n / alpha on atom n.
 
     Args:

@@ -227,6 +227,20 @@ def test_cli_run_writes_figures_summary_and_versions(tmp_path):
         assert (out / name).stat().st_size > 0, name
 
 
+def test_cli_run_without_audit_writes_no_audit_and_replay_says_why(tmp_path):
+    out = tmp_path / "run"
+    (out).mkdir()
+    (out / "audit_a9.npz").write_bytes(b"an earlier run's record")
+    args = ["run", str(CROSSING), "--out", str(out), "--no-progress", "--no-audit"]
+    args += ["--horizon", "10", "--samples", "3", "--set", "model.kind=double_integrator"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert list(out.glob("audit_*")) == []  # neither this run's nor the earlier one's
+    assert (out / "trajectory.png").is_file() and not (out / "prediction_errors.png").exists()
+    shown = CliRunner().invoke(app, ["replay", str(out), "--agent", "a1", "--step", "3"])
+    assert shown.exit_code == 2 and "no audit record" in shown.output
+
+
 def test_cli_replay_prints_the_replayed_step_as_json(distributed_run):
     _, result, out = distributed_run
     k = next(k for k, s in enumerate(result.rollout.steps["a2"]) if s.result.status.value == "ok")

@@ -314,7 +314,8 @@ def test_unknown_experiment_exits_2_and_lists_the_names():
     assert result.exit_code == 2
     for name in EXPERIMENTS:
         assert name in result.output
-    assert {e.value for e in ExperimentName} == set(EXPERIMENTS)
+    assert "scaling" in result.output  # the swarm experiment, not one of the paper's
+    assert {e.value for e in ExperimentName} == set(EXPERIMENTS) | {"scaling"}
 
 
 def test_report_without_experiments_exits_2_naming_the_argument(tmp_path):

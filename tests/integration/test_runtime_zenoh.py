@@ -143,6 +143,10 @@ def _rogue(endpoint: str, prefix: str, stop: threading.Event) -> None:
             encode(Command("a2", 1, 0.1, 0, (9.0, 9.0, 9.0))),
             encode(Command("a1", 1, 0.1, 0, (9.0, 9.0))),  # the model has 3 inputs
             nan_cmd,
+            # A plan of 5-entry states and 15-entry gains: the model has 6 states, 3 x 6 gains.
+            encode(
+                Command("a1", 1, 0.1, 0, (0.0,) * 3, ((0.0,) * 3,), ((0.0,) * 5,), ((0.0,) * 15,))
+            ),
         ],
     }
     listen = f"tcp/127.0.0.1:{free_ports(1)[0]}"
@@ -201,6 +205,7 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(attacked_run, locks
     assert topics["cmd"]["dropped_bad"].get("sender_mismatch", 0) > 0
     assert topics["cmd"]["dropped_bad"].get("malformed", 0) > 0
     assert topics["cmd"]["dropped_bad"].get("wrong_shape", 0) > 0
+    assert topics["cmd"]["dropped_bad"].get("wrong_plan_shape", 0) > 0
     assert topics["odom"]["dropped_bad"].get("wrong_shape", 0) > 0
     assert run.rollout.exit_status is ExitStatus.GOAL_REACHED
     assert all(a["exit_codes"] == [0] for a in run.runtime["agents"].values())
@@ -323,3 +328,26 @@ def test_cli_rejects_bad_runtime_flags_before_starting_anything(args, text, tmp_
     assert result.exit_code == 2
     assert text in result.output
     assert not (tmp_path / "summary.json").exists()
+
+
+def test_barrier_mode_with_16_agents_equals_lockstep(tmp_path):
+    """Sixteen agent processes and the world over Zenoh fly the circle as the lockstep loop."""
+    import yaml
+
+    from riskmpc.generators import circle_scenario, scenario_yaml
+
+    data = circle_scenario(16, radius=4.0, seed=1)
+    scenario = tmp_path / "circle16.yaml"
+    scenario.write_text(scenario_yaml(data))
+    assert yaml.safe_load(scenario.read_text()) == data
+    runs = {}
+    for name, extra in (("lockstep", []), ("zenoh", ["--runtime", "zenoh"])):
+        out = tmp_path / name
+        args = [str(scenario), "--out", str(out), "--no-progress", *FAST_SET, *extra]
+        args += ["--set", "sim.t_final=2.0", "--set", "sim.real_time_factor=0"]
+        result = CliRunner().invoke(app, ["run", *args])
+        assert result.exit_code == 0, result.output
+        runs[name] = pd.read_parquet(out / "steps.parquet")
+    assert runs["zenoh"]["agent"].nunique() == 16
+    assert len(runs["zenoh"]) == len(runs["lockstep"])
+    np.testing.assert_allclose(runs["zenoh"][STATE], runs["lockstep"][STATE], rtol=0, atol=1e-9)

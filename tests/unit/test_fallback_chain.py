@@ -125,7 +125,7 @@ class _SlowFailingQP(DaqpQP):
     def __init__(self, delay_s: float) -> None:
         self.delay_s, self.calls = delay_s, 0
 
-    def solve(self, *args):
+    def solve(self, *args, **kwargs):
         self.calls += 1
         time.sleep(self.delay_s)
         return None

@@ -153,7 +153,7 @@ def test_the_committed_plan_continued_past_its_horizon_holds_its_end_at_rest():
 
 def test_a_qp_solution_with_a_nan_is_refused():
     class NaNSolver:
-        def solve(self, H, g, A, lba, uba, lbx, ubx):
+        def solve(self, H, g, A, lba, uba, lbx, ubx, soft=None, time_limit_s=None):
             return np.full(len(g), np.nan)
 
     c = _controller()
@@ -211,3 +211,39 @@ def test_a_shape_that_is_not_a_box_is_refused_with_a_clear_error():
     )
     with pytest.raises(ValueError, match="needs box shapes"):
         c.step(_state(c, [5, 5, 5]), _state(c, [6, 6, 6]), [tetra], THETA, ALPHA, DMIN)
+
+
+def test_a_robot_turned_by_whole_turns_plans_the_same_flight():
+    """The heading is not wrapped in the state: a robot whose yaw is 2 pi (or -4 pi) further
+    on flies the same plan as at 0, rather than being pulled back through the turns."""
+    dynamics = Quadrotor()
+    controller = HalfspaceController(
+        dynamics, MPCConfig(horizon=T), SolverConfig(), n_neighbours=1, floor_z=0.3
+    )
+    psi = dynamics.state_names.index("psi")
+    goal = dynamics.hover_state(np.array([6.0, 2.0, 1.5]))
+    far = _forecast(np.array([40.0, 40.0, 1.5]))
+    plans = {}
+    for turns in (0, 1, -2):
+        controller.reset()
+        x0 = dynamics.hover_state(np.array([0.0, 0.0, 1.5]), 0.3 + 2 * np.pi * turns)
+        result = controller.step(x0, goal, [far], THETA, ALPHA, DMIN)
+        assert result.status is SolveStatus.OK and result.certified
+        plans[turns] = result.states
+    for turns in (1, -2):
+        np.testing.assert_allclose(plans[turns][:, :3], plans[0][:, :3], atol=1e-6)
+        np.testing.assert_allclose(
+            plans[turns][:, psi] - 2 * np.pi * turns, plans[0][:, psi], atol=1e-6
+        )
+
+
+def test_a_far_goal_is_pulled_at_no_more_than_twice_a_free_flight():
+    controller = _controller()
+    x0 = _state(controller, (0.0, 0.0, 1.0))
+    reach = 2 * 2.0 * T * 0.1  # twice the flight at 2 m/s over the horizon
+    near = _state(controller, (2.0, 2.0, 1.0))
+    np.testing.assert_array_equal(controller._target(x0, near), near)
+    far = _state(controller, (30.0, 40.0, 1.0))
+    target = controller._target(x0, far)
+    np.testing.assert_allclose(target[:3], np.array([3.0, 4.0, 0.0]) / 5 * reach + x0[:3])
+    np.testing.assert_array_equal(target[3:], far[3:])

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.neighbourhood import split_neighbours
 from riskmpc.control.problem import FarNeighbours, PeriodProblem
-from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces
+from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.geometry import Polytope, box, box_point_distance, point_distance
 from riskmpc.geometry.inflated import box_frame, inflated_distance
 from riskmpc.geometry.polytope import yaw_matrix
@@ -58,14 +58,20 @@ def test_both_robots_build_the_same_plane_and_their_old_plans_keep_it():
         size_i, yaw_i, p_i, size_j, yaw_j, p_j = _pair(rng)
         half_i = aligned_half(yaw_matrix(yaw_i), size_i / 2)
         half_j = aligned_half(yaw_matrix(yaw_j), size_j / 2)
-        n_i, c_i = reciprocal_halfspaces(p_i, half_i, p_j[None], half_j[None], 0.3)
-        n_j, c_j = reciprocal_halfspaces(p_j, half_j, p_i[None], half_i[None], 0.3)
+        n_i, c_i, short_i = reciprocal_halfspaces(p_i, half_i, p_j[None], half_j[None], 0.3)
+        n_j, c_j, short_j = reciprocal_halfspaces(p_j, half_j, p_i[None], half_i[None], 0.3)
         np.testing.assert_allclose(n_i, -n_j, atol=1e-12)
         gap = c_i + c_j  # n^T z_i >= c_i and n^T z_j <= -c_j
         separation = np.einsum("tk,tk->t", n_i[0], p_i - p_j)
         assert np.all(gap <= separation + 1e-12)
         assert np.all(np.einsum("tk,tk->t", n_i[0], p_i) >= c_i[0] - 1e-12)
         assert np.all(np.einsum("tk,tk->t", n_j[0], p_j) >= c_j[0] - 1e-12)
+        # Where the plans were closer than G, each gives back half of it: then they are G
+        # apart along n, which is the box distance d_min (dist(D, M) = n^T D - h_M(n)).
+        np.testing.assert_allclose(short_i, short_j, atol=1e-12)
+        box = np.maximum(half_i, half_j)
+        G = np.abs(n_i[0]) @ box + 0.3
+        np.testing.assert_allclose(gap[0] + short_i[0] + short_j[0], G, atol=1e-12)
 
 
 def test_plans_on_their_own_sides_keep_both_boxes_d_min_apart():
@@ -78,8 +84,8 @@ def test_plans_on_their_own_sides_keep_both_boxes_d_min_apart():
         size_i, yaw_i, p_i, size_j, yaw_j, p_j = _pair(rng, T=1)
         half_i = aligned_half(yaw_matrix(yaw_i), size_i / 2)
         half_j = aligned_half(yaw_matrix(yaw_j), size_j / 2)
-        n, c_i = reciprocal_halfspaces(p_i, half_i, p_j[None], half_j[None], d_min)
-        _, c_j = reciprocal_halfspaces(p_j, half_j, p_i[None], half_i[None], d_min)
+        n, c_i, _ = reciprocal_halfspaces(p_i, half_i, p_j[None], half_j[None], d_min)
+        _, c_j, _ = reciprocal_halfspaces(p_j, half_j, p_i[None], half_i[None], d_min)
         M = np.maximum(half_i, half_j)
         if box_point_distance(p_i[0] - p_j[0], 2 * M, np.zeros(3)) < d_min:
             continue  # the plans were too close: the rows only keep them no closer
@@ -261,3 +267,24 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
         PeriodProblem.unpack(old, 12, T)
     with pytest.raises(ValueError, match="cut short"):
         PeriodProblem.unpack(problem.pack()[:-5], 12, T)
+
+
+def test_a_forecast_of_a_box_is_the_box_and_knows_its_frame():
+    rng = np.random.default_rng(8)
+    for _ in range(10):
+        size, yaw = rng.uniform(0.2, 3.0, 3), rng.uniform(-np.pi, np.pi)
+        f = NeighbourForecast.of_box(
+            np.zeros((2, 3)), size, yaw, np.zeros((2, 1, 3)), np.ones((2, 1))
+        )
+        shape = box(size, yaw=yaw)
+        np.testing.assert_allclose(f.A, shape.A, atol=1e-15)
+        np.testing.assert_allclose(f.b, shape.b, atol=1e-15)
+        recognised = box_frame(f.A, f.b)
+        np.testing.assert_allclose(f.frame.rotation, recognised.rotation, atol=1e-15)
+        np.testing.assert_allclose(f.frame.half, recognised.half, atol=1e-15)
+
+
+def test_the_restored_share_starts_at_nothing_and_reaches_all_by_half_the_horizon():
+    share = restored(20)
+    assert share[0] == pytest.approx(0.1) and np.all(np.diff(share) >= 0)
+    np.testing.assert_array_equal(share[9:], 1.0)

@@ -11,6 +11,8 @@ from rich.console import Console
 from riskmpc.generators import circle_scenario, forest_scenario, scenario_yaml
 
 app = typer.Typer(
+    # Plain help: rich markup would eat the units in brackets ([m]) and label flags <bool>.
+    rich_markup_mode=None,
     no_args_is_help=True,
     help="Write a swarm benchmark scenario (the antipodal circle, a pillar forest) as YAML.",
 )

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from riskmpc.geometry.inflated import BoxFrame, box_frame
+from riskmpc.geometry.polytope import yaw_matrix
 from riskmpc.nlp import ProblemBuilder
 from riskmpc.types import FloatArray
 
@@ -95,7 +96,7 @@ def effective_samples(
     """Apply the warm-up rule to one step's samples.
 
     With no samples yet (all weights zero) the DR-CVaR constraint must reduce to the
-    deterministic one (shared MISSION.md): a single zero error of weight one with theta = 0
+    deterministic one (docs/method.md): a single zero error of weight one with theta = 0
     does exactly that, because min_t [-t alpha + (d_min + t - g)^+] = alpha (d_min - g).
     """
     total = float(np.sum(weights))
@@ -147,6 +148,26 @@ class NeighbourForecast:
     def frame(self) -> BoxFrame | None:
         """The shape as a centred box (`riskmpc.geometry.inflated.box_frame`), or None."""
         return box_frame(self.A, self.b)
+
+    @classmethod
+    def of_box(
+        cls,
+        centers: FloatArray,
+        size: FloatArray,
+        yaw: float,
+        samples: FloatArray,
+        weights: FloatArray,
+        plan: FloatArray | None = None,
+    ) -> NeighbourForecast:
+        """A forecast of a box of side lengths `size` [m] turned by `yaw` [rad], with its
+        frame known (once per neighbour and period: no need to recognise it from A, b)."""
+        R = yaw_matrix(yaw)
+        half = 0.5 * np.asarray(size, dtype=np.float64)
+        forecast = cls(
+            centers, np.vstack([R.T, -R.T]), np.concatenate([half, half]), samples, weights, plan
+        )
+        forecast.__dict__["frame"] = BoxFrame(R, half)  # the cached property's own slot
+        return forecast
 
     def at(self, step: int, theta: float, alpha: float, d_min: float) -> NeighbourData:
         """The data of horizon step `step` (1-based), with the warm-up rule applied."""

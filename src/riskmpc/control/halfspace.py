@@ -1,13 +1,15 @@
 """The fast solver path: one small convex QP per guidance candidate, every applied plan checked.
 
-Each period (shared DESIGN.md, "The collision constraint as geometry"):
+Each period (docs/method.md, "The collision constraint as geometry"):
 
 1. The reference is the committed policy (plan plus LQR feedback) continued from the current
    state through the MPC's own model (RK4 at dt); after its end it hovers where the plan ended.
 2. The neighbours are split (`riskmpc.control.neighbourhood`): the near ones, nearest first and
    at most `solver.max_neighbours`, get the paper's half-spaces; the others are certified by
    bounding balls. Every neighbour with a plan (near or far) shares a reciprocal plane with this
-   robot (`riskmpc.control.reciprocal`), which both keep, so that plans made at once stay clear.
+   robot (`riskmpc.control.reciprocal`), which both keep, so that plans made at once stay clear;
+   where their plans were closer than the plane's gap, each gives its half of the shortfall
+   back over the first half of the horizon (`restored`).
 3. The model is linearised along the reference and condensed to a dense QP in the input
    deviations. Each near (neighbour, step) gets one half-space
    n^T z_i >= n^T z_j + h_K(n) + d_min + theta / alpha, which any unit n makes a certified inner
@@ -20,6 +22,8 @@ Each period (shared DESIGN.md, "The collision constraint as geometry"):
    solution is rolled out through the nonlinear model with LQR feedback towards the QP's own
    prediction, and the rollout is checked; one that fails is linearised along its rollout and
    solved again, up to `_SQP_STEPS` times (sequential quadratic programming).
+   The QP pulls towards `_target`: the goal with its heading within pi of the robot's, and no
+   farther than twice a free flight over the horizon.
 5. The cheapest accepted rollout is committed. The other ways round are only tried when the
    committed way is blocked (a row at its bound while the plan makes little headway) or fails,
    and nothing that takes time starts after the time budget.
@@ -41,6 +45,8 @@ checks (every branch is checked; none is applied blindly):
 - `fallback:committed`: the committed policy continued, if it keeps the floor, the bounds, the
   reciprocal half-spaces and the paper's constraint against every neighbour without one (the
   plan every paired neighbour has planned around), certified or not;
+- `fallback:brake-soft`: the braking QP with the reciprocal rows soft too (DAQP's soft rows),
+  which stays feasible where the robot can still keep the floor, the bounds and the terminal set;
 - `fallback:brake-input`: the model's braking law, which never descends through the floor bound.
 
 A numerical failure (a QP, a linearisation or rollout that diverges, a projection) makes that
@@ -66,7 +72,7 @@ from riskmpc.control.mpc import ControlResult, SolveRecord, stage_weights
 from riskmpc.control.neighbourhood import split_neighbours
 from riskmpc.control.problem import PeriodProblem
 from riskmpc.control.qp import DaqpQP
-from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces
+from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.geometry.polytope import yaw_matrix
 from riskmpc.types import FloatArray, SolveStatus
@@ -84,15 +90,14 @@ _AT_GOAL_M = 1.5
 _SWITCH_MARGIN = 0.05
 # A half-space enters the QP where the reference is less than this far outside it [m].
 _ROW_BAND_M = 1.0
-# The braking plan's slacks on the paper's half-spaces: an exact L1 penalty [per m] and a small
-# quadratic term that keeps the QP strictly convex.
-_SLACK_PENALTY = 1e4
-_SLACK_WEIGHT = 1.0
-# The last braking plan's slacks on the reciprocal half-spaces, ten times dearer.
-_RECIPROCAL_PENALTY = 1e5
-# How far [m] an applied plan may dip below the floor bound (a robot below it may only rise),
-# and how far above it the QP keeps its plans (so that their rollouts keep it).
-_FLOOR_TOL_M = 0.01
+# The last braking plan's reciprocal rows are soft too, weighted so that a violation of one
+# costs ten times one of the paper's (DAQP's soft rows; `DaqpQP.solve`).
+_RECIPROCAL_WEIGHT = float(np.sqrt(10.0))
+# An applied plan keeps the floor bound at every control instant, to the millimetre (a robot
+# already below it may not sink further): between the instants the plant may dip a little
+# further, which the 1 cm the requirement allows must cover. The QP keeps its plans
+# _FLOOR_MARGIN_M above the bound, so that their rollouts keep it.
+_FLOOR_TOL_M = 0.001
 _FLOOR_MARGIN_M = 0.1
 # An applied plan may exceed a state bound by this much, absolute plus relative to the bound
 # (or the present state, if beyond it), before it is refused: the QP's linear prediction keeps
@@ -109,7 +114,7 @@ _REST_SLACK = 5.0
 _ROW_ROUNDS = 4
 # QPs after a candidate's first, each linearised along the previous one's rollout, while that
 # rollout is not accepted (sequential quadratic programming, within the time budget).
-_SQP_STEPS = 3
+_SQP_STEPS = 6
 # What the reciprocal half-spaces are built from: the plans the robots last shared (distributed
 # setting), or their present positions (decentralized: no plans travel).
 RECIPROCAL_BASES = ("plans", "positions")
@@ -289,7 +294,7 @@ class HalfspaceController:
         self._q, self._r = stage_weights(dynamics, mpc)
         self._hover = dynamics.hover_input()
         self.obstacles = tuple(obstacles)
-        # The floor is a lower bound on z, checked (unlike the soft state bounds) to a centimetre.
+        # The floor is a lower bound on z, checked (unlike the soft state bounds) to a millimetre.
         self._x_lb, self._x_ub = dynamics.x_lb.copy(), dynamics.x_ub.copy()
         self._z = dynamics.position_index.start + 2
         self._floor = None if floor_z is None else float(floor_z)
@@ -304,11 +309,14 @@ class HalfspaceController:
         # tolerance, along the diagonal.
         speed = dynamics.x_ub[dynamics.velocity_index]
         self._speed = float(np.sqrt(3.0) * np.max(speed) * (1 + _BOUND_TOL))
-        self._cruise = float(np.min(speed))  # a free flight's speed, for `_stalled`
+        # Half a free flight at the speed bound over the horizon [m], for `_stalled`/`_target`.
+        self._free_flight = 0.5 * float(np.min(speed)) * mpc.horizon * mpc.dt
         # The terminal set: every state but the position and the heading, at its hover value
         # (zero for the models here), within a tolerance.
         free = set(range(dynamics.position_index.start, dynamics.position_index.stop))
-        free |= {k for k, name in enumerate(dynamics.state_names) if name == "psi"}
+        headings = [k for k, name in enumerate(dynamics.state_names) if name == "psi"]
+        self._psi = headings[0] if headings else None
+        free |= set(headings)
         self._rest = np.array([k for k in range(nx) if k not in free])
         velocity = set(range(dynamics.velocity_index.start, dynamics.velocity_index.stop))
         self._rest_tol = np.array([_REST_MPS if k in velocity else _REST_RAD for k in self._rest])
@@ -316,7 +324,7 @@ class HalfspaceController:
         self._committed: Policy | None = None
         self._age = 0  # periods since it was committed
         self._shared: FloatArray | None = None  # the positions of the plan applied last period
-        self._hold: tuple[tuple[float, ...], FloatArray] | None = None  # `_hold_gain`'s last
+        self._hold: dict[float, FloatArray] = {}  # `_hold_gain` by heading
 
     @property
     def constraint(self):
@@ -396,15 +404,16 @@ class HalfspaceController:
         """The feedback that holds the robot at rest at `rest`, (n_u, n_x): the first gain of
         the LQR over the horizon along hover there (a plan's own last gain looks one step ahead
         only, and does not hold it)."""
-        key = tuple(np.round(rest, 9))
-        if self._hold is None or self._hold[0] != key:
+        # Hover is the same everywhere but for the heading: one gain per 0.01 rad of it.
+        key = round(self.dynamics.yaw(rest), 2)
+        if key not in self._hold:
             T = self.config.horizon
+            at = self.dynamics.hover_state(np.zeros(3), key)
             hover = Policy(
-                np.tile(self._hover, (T, 1)), np.tile(rest, (T + 1, 1)), np.zeros((T, 1, 1))
+                np.tile(self._hover, (T, 1)), np.tile(at, (T + 1, 1)), np.zeros((T, 1, 1))
             )
-            gains = self._lqr(self._linearisation(hover))[0]
-            self._hold = (key, gains)
-        return self._hold[1]
+            self._hold[key] = self._lqr(self._linearisation(hover))[0]
+        return self._hold[key]
 
     # ----------------------------------------------------------------- solve
     def step(
@@ -567,10 +576,15 @@ class HalfspaceController:
         return result, commit
 
     def _fallback(self, period: _Period, has_plan: bool, lin, gains) -> _Fallback:
-        """The fallback chain (module docstring), the first branch whose checks pass."""
+        """The fallback chain (module docstring), the first branch whose checks pass.
+
+        Without a committed plan (the first period, or after the braking law) the reference is
+        the braking law continued, which is what this robot shared last: it is applied again if
+        it is accepted outright, and otherwise the braking QPs come first.
+        """
         dyn, reference, x0 = self.dynamics, period.reference, period.problem.x0
         continued = self._checks(reference, period)
-        if has_plan and continued.accepted:
+        if has_plan:
             shifted = (
                 reference,
                 SolveStatus.FALLBACK_SHIFTED,
@@ -578,44 +592,34 @@ class HalfspaceController:
                 continued,
                 _KEEP,
             )
+            committed = (
+                reference,
+                SolveStatus.FALLBACK_SHIFTED,
+                "fallback:committed",
+                continued,
+                _KEEP,
+            )
+        else:  # the braking law, continued: applied only while it is accepted outright
+            law = (reference, SolveStatus.FALLBACK_BRAKE, "fallback:brake-input", continued, None)
+            shifted, committed = law, None
+        if continued.accepted:
             return _Fallback(shifted, 0, False)
         hold = dyn.hover_state(x0[dyn.position_index], dyn.yaw(x0))
-        normals = period.inflated.directions(reference.states[1:, dyn.position_index])
         qps, cut = 0, False
         # The braking QP with the reciprocal rows hard, then (last before the braking law)
         # with them soft too, which stays feasible where the robot can still keep the floor,
         # the bounds and the terminal set: as far inside its neighbours' sides as it must.
         for soft_rows, text in ((False, "fallback:brake"), (True, "fallback:brake-soft")):
-            if soft_rows and has_plan and continued.safe:
-                committed = (reference, SolveStatus.FALLBACK_SHIFTED, "fallback:committed")
-                return _Fallback((*committed, continued, _KEEP), qps, cut)
-            if lin is None:
-                continue
-            if time.perf_counter() >= period.deadline:
-                cut = True
-                continue
-            stop = self._solve(
-                "brake",
-                period,
-                hold,
-                reference,
-                lin,
-                gains,
-                normals,
-                None,
-                soft=True,
-                soft_reciprocal=soft_rows,
-            )
-            qps += 1
-            good = stop is not None and (stop.checks.bounds if soft_rows else stop.checks.braking)
-            if good:
+            if soft_rows and committed is not None and continued.safe:
+                return _Fallback(committed, qps, cut)
+            stop, n, late = self._braking_plan(period, hold, lin, gains, soft_rows)
+            qps, cut = qps + n, cut or late
+            if stop is not None:
                 return _Fallback(
                     (stop.policy, SolveStatus.FALLBACK_BRAKE, text, stop.checks, stop.policy),
                     qps,
                     cut,
                 )
-            if stop is not None:
-                period.failures[f"{text.removeprefix('fallback:')}_qp_unsafe"] += 1
         law = self.brake_rollout(x0)
         branch = (
             law,
@@ -626,6 +630,40 @@ class HalfspaceController:
         )
         return _Fallback(branch, qps, cut)
 
+    def _braking_plan(self, period: _Period, hold, lin, gains, soft_rows: bool):
+        """The braking QP, linearised along its rollout again while that fails its checks (up
+        to `_SQP_STEPS` times); (the plan or None, QPs, whether the budget cut it short)."""
+        pos, reference = self.dynamics.position_index, period.reference
+        along, qps = reference, 0
+        for _ in range(1 + _SQP_STEPS):
+            if lin is None:
+                return None, qps, False
+            if time.perf_counter() >= period.deadline:
+                return None, qps, True
+            normals = period.inflated.directions(along.states[1:, pos])
+            stop = self._solve(
+                "brake",
+                period,
+                hold,
+                along,
+                lin,
+                gains,
+                normals,
+                None,
+                soft=True,
+                soft_reciprocal=soft_rows,
+            )
+            qps += 1
+            if stop is None:
+                return None, qps, False
+            if stop.checks.bounds if soft_rows else stop.checks.braking:
+                return stop, qps, False
+            kind = "brake-soft" if soft_rows else "brake"
+            period.failures[f"{kind}_qp_unsafe"] += 1
+            along = stop.policy
+            lin, gains = self._model_along(along, period.failures)
+        return None, qps, False
+
     def _period(self, problem: PeriodProblem, reference: Policy, deadline: float) -> _Period:
         """The inflated shapes and the reciprocal rows of a period (relaxed to the reference)."""
         T, pos = self.config.horizon, self.dynamics.position_index
@@ -634,7 +672,7 @@ class HalfspaceController:
         )
         normals, offsets = np.zeros((0, T, 3)), np.zeros((0, T))
         if problem.own_plan is not None and len(problem.pair_index):
-            normals, offsets = reciprocal_halfspaces(
+            normals, offsets, shortfall = reciprocal_halfspaces(
                 problem.own_plan,
                 problem.own_half,
                 problem.pair_plans,
@@ -643,8 +681,9 @@ class HalfspaceController:
             )
             reached = np.einsum("rtk,tk->rt", normals, reference.states[1:, pos])
             # Where the reference (the committed plan, rolled out from where the robot is)
-            # falls short of its own side by a tracking error, keep it no worse than that.
-            offsets = np.minimum(offsets, reached)
+            # falls short of its own side by a tracking error, keep it no worse than that;
+            # and where the plans were closer than G, give back this robot's half of it.
+            offsets = np.minimum(offsets, reached) + restored(T)[None] * shortfall
         paired = np.isin(problem.near_index, problem.pair_index)
         far_paired = np.isin(problem.far.index, problem.pair_index)
         return _Period(
@@ -712,7 +751,7 @@ class HalfspaceController:
 
     def _bound_broken(self, states: FloatArray, x0: FloatArray) -> str | None:
         """The first state whose bound the plan breaks at steps 1..T (the floor: "floor"), or
-        None: within _BOUND_TOL of each bound, never worse than x0, the floor within 1 cm."""
+        None: within _BOUND_TOL of each bound, never worse than x0, the floor within 1 mm."""
         if self._floor is not None:
             # Anchored at the floor: a robot already below it (a disturbance) may only rise.
             if np.any(states[1:, self._z] < min(self._floor - _FLOOR_TOL_M, x0[self._z])):
@@ -781,13 +820,14 @@ class HalfspaceController:
         guides = self._guides(name, reference.states, problem.x0, problem.goal)
         pull = None if name == "committed" else guides
         normals = inflated.directions(guides)
-        found = self._solve(name, period, problem.goal, reference, lin, gains, normals, pull)
+        target = self._target(problem.x0, problem.goal)
+        found = self._solve(name, period, target, reference, lin, gains, normals, pull)
         qps = 1
         if found is None and pull is not None and len(inflated):
             if time.perf_counter() >= period.deadline:
                 return None, qps
             normals = inflated.directions(reference.states[1:, pos])
-            found = self._solve(name, period, problem.goal, reference, lin, gains, normals, pull)
+            found = self._solve(name, period, target, reference, lin, gains, normals, pull)
             qps += 1
         for _ in range(_SQP_STEPS):
             if found is None or found.accepted or time.perf_counter() >= period.deadline:
@@ -798,7 +838,7 @@ class HalfspaceController:
                 return None, qps
             normals = inflated.directions(along.states[1:, pos])
             found = self._solve(
-                name, period, problem.goal, along, lin, gains, normals, pull, found.missed
+                name, period, target, along, lin, gains, normals, pull, found.missed
             )
             qps += 1
         if found is not None and not found.accepted:
@@ -829,9 +869,10 @@ class HalfspaceController:
 
         `pull` (T, 3), when given, adds position_weight * ||z_l - pull_l||^2 to the QP's cost
         (a side candidate's way round); candidates are compared without it. With `soft`, every
-        row of the paper's half-spaces gets a slack with an exact L1 penalty, so that the QP is
-        feasible whenever the reciprocal rows, the floor and the bounds are (the braking plan:
-        as little inside the half-spaces as it can be).
+        row of the paper's half-spaces is soft (DAQP's quadratic penalty on its violation), so
+        that the QP is feasible whenever the reciprocal rows, the floor and the bounds are (the
+        braking plan: as little inside the half-spaces as it can be); with `soft_reciprocal`
+        the reciprocal rows are soft too, weighted ten times dearer.
         """
         dyn, cfg, sc = self.dynamics, self.config, self.solver_config
         T, nu = cfg.horizon, dyn.n_u
@@ -873,20 +914,22 @@ class HalfspaceController:
         Gz = G[:, pos]
         # Half-space rows n^T dz_l >= need (dz = the QP's change of the positions): the
         # reciprocal ones (hard unless `soft_reciprocal`), then the paper's (soft in the
-        # braking plan). A soft family's rows get slacks with an exact L1 penalty.
+        # braking plan). A soft family's rows are DAQP's soft rows, weighted.
         families: list[tuple[FloatArray, FloatArray, FloatArray | None, float | None]] = []
+        # (normals, need, forced rows, the weight of its rows when soft; None: hard)
         if len(period.reciprocal_offsets):
             gap = np.einsum("rtk,tk->rt", period.reciprocal_normals, ref_x[1:, pos])
             need = period.reciprocal_offsets + sc.tightening_m - gap
             # Not relaxed: a reference at its side's limit moves the tightening off it, so that
             # the rollout (checked to within the tightening) never eats into the neighbour's.
-            penalty = _RECIPROCAL_PENALTY if soft_reciprocal else None
-            families.append((period.reciprocal_normals, need, None, penalty))
+            weight = _RECIPROCAL_WEIGHT if soft_reciprocal else None
+            families.append((period.reciprocal_normals, need, None, weight))
         if len(inflated):
             gap = np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
             need = inflated.halfspace_offsets(normals) + sc.tightening_m - gap
-            penalty = _SLACK_PENALTY if soft else None
-            families.append((normals, _relaxed(need, sc.tightening_m), force, penalty))
+            families.append(
+                (normals, _relaxed(need, sc.tightening_m), force, 1.0 if soft else None)
+            )
         # A row enters where the reference comes near it (or `force` says so), and then
         # wherever the QP's own prediction breaks it: rows are added until it breaks none.
         masks = [
@@ -906,36 +949,39 @@ class HalfspaceController:
             ]
             highs = [bound_hi] + [np.full(j.size, np.inf) for j, _ in picked]
             A, lba, uba = np.vstack(rows), np.concatenate(lows), np.concatenate(highs)
-            # Slack columns for the soft rows: A gets +I on them, the cost their penalties.
-            penalties = np.concatenate(
+            # The soft rows, weighted: a row scaled by w costs w^2 more per m of violation.
+            weights = np.concatenate(
                 [np.zeros(bound_rows.shape[0])]
                 + [
-                    np.full(j.size, 0.0 if p is None else p)
-                    for (*_, p), (j, _) in zip(families, picked, strict=True)
+                    np.full(j.size, 0.0 if w is None else w)
+                    for (*_, w), (j, _) in zip(families, picked, strict=True)
                 ]
             )
-            soft_rows = np.flatnonzero(penalties > 0)
-            Hq, gq, lbq, ubq = H, g, lbx, ubx
-            if soft_rows.size:
-                n, m = A.shape[1], soft_rows.size
-                Hq = np.block(
-                    [[H, np.zeros((n, m))], [np.zeros((m, n)), _SLACK_WEIGHT * np.eye(m)]]
-                )
-                gq = np.concatenate([g, penalties[soft_rows]])
-                columns = np.zeros((A.shape[0], m))
-                columns[soft_rows, np.arange(m)] = 1.0
-                A = np.hstack([A, columns])
-                lbq = np.concatenate([lbx, np.zeros(m)])
-                ubq = np.concatenate([ubx, np.full(m, np.inf)])
-            solution = self._qp.solve(Hq, gq, A, lba, uba, lbq, ubq)
+            soft_rows = weights > 0
+            if np.any(soft_rows):
+                scale = np.where(soft_rows, weights, 1.0)
+                A, lba = A * scale[:, None], lba * scale
+            # The QP may not run past the deadline by more than a millisecond.
+            left = period.deadline - time.perf_counter()
+            solution = self._qp.solve(
+                H,
+                g,
+                A,
+                lba,
+                uba,
+                lbx,
+                ubx,
+                soft_rows if np.any(soft_rows) else None,
+                max(left, 1e-3) if np.isfinite(left) else None,
+            )
             if solution is None or not np.all(np.isfinite(solution)):
                 period.failures["qp"] += 1
                 return None
             du = solution[: T * nu]
             moved = Gz @ du  # (T, 3)
             added = False
-            for k, (n, need, _, penalty) in enumerate(families):
-                if penalty is not None:
+            for k, (n, need, _, weight) in enumerate(families):
+                if weight is not None:
                     continue  # soft rows: a violation is the plan's choice, not a missing row
                 broken = ~masks[k] & (np.einsum("jtk,tk->jt", n, moved) < need - sc.feasibility_tol)
                 if np.any(broken):
@@ -953,7 +999,7 @@ class HalfspaceController:
             bool(np.any((np.einsum("jtk,tk->jt", n, moved) - need)[mask] < _BLOCKED_M))
             for (n, need, *_), mask in zip(families, masks, strict=True)
         )
-        blocked = held and self._stalled(x0, policy.states[-1], goal)
+        blocked = held and self._stalled(x0, policy.states[-1], period.problem.goal)
         missed = checks.certificate.slack < -sc.feasibility_tol
         cost = self._cost(policy, goal) if np.all(np.isfinite(policy.states)) else np.inf
         at_rest = bool(
@@ -961,12 +1007,36 @@ class HalfspaceController:
         )
         return _Candidate(name, policy, cost, checks, blocked, missed, at_rest)
 
+    def _target(self, x0: FloatArray, goal: FloatArray) -> FloatArray:
+        """The goal the QP pulls towards.
+
+        - Its heading is the goal's turned by whole turns to within pi of the robot's: the
+          heading is not wrapped in the state, and a robot whose dodges had turned it by
+          7.6 rad was pulled through more than a full turn, whose plans tilted past the bounds
+          and were rejected period after period (it hovered 11 m from its goal for 50 s in a
+          32-robot circle).
+        - Its position is the goal's, or, farther than twice the flight at the speed bound
+          over the horizon (8 m at 2 m/s and T = 20), the point that far along the way: a goal
+          far out pulls every step hard, which a plan that must end at rest can only follow
+          by tilting far, where the linearisation is poor and rollouts get rejected.
+        """
+        target = np.array(goal, float)
+        if self._psi is not None:
+            turn = target[self._psi] - x0[self._psi]
+            target[self._psi] = x0[self._psi] + (turn + np.pi) % (2 * np.pi) - np.pi
+        pos = self.dynamics.position_index
+        gap = goal[pos] - x0[pos]
+        distance, reach = float(np.linalg.norm(gap)), 4.0 * self._free_flight
+        if distance > reach:
+            target[pos] = x0[pos] + gap * (reach / distance)
+        return target
+
     def _stalled(self, x0: FloatArray, end: FloatArray, goal: FloatArray) -> bool:
         """Whether a plan that ends at `end` gets less far towards the goal than half a free
         flight at the speed bound over the horizon would (and the goal is not at hand)."""
         pos = self.dynamics.position_index
         start, finish = np.linalg.norm(x0[pos] - goal[pos]), np.linalg.norm(end[pos] - goal[pos])
-        free = min(start, 0.5 * self._cruise * self.config.horizon * self.config.dt)
+        free = min(start, self._free_flight)
         return bool(start > _AT_GOAL_M and start - finish < free)
 
     def _cost(self, policy: Policy, goal: FloatArray) -> float:

@@ -89,6 +89,8 @@ def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, Float
     """
     q = np.full(dynamics.n_x, mpc.attitude_weight)
     q[dynamics.position_index] = mpc.position_weight
+    if mpc.altitude_weight is not None:
+        q[dynamics.position_index.start + 2] = mpc.altitude_weight
     q[dynamics.velocity_index] = mpc.velocity_weight
     if "psi" in dynamics.state_names:
         q[dynamics.state_names.index("psi")] = mpc.heading_weight

@@ -21,6 +21,9 @@ __all__ = ["DaqpQP"]
 # DAQP takes finite bounds; this stands for "no bound".
 _INF = 1e30
 _OPTIMAL = 1
+_SOFT_OPTIMAL = 2  # optimal, with soft rows violated
+_SOFT = 8  # DAQP's sense flag of a soft row
+_RHO_SOFT = 1e-6
 
 
 class DaqpQP:
@@ -35,23 +38,37 @@ class DaqpQP:
         uba: FloatArray,
         lbx: FloatArray,
         ubx: FloatArray,
+        soft: FloatArray | None = None,
+        time_limit_s: float | None = None,
     ) -> FloatArray | None:
-        """The minimiser, or None unless DAQP reports an optimal solution (exit flag 1).
+        """The minimiser, or None unless DAQP reports an optimal solution.
 
         Args:
             H: Positive definite Hessian, (n, n).
             g: Linear cost, (n,).
             A: Rows, (m, n); lba <= A x <= uba, with +-inf for no bound.
             lbx, ubx: Variable bounds, (n,).
+            soft: Which rows may be violated, (m,) bool, or None: none. DAQP softens them
+                itself (its `rho_soft`: a violation costs 1 / rho_soft per m^2), so a QP with
+                hundreds of soft rows stays as small and as fast as a hard one; a solution
+                that uses them is "soft optimal" (exit flag 2), accepted here.
+            time_limit_s: Wall time DAQP may take [s] (it stops, and this returns None); None:
+                no limit.
         """
         upper = np.minimum(np.concatenate([ubx, uba]), _INF)
         lower = np.maximum(np.concatenate([lbx, lba]), -_INF)
+        sense = np.zeros(upper.size, dtype=c_int)
+        if soft is not None:
+            sense[lbx.size :][np.asarray(soft, bool)] = _SOFT
         x, _, flag, _ = daqp.solve(
             np.ascontiguousarray(H),
             np.ascontiguousarray(g),
             np.ascontiguousarray(A),
             upper,
             lower,
-            np.zeros(upper.size, dtype=c_int),
+            sense,
+            rho_soft=_RHO_SOFT,
+            time_limit=0.0 if time_limit_s is None else max(float(time_limit_s), 1e-4),
         )
-        return np.asarray(x, float) if flag == _OPTIMAL else None
+        accepted = (_OPTIMAL,) if soft is None else (_OPTIMAL, _SOFT_OPTIMAL)
+        return np.asarray(x, float) if flag in accepted else None

@@ -25,7 +25,7 @@ import numpy as np
 from riskmpc.geometry.inflated import box_normals
 from riskmpc.types import FloatArray
 
-__all__ = ["aligned_half", "reciprocal_halfspaces"]
+__all__ = ["aligned_half", "reciprocal_halfspaces", "restored"]
 
 
 def aligned_half(rotation: FloatArray, half: FloatArray) -> FloatArray:
@@ -39,7 +39,7 @@ def reciprocal_halfspaces(
     plans: FloatArray,
     halves: FloatArray,
     d_min: float,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The rows n_jl^T z_i(l) >= c_jl of robot i's side of every shared plane.
 
     Args:
@@ -50,7 +50,9 @@ def reciprocal_halfspaces(
         d_min: The safety margin d_min [m].
 
     Returns:
-        Unit normals n_jl (J, T, 3) and offsets c_jl (J, T) [m].
+        Unit normals n_jl (J, T, 3), offsets c_jl (J, T) [m], and each robot's half of the
+        shortfall max(G - s, 0) / 2 [m], (J, T): what it gives back of the gap when the plans
+        it came from were closer than G (`restored`).
     """
     box = np.maximum(own_half[None], halves)[:, None, :]  # M_ij, (J, 1, 3)
     gap = own_plan[None] - plans
@@ -58,4 +60,13 @@ def reciprocal_halfspaces(
     separation = np.einsum("jtk,jtk->jt", normals, gap)
     needed = np.einsum("jtk,jtk->jt", np.abs(normals), np.broadcast_to(box, gap.shape)) + d_min
     middle = np.einsum("jtk,jtk->jt", normals, own_plan[None] + plans) / 2
-    return normals, middle + np.minimum(needed, separation) / 2
+    shortfall = np.maximum(needed - separation, 0.0) / 2
+    return normals, middle + np.minimum(needed, separation) / 2, shortfall
+
+
+def restored(horizon: int) -> FloatArray:
+    """The share of its half of a shortfall a robot gives back by step l = 1..T, (T,): none at
+    once, all of it from the middle of the horizon on. Both robots of a pair give back theirs,
+    so a pair whose plans came too close (one of them braked by its law, which knows no
+    planes) is apart by G again half a horizon later."""
+    return np.minimum(np.arange(1, horizon + 1) / max(horizon / 2, 1.0), 1.0)

@@ -25,7 +25,7 @@ from riskmpc.atomic import atomic_write
 
 __all__ = ["PAPER_RESULTS", "build_report", "find_experiments"]
 
-# The paper's result per experiment: where it is, and what it says (MISSION.md, paper Sec. IV).
+# The paper's result per experiment: where it is, and what it says (paper Sec. IV).
 PAPER_RESULTS: dict[str, tuple[str, str]] = {
     "prediction-errors": (
         "Figs. 3-4",
@@ -250,12 +250,35 @@ def _observe_timing(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> li
     return out
 
 
+def _observe_scaling(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> list[str]:
+    t = tables["scaling"]
+    runs, done = int(t["runs"].sum()), int(t["success"].sum())
+    out = [
+        f"{done} of {runs} runs reached every goal with no collision and no error; "
+        f"{int(t['collisions'].sum())} with a collision, {int(t['errors'].sum())} ended in an "
+        "error.",
+        f"Certified agent-periods: {_fmt(t['certified_min_pct'].min())} % in the worst run; "
+        f"closest approach of two robots {_fmt(t['min_robot_m'].min())} m point-to-shape.",
+    ]
+    circle = t[t["kind"] == "circle"]
+    for setting, rows in circle.groupby("setting"):
+        rows = rows.sort_values("agents")
+        small, large = rows.iloc[0], rows.iloc[-1]
+        out.append(
+            f"{setting}: per-agent solve median {_fmt(small['solve_p50_ms'])} ms at N = "
+            f"{int(small['agents'])}, {_fmt(large['solve_p50_ms'])} ms at N = "
+            f"{int(large['agents'])} ({_fmt(large['solve_p50_ms'] / small['solve_p50_ms'])}×)."
+        )
+    return out
+
+
 _OBSERVERS = {
     "prediction-errors": _observe_errors,
     "alpha-theta": _observe_alpha_theta,
     "formation6": _observe_formation,
     "noise": _observe_noise,
     "timing": _observe_timing,
+    "scaling": _observe_scaling,
 }
 
 

@@ -63,6 +63,9 @@ METRIC_COLUMNS = (
     "max_tilt_rad",
     "path_ratio_mean",
     "deadlocked_agents",
+    "agents",
+    "goals_reached",
+    "min_obstacle_distance_m",
     "wall_time_s",
     "error",
 )
@@ -149,8 +152,10 @@ def execute(spec: RunSpec) -> dict[str, Any]:
         solve time [ms], the largest overrun of the time budget [ms], the certified and braking
         shares of the agent-periods, the lowest altitude at any plant step [m], the largest roll
         or pitch [rad], the mean path-length ratio against the straight line, the deadlocked
-        agents, wall_time_s, and error (None, or "ExceptionType: message", also for a run that
-        ended in an error with its records kept).
+        agents, the agents and how many reached their goals, the closest approach of a robot's
+        centre to a static obstacle at any plant step [m] (NaN without obstacles),
+        wall_time_s, and error (None, or "ExceptionType: message", also for a run that ended
+        in an error with its records kept).
     """
     start = time.perf_counter()
     row: dict[str, Any] = {
@@ -234,6 +239,7 @@ def _flat_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
     solve = summary["solve_time"]
     arrivals = [a["time_to_goal_s"] for a in summary["agents"].values()]
     contacts = summary.get("plant", {}).get("contacts", {})
+    obstacles = summary.get("plant", {}).get("obstacles", {})
     reached = all(t is not None for t in arrivals)
     return {
         "exit_status": str(summary["exit_status"]),
@@ -258,6 +264,14 @@ def _flat_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
         "max_tilt_rad": _float(summary.get("max_tilt_rad")),
         "path_ratio_mean": _float(_mean(a.get("path_ratio") for a in summary["agents"].values())),
         "deadlocked_agents": summary.get("deadlocked_agents"),
+        "agents": len(arrivals),
+        "goals_reached": sum(t is not None for t in arrivals),
+        "min_obstacle_distance_m": _float(
+            min(
+                (o["min_point_to_shape_m"] for o in obstacles.values()),
+                default=None,
+            )
+        ),
     }
 
 

@@ -11,7 +11,7 @@ from scipy.stats import binomtest
 
 from riskmpc.types import ExitStatus
 
-__all__ = ["aggregate_runs", "error_statistics", "timing_table"]
+__all__ = ["aggregate_runs", "error_statistics", "scaling_table", "timing_table"]
 
 
 def error_statistics(errors: np.ndarray, dt: float) -> pd.DataFrame:
@@ -118,4 +118,59 @@ def timing_table(grid: Mapping[str, Any]) -> pd.DataFrame:
                 "paper_std_ms": float(paper.get("std", np.nan)),
             }
         )
+    return pd.DataFrame(rows)
+
+
+def scaling_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per (kind, agents, pillars, setting) of the scaling experiment's runs.
+
+    Args:
+        frame: Sweep rows with the columns `kind` ("circle" or "forest"), `pillars` and
+            `prediction.setting` added to those of `riskmpc.experiments.execute`.
+
+    Returns:
+        Columns kind, agents, pillars, setting, runs, errors (runs that ended in an error),
+        success (runs with every goal reached, no collision and no error), collisions (runs),
+        goals_pct (agents at their goals, of all agents of all runs), min_robot_m (the closest
+        point-to-shape approach of two robots over the runs), min_obstacle_m (of a robot's
+        centre to a pillar), time_to_all_goals_s (mean over the runs where every robot
+        arrived), path_ratio (mean), certified_pct (mean) and certified_min_pct (the lowest
+        run), braking_pct (mean), deadlocked (agents, summed over runs), solve_p50_ms (median
+        of the runs' medians), solve_p99_ms and solve_max_ms (largest over the runs),
+        budget_overrun_max_ms, min_altitude_m (lowest at any plant step), max_tilt_rad,
+        wall_time_s (mean). Sorted by kind, agents, pillars, setting.
+    """
+    by = {"kind": "kind", "agents": "agents", "pillars": "pillars", "prediction.setting": "setting"}
+    missing = [c for c in by if c not in frame.columns]
+    if missing:
+        raise ValueError(f"frame: missing columns {missing}")
+    rows = []
+    for values, group in frame.groupby(list(by), sort=True, dropna=False):
+        errors = group["error"].notna()
+        collided = group["collision"].fillna(False).astype(bool)
+        arrived = group["goals_reached"] == group["agents"]
+        row = dict(zip(by.values(), values, strict=True))
+        row.update(
+            runs=len(group),
+            errors=int(errors.sum()),
+            success=int((arrived & ~collided & ~errors).sum()),
+            collisions=int(collided.sum()),
+            goals_pct=100.0 * group["goals_reached"].sum() / group["agents"].sum(),
+            min_robot_m=group["min_point_to_shape_m"].min(),
+            min_obstacle_m=group["min_obstacle_distance_m"].min(),
+            time_to_all_goals_s=group.loc[arrived, "time_to_goal_s"].mean(),
+            path_ratio=group["path_ratio_mean"].mean(),
+            certified_pct=100.0 * group["certified_share"].mean(),
+            certified_min_pct=100.0 * group["certified_share"].min(),
+            braking_pct=100.0 * group["braking_share"].mean(),
+            deadlocked=int(group["deadlocked_agents"].fillna(0).sum()),
+            solve_p50_ms=group["solve_time_median_ms"].median(),
+            solve_p99_ms=group["solve_time_p99_ms"].max(),
+            solve_max_ms=group["solve_time_max_ms"].max(),
+            budget_overrun_max_ms=group["budget_overrun_max_ms"].max(),
+            min_altitude_m=group["min_altitude_plant_m"].min(),
+            max_tilt_rad=group["max_tilt_rad"].max(),
+            wall_time_s=group["wall_time_s"].mean(),
+        )
+        rows.append(row)
     return pd.DataFrame(rows)

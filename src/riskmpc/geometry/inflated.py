@@ -6,7 +6,7 @@ for neighbour j at step l iff
     dist(z_i - z_j, O ⊕ S_alpha) >= d_min + theta / alpha,
     S_alpha = { sum_n p_n w_n : sum_n p_n = 1, 0 <= p_n <= pi_n / alpha },
 
-with pi_n the samples' empirical weights (shared DESIGN.md, "The collision constraint as
+with pi_n the samples' empirical weights (docs/method.md, "The collision constraint as
 geometry"). S is a "capped hull" of the samples: with caps >= 1 it is their convex hull.
 Support functions: h_K(n) = h_O(n) + h_S(n), and h_S(n) = CVaR_alpha(n^T w) (`riskmpc.risk`).
 """
@@ -14,6 +14,7 @@ Support functions: h_K(n) = h_O(n) + h_S(n), and h_S(n) = CVaR_alpha(n^T w) (`ri
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from ctypes import c_int
 from dataclasses import dataclass
 from typing import Any
@@ -43,6 +44,9 @@ _EPS_PROX = 1e-8
 _EQUALITY = 5  # DAQP's sense flag of an equality row
 # Relative tolerance for recognising a centred box among H-representations.
 _BOX_TOL = 1e-9
+# Called with every query of `inflated_distance` while a `riskmpc.geometry.corpus.recording`
+# block runs (it collects the queries a run asks for); None otherwise.
+RECORDER: Callable[..., None] | None = None
 
 
 def capped_hull_support(values: Any, weights: Any, alpha: float) -> FloatArray:
@@ -265,6 +269,8 @@ def inflated_distance(
         )
 
     guess = np.asarray(guess_normal, float).reshape(3)
+    if RECORDER is not None:
+        RECORDER(r, frame, W, weights, alpha, guess)
     best = InflatedDistance(bound(guess), guess, False)
     M = np.hstack([frame.rotation, W.T])
     lower = np.concatenate([-frame.half, np.zeros(n)])

@@ -177,14 +177,6 @@ def _rotation_matrix(rotation: Any, name: str) -> FloatArray:
     return matrix
 
 
-def box_rows(size: Any, yaw: float) -> tuple[FloatArray, FloatArray]:
-    """The rows (A, b) of `box(size, yaw=yaw)` at the origin, without its checks: for sizes
-    already validated (a scenario's), once per neighbour and period."""
-    R = yaw_matrix(yaw)
-    half = 0.5 * np.asarray(size, dtype=np.float64)
-    return np.vstack([R.T, -R.T]), np.concatenate([half, half])
-
-
 def yaw_matrix(yaw: float) -> FloatArray:
     """The rotation about +z by `yaw` [rad], (3, 3): scipy's `from_euler("z", yaw)`, in closed
     form (this runs once per neighbour and period)."""

@@ -17,6 +17,8 @@ __all__ = [
     "alpha_theta_figure",
     "noise_collision_figure",
     "noise_distance_figure",
+    "scaling_goals_figure",
+    "scaling_solve_figure",
     "timing_figure",
 ]
 
@@ -208,4 +210,67 @@ def timing_figure(table: pd.DataFrame, step_ms: float | None = 100.0, title: str
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title)
+    return fig
+
+
+def scaling_solve_figure(table: pd.DataFrame, period_ms: float | None = 100.0) -> Figure:
+    """Per-agent solve time against the number of robots on the circle, a line per setting.
+
+    Args:
+        table: `riskmpc.experiments.tables.scaling_table` rows; those of kind "circle" are drawn.
+        period_ms: The control period [ms], drawn as a dashed line (None: not drawn).
+
+    Returns:
+        The figure: left the median over each N's runs, right the largest p99 (log y).
+    """
+    _require(table, ["kind", "agents", "setting", "solve_p50_ms", "solve_p99_ms"], "table")
+    circle = table[table["kind"] == "circle"]
+    _require(circle, ["agents"], "table (circle rows)")
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True)
+    for ax, (y, name) in zip(
+        axes, (("solve_p50_ms", "median"), ("solve_p99_ms", "p99")), strict=True
+    ):
+        _lines(ax, circle, "agents", y, "setting", "{}", None)
+        if period_ms is not None:
+            ax.axhline(period_ms, color="0.4", ls="--", lw=0.8, label="control period")
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xticks(sorted(circle["agents"].unique()), labels=sorted(circle["agents"].unique()))
+        ax.set_xlabel("robots N (antipodal circle)")
+        ax.set_ylabel(f"per-agent solve time, {name} [ms]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    return fig
+
+
+def scaling_goals_figure(table: pd.DataFrame) -> Figure:
+    """Time until every robot is at its goal against the number of robots, a line per setting.
+
+    Runs where some robot did not arrive are left out of the mean; each point is labelled
+    with its successful runs out of all (`success`/`runs`).
+    """
+    _require(
+        table, ["kind", "agents", "setting", "time_to_all_goals_s", "success", "runs"], "table"
+    )
+    circle = table[table["kind"] == "circle"]
+    _require(circle, ["agents"], "table (circle rows)")
+    fig = Figure(figsize=(5.5, 3.8), layout="constrained")
+    ax = fig.subplots()
+    _lines(ax, circle, "agents", "time_to_all_goals_s", "setting", "{}", None)
+    for _, row in circle.iterrows():
+        if np.isfinite(row["time_to_all_goals_s"]):
+            ax.annotate(
+                f"{int(row['success'])}/{int(row['runs'])}",
+                (row["agents"], row["time_to_all_goals_s"]),
+                textcoords="offset points",
+                xytext=(4, 4),
+                fontsize=7,
+            )
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(sorted(circle["agents"].unique()), labels=sorted(circle["agents"].unique()))
+    ax.set_xlabel("robots N (antipodal circle)")
+    ax.set_ylabel("time until every goal is reached [s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
     return fig

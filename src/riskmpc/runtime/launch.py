@@ -252,7 +252,7 @@ def _runtime_record(
     report: WorldReport,
     rollout: Rollout,
 ) -> dict[str, Any]:
-    """The summary's `runtime` section (see README, "Runtime")."""
+    """The summary's `runtime` section (see docs/runtime.md)."""
     node_reports = {
         a: [r for c in children for r in c.received if isinstance(r, NodeReport)]
         for a, children in launcher.agents.items()

@@ -35,7 +35,7 @@ _HEARTBEAT_S = 0.2  # wall period of heartbeats while waiting for odometry
 # Dead time [share of the period] above which an agent plans for a later period (deadtime.py):
 # a command that comes within its own period acts in the rest of it, the previous plan played
 # on with its feedback until then; compensating compute spikes as well made formation6 at
-# real time collide (README, Runtime).
+# real time collide (docs/runtime.md).
 _COMPENSATE_ABOVE = 1.0
 _MAX_PERIODS_AHEAD = 3
 

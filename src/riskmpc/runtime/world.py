@@ -108,11 +108,19 @@ class _World:
         self.plant_time, self.alive = plant_time, alive
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
         self.out = Outbox(session, keys)
-        n_u = self.dynamics.n_u
+        n_u, n_x = self.dynamics.n_u, self.dynamics.n_x
 
         def check(c: Command) -> None:
             if len(c.command) != n_u:
                 raise BadMessage("wrong_shape", f"{len(c.command)} inputs, the model has {n_u}")
+            # The decoder checked that the rows agree with one another; the model fixes their
+            # widths, which the world's queue of planned inputs relies on.
+            if c.states and (len(c.states[0]) != n_x or len(c.gains[0]) != n_u * n_x):
+                raise BadMessage(
+                    "wrong_plan_shape",
+                    f"states of {len(c.states[0])} and gains of {len(c.gains[0])} entries, the "
+                    f"model has {n_x} states and {n_u} x {n_x} gains",
+                )
 
         self.commands = Inbox(
             session, keys, "cmd", Command, cap, delay_s=spec.faults.delay_s, check=check

@@ -197,7 +197,7 @@ class RateLoop:
     M + I_p K (omega_ref - omega), with I_m, I_p the model's and the plant's principal inertia,
     at every plant step. It stands in for the rate controller every real multirotor runs under
     its planner: without it the motor lag alone (12.5 / 25 ms) turns the MPC's bang-bang
-    moments into attitude errors that put the crossing on the floor within 2 s (README).
+    moments into attitude errors that put the crossing on the floor within 2 s (docs/physics.md).
 
     Args:
         model_inertia: I_m (3,) [kg m^2].

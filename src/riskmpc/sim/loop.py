@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -132,6 +133,10 @@ def run_closed_loop(
                 rollout.steps[a].append(out)
                 rollout.states[a].append(states[a].copy())
             rollout.times.append(info.time)
+            # What the run keeps grows with every period; left to the cyclic collector, its
+            # full passes over it would land inside the agents' timed periods (100 ms with a
+            # swarm). Frozen, the kept objects are no longer traversed.
+            gc.freeze()
             k += 1
             if on_step is not None:
                 on_step(k, info.time)
@@ -142,6 +147,8 @@ def run_closed_loop(
     except Exception as exc:
         status = ExitStatus.ERROR
         rollout.error = f"{type(exc).__name__}: {exc}"
+    finally:
+        gc.unfreeze()  # what the run leaves behind may be collected again
     rollout.exit_status = status
     rollout.pairs = dict(sim.pairs)
     rollout.goal_times = dict(sim.goal_times)

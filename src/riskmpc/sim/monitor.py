@@ -136,7 +136,7 @@ def checked_commands(
 class RunMonitor:
     """Pair metrics, goal times, path lengths and the exit status of a multi-robot run.
 
-    Collision model (shared MISSION.md): "point" — an agent's centre enters another's shape;
+    Collision model (docs/method.md): "point" — an agent's centre enters another's shape;
     "shapes" — two agents' boxes intersect (checked at every control period's end). An agent's
     centre inside a static obstacle is a collision under either model.
     """

@@ -41,8 +41,8 @@ from riskmpc.types import ExitStatus, FloatArray
 __all__ = ["MujocoSimulator", "import_mujoco"]
 
 # Body-rate loop gain K [1/s] (sim.low_level "rate"). On the crossing (T = 8, N_s = 5) the lowest
-# altitude over 3 s was 0.78 m at K = 20, 0.85 m at 50, 0.95 m at 100 and 0.96 m at 200 (README);
-# 100 keeps the loop's crossover within a few times 1 / tau_down of the motors.
+# altitude over 3 s was 0.78 m at K = 20, 0.85 m at 50, 0.95 m at 100 and 0.96 m at 200
+# (docs/physics.md); 100 keeps the loop's crossover within a few times 1 / tau_down of the motors.
 _RATE_GAIN = 100.0
 
 
