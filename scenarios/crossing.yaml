@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 # Experiment 1 of the paper: two quadrotors cross each other on a straight path (distributed
 # setting, alpha = 0.1, theta = 0.001, N_s = 10, T = 20). Each robot is a point to itself and a
 # 2 m square prism of very long vertical extent to the other (planar avoidance).

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 # Experiment 3's geometry on the numerical simulator: six quadrotors in a rectangular formation
 # fly to the opposite side of the rectangle (alpha = 0.1, theta = 0.001, N_s = 10, no noise).
 # Each robot is a 1.5 x 1.5 x 1 m prism to the others.

@@ -23,6 +23,7 @@ EXTRAS = {
     "zenoh": "runtime",
     "msgspec": "runtime",
     "hypothesis": "test",
+    "jsonschema": "test",
 }
 
 

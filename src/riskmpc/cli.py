@@ -380,6 +380,88 @@ def replay(
 
 
 @app.command()
+def calibrate(
+    run_dirs: Annotated[list[Path], typer.Argument(help="Run directories with audit records.")],
+    band: Annotated[
+        float, typer.Option(min=0.0, help="Near-active: nominal slack at planning below this [m].")
+    ] = 0.5,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Also write the per-step table as CSV.")
+    ] = None,
+) -> None:
+    """Measure alpha out of sample: how often plans came closer than d_min to where the
+    neighbours really were, per horizon step l, against alpha (and the empirical CVaR)."""
+    import pandas as pd
+
+    from riskmpc.experiments.calibration import calibration_instances, calibration_table
+
+    try:
+        instances = pd.concat([calibration_instances(r) for r in run_dirs], ignore_index=True)
+    except (FileNotFoundError, ValueError) as exc:
+        raise _fail(exc) from None
+    if instances.empty:
+        raise _fail(ValueError("RUN_DIRS: no certified plan with a neighbour in these runs"))
+    per_step = calibration_table(instances, band)
+    overall = calibration_table(instances, band, by_step=False).iloc[0]
+    table = Table(
+        title=f"Out-of-sample violations of the near-active constraints (slack < {band} m)"
+    )
+    for column in (
+        "l",
+        "n",
+        "P(F>0)",
+        "95 % interval",
+        "CVaR_α(F) [m]",
+        "P(F>0) realised",
+        "holds",
+    ):
+        table.add_column(column)
+    for _, r in per_step.iterrows():
+        table.add_row(
+            str(int(r["l"])),
+            str(int(r["n"])),
+            f"{r['rate']:.3f}",
+            f"[{r['rate_low']:.3f}, {r['rate_high']:.3f}]",
+            f"{r['cvar_plan_m']:+.3f}",
+            f"{r['rate_real']:.3f}",
+            "yes" if r["promise_holds"] else "no",
+        )
+    console.print(table)
+    console.print(
+        f"all steps: {int(overall['n'])} near-active instances, P(F>0) = {overall['rate']:.3f} "
+        f"[{overall['rate_low']:.3f}, {overall['rate_high']:.3f}] against alpha = "
+        f"{overall['alpha']:g}; CVaR_alpha(F) = {overall['cvar_plan_m']:+.3f} m (promise: <= 0)"
+    )
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        per_step.to_csv(out, index=False)
+        console.print(f"wrote {out}")
+
+
+@app.command()
+def schema(
+    out: Annotated[
+        Path | None, typer.Option("--out", help="JSON file to write; default: stdout.")
+    ] = None,
+) -> None:
+    """Write the scenario file's JSON Schema (from the validated settings), for editors.
+
+    A scenario whose first line is `# yaml-language-server: $schema=<path to the schema>` is
+    then checked and completed as it is typed (VS Code's YAML extension, any YAML language
+    server).
+    """
+    from riskmpc.config import scenario_json_schema
+
+    text = json.dumps(scenario_json_schema(), indent=2) + "\n"
+    if out is None:
+        typer.echo(text, nl=False)
+        return
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    console.print(f"wrote {out}")
+
+
+@app.command()
 def plot(run_dir: Annotated[Path, typer.Argument(help="A run directory.")]) -> None:
     """Re-draw the figures of a run directory from its files."""
     from riskmpc.plotting import plot_run

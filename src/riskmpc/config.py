@@ -35,6 +35,7 @@ __all__ = [
     "solver_path",
     "load_scenario",
     "scenario_from_dict",
+    "scenario_json_schema",
 ]
 
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "spral")
@@ -524,6 +525,16 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
     if overrides:
         data = apply_overrides(data if isinstance(data, dict) else {}, overrides)
     return _validate(data, str(path))
+
+
+def scenario_json_schema() -> dict[str, Any]:
+    """The JSON Schema of a scenario file (draft 2020-12, from `ScenarioConfig`).
+
+    It checks the types, bounds and allowed values of every field; the checks that span
+    fields (agent ids unique, goals apart, ...) are `ScenarioConfig`'s own.
+    """
+    schema = ScenarioConfig.model_json_schema()
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
 
 
 def scenario_from_dict(

@@ -20,6 +20,9 @@ from riskmpc.config import ScenarioConfig, scenario_from_dict
 
 __all__ = ["circle_scenario", "forest_scenario", "scenario_yaml"]
 
+# The scenario JSON Schema (`riskmpc schema`), as shipped beside the scenarios; an editor finds it
+# when the file is written into scenarios/ (elsewhere, `riskmpc schema --out` puts a copy there).
+SCHEMA_NAME = "scenario.schema.json"
 # The benchmark's robot: a 1 m cube to the others (each robot is a point to itself).
 ROBOT_SIZE = (1.0, 1.0, 1.0)
 MIN_CIRCLE_RADIUS_M = 8.0
@@ -198,6 +201,7 @@ def scenario_yaml(data: dict[str, Any]) -> str:
     config: ScenarioConfig = scenario_from_dict(data)
     head = {k: v for k, v in data.items() if k not in ("agents", "world")}
     lines = [
+        f"# yaml-language-server: $schema={SCHEMA_NAME}",
         f"# {config.description}",
         "# Written by `riskmpc scenario`; every setting not given here takes its default.",
         yaml.safe_dump(head, sort_keys=False, default_flow_style=None, width=1000).rstrip(),

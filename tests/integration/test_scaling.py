@@ -74,6 +74,24 @@ def test_report_shows_the_scaling_section_with_its_figures(quick, tmp_path):
         assert (tmp_path / "figures" / "scaling" / f"{name}.png").is_file()
 
 
+def test_report_finds_experiments_at_any_depth_and_keeps_same_named_ones_apart(quick, tmp_path):
+    import shutil
+
+    shutil.copytree(quick, tmp_path / "data" / "scaling")
+    shutil.copytree(quick, tmp_path / "data" / "physics" / "scaling")
+    written = build_report([tmp_path / "data"], tmp_path / "report")
+    text = written["markdown"].read_text()
+    titles = [line for line in text.splitlines() if line.startswith("## ")]
+    assert titles == [
+        "## Swarm scaling: the antipodal circle and pillar forests",
+        "## Swarm scaling: the antipodal circle and pillar forests [physics/scaling]",
+    ]
+    assert "](figures/physics/scaling/solve_time.png)" in text
+    assert "](figures/scaling/solve_time.png)" in text
+    html_text = written["html"].read_text()
+    assert 'id="scaling"' in html_text and 'id="physics/scaling"' in html_text
+
+
 def _row(**values):
     base = {
         "kind": "circle",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import os
 import shutil
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -41,7 +42,7 @@ PAPER_RESULTS: dict[str, tuple[str, str]] = {
         "Fig. 6",
         "Six agents (1.5 × 1.5 × 1 m prisms) in a rectangular formation reach the opposite "
         "side (α = 0.1, θ = 0.001, N_s = 10, no added noise); the paper ran this in Gazebo "
-        "with RotorS' Firefly, we on the numerical simulator.",
+        "with RotorS' Firefly.",
     ),
     "noise": (
         "Figs. 7-8",
@@ -66,10 +67,23 @@ class _Section:
     meta: dict[str, Any]
     tables: dict[str, pd.DataFrame]
     observations: list[str]
+    label: str  # the folder relative to the others', unique (e.g. "physics/noise")
 
     @property
     def name(self) -> str:
         return str(self.meta["name"])
+
+    @property
+    def title(self) -> str:
+        """The experiment's title, with its folder where that is not just its name (the same
+        experiment run again elsewhere: in physics, on the NLP path, as a check)."""
+        title = str(self.meta.get("title", self.name))
+        return title if self.label == self.name else f"{title} [{self.label}]"
+
+    @property
+    def plant(self) -> str:
+        backend = self.meta.get("parameters", {}).get("overrides", {}).get("sim.backend")
+        return "MuJoCo hexacopters" if backend == "mujoco" else "the numerical simulator"
 
     def pngs(self) -> list[tuple[str, Path]]:
         """(figure name, PNG file) of every figure, in experiment.json's order."""
@@ -82,10 +96,11 @@ class _Section:
 
 
 def find_experiments(paths: Iterable[str | Path]) -> list[Path]:
-    """Experiment folders among `paths`: each path is one (it has experiment.json) or holds some.
+    """Experiment folders among `paths`: each path is one (it has experiment.json) or holds
+    some, at any depth.
 
     Returns:
-        The folders, in the paper's order of experiments, then by path.
+        The folders, in the paper's order of experiments, then by depth and path.
 
     Raises:
         FileNotFoundError: a path does not exist, or contains no experiment folder.
@@ -98,7 +113,7 @@ def find_experiments(paths: Iterable[str | Path]) -> list[Path]:
         if (path / "experiment.json").is_file():
             found.append(path)
             continue
-        children = sorted(p.parent for p in path.glob("*/experiment.json"))
+        children = sorted(p.parent for p in path.rglob("experiment.json"))
         if not children:
             raise FileNotFoundError(
                 f"RESULTS: {path} has no experiment.json, nor any folder with one "
@@ -108,9 +123,11 @@ def find_experiments(paths: Iterable[str | Path]) -> list[Path]:
     unique = list(dict.fromkeys(p.resolve() for p in found))
     rank = {name: n for n, name in enumerate(_ORDER)}
 
-    def key(folder: Path) -> tuple[int, str]:
+    def key(folder: Path) -> tuple[int, int, str]:
+        # Each experiment first where it lies shallowest (docs/data/noise before
+        # docs/data/physics/noise), then by path.
         name = json.loads((folder / "experiment.json").read_text()).get("name", "")
-        return rank.get(name, len(rank)), str(folder)
+        return rank.get(name, len(rank)), len(folder.parts), str(folder)
 
     return sorted(unique, key=key)
 
@@ -127,13 +144,15 @@ def build_report(paths: Iterable[str | Path], out_dir: str | Path) -> dict[str, 
     Returns:
         {"html": path, "markdown": path}.
     """
-    sections = [_load(folder) for folder in find_experiments(paths)]
+    folders = find_experiments(paths)
+    labels = _labels(folders)
+    sections = [_load(folder, label) for folder, label in zip(folders, labels, strict=True)]
     out = Path(out_dir)
     figures_dir = out / "figures"
     md_images: dict[Path, str] = {}
     for section in sections:
         for _, png in section.pngs():
-            target = figures_dir / section.name / png.name
+            target = figures_dir / section.label / png.name
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(png, target)
             md_images[png] = target.relative_to(out).as_posix()
@@ -146,7 +165,15 @@ def build_report(paths: Iterable[str | Path], out_dir: str | Path) -> dict[str, 
     return paths_out
 
 
-def _load(folder: Path) -> _Section:
+def _labels(folders: list[Path]) -> list[str]:
+    """Each folder relative to the deepest folder above them all (its own name if alone)."""
+    if len(folders) == 1:
+        return [folders[0].name]
+    root = Path(os.path.commonpath([f.parent for f in folders]))
+    return [f.relative_to(root).as_posix() for f in folders]
+
+
+def _load(folder: Path, label: str) -> _Section:
     meta = json.loads((folder / "experiment.json").read_text())
     for field in ("name", "command", "figures", "tables"):
         if field not in meta:
@@ -154,7 +181,7 @@ def _load(folder: Path) -> _Section:
     tables = {name: pd.read_csv(folder / file) for name, file in meta["tables"].items()}
     observe = _OBSERVERS.get(meta["name"])
     observations = observe(meta, tables) if observe else []
-    return _Section(folder, meta, tables, observations)
+    return _Section(folder, meta, tables, observations, label)
 
 
 def _fmt(value: Any) -> str:
@@ -340,7 +367,7 @@ def _html(sections: list[_Section], stamp: str) -> str:
     ]
     for s in sections:
         where, claim = PAPER_RESULTS.get(s.name, ("", ""))
-        parts.append(f'<section id="{e(s.name)}"><h2>{e(s.meta.get("title", s.name))}</h2>')
+        parts.append(f'<section id="{e(s.label)}"><h2>{e(s.title)}</h2>')
         if s.meta.get("quick"):
             parts.append('<p class="quick">Quick version: not the paper\'s settings.</p>')
         if claim:
@@ -348,11 +375,12 @@ def _html(sections: list[_Section], stamp: str) -> str:
         items = "".join(f"<li>{e(o)}</li>" for o in s.observations if o)
         parts.append(f"<p><b>Ours:</b></p><ul>{items}</ul>")
         parts.append(f"<p>Command:</p><pre><code>{e(s.meta['command'])}</code></pre>")
+        parts.append(f"<p>Plant: {e(s.plant)}.</p>")
         parts.append(f"<p><small>{e(_summary_line(s.meta))}</small></p>")
         for name, png in s.pngs():
             data = base64.b64encode(png.read_bytes()).decode("ascii")
             parts.append(
-                f'<figure><img data-figure="{e(s.name)}/{e(name)}" alt="{e(name)}" '
+                f'<figure><img data-figure="{e(s.label)}/{e(name)}" alt="{e(name)}" '
                 f'src="data:image/png;base64,{data}"><figcaption>{e(name)}</figcaption></figure>'
             )
         for name, table in _display(s):
@@ -393,14 +421,14 @@ def _markdown(sections: list[_Section], stamp: str, images: dict[Path, str]) -> 
         parts += ["", f"Not in these results: {', '.join(missing)}."]
     for s in sections:
         where, claim = PAPER_RESULTS.get(s.name, ("", ""))
-        parts += ["", f"## {s.meta.get('title', s.name)}", ""]
+        parts += ["", f"## {s.title}", ""]
         if s.meta.get("quick"):
             parts += ["*Quick version: not the paper's settings.*", ""]
         if claim:
             parts += [f"> **Paper ({where}):** {claim}", ""]
         parts += ["**Ours:**", ""] + [f"- {o}" for o in s.observations if o]
         parts += ["", "Command:", "", "```bash", s.meta["command"], "```", ""]
-        parts += [f"<small>{_summary_line(s.meta)}</small>", ""]
+        parts += [f"Plant: {s.plant}.", "", f"<small>{_summary_line(s.meta)}</small>", ""]
         for name, png in s.pngs():
             parts += [f"![{name}]({images[png]})", ""]
         for name, table in _display(s):
