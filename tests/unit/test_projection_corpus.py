@@ -115,3 +115,20 @@ def test_stress_cases_cover_the_degenerate_families_and_round_trip(tmp_path):
         np.testing.assert_array_equal(a.samples, b.samples)
         np.testing.assert_array_equal(a.weights, b.weights)
         assert a.alpha == b.alpha
+
+
+def test_at_alpha_one_the_distance_is_the_box_distance_from_the_weighted_mean():
+    """With alpha = 1 the caps fix p: K is O shifted by the weighted mean of the samples."""
+    from riskmpc.geometry import box_point_distance
+
+    rng = np.random.default_rng(5)
+    for case in stress_cases(300, seed=11):
+        weights = rng.dirichlet(np.ones(case.samples.shape[0]))
+        mean = weights @ case.samples
+        found = inflated_distance(case.point, case.frame, case.samples, weights, 1.0, case.guess)
+        assert found.solved
+        expected = box_point_distance(case.point - mean, 2 * case.half, np.zeros(3), case.rotation)
+        if expected > 1e-9:
+            assert found.lower == pytest.approx(expected, abs=1e-9)
+        else:
+            assert found.lower <= 1e-9

@@ -272,9 +272,17 @@ def inflated_distance(
     if RECORDER is not None:
         RECORDER(r, frame, W, weights, alpha, guess)
     best = InflatedDistance(bound(guess), guess, False)
+    caps = weights / alpha
+    if caps.sum() <= 1.0 + 1e-9:
+        # alpha = 1: the caps fix p (S_1 is the weighted mean alone), so K is O shifted by it
+        # and the closest point is the box's; the QP would have no freedom left in p, which
+        # DAQP fails on about once in 5000 such cases with 30 samples.
+        normal = frame.outward_directions(r - W.T @ (caps / caps.sum()))
+        exact = InflatedDistance(bound(normal), normal, True)
+        return exact if exact.lower >= best.lower else dataclasses.replace(best, solved=True)
     M = np.hstack([frame.rotation, W.T])
     lower = np.concatenate([-frame.half, np.zeros(n)])
-    upper = np.concatenate([frame.half, weights / alpha])
+    upper = np.concatenate([frame.half, caps])
     x = _solve_projection(r, M, np.zeros((0, 3 + n)), lower, upper, n)
     if x is None:
         return best
