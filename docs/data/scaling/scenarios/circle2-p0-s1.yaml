@@ -1,0 +1,10 @@
+# 2 robots swap to the antipodal points of a circle of radius 8.00 m (the RVO2 / MADER benchmark).
+# Written by `riskmpc scenario`; every setting not given here takes its default.
+name: circle2
+description: 2 robots swap to the antipodal points of a circle of radius 8.00 m (the RVO2 / MADER benchmark).
+seed: 1
+model: {kind: quadrotor, max_speed: 2.0}
+sim: {t_final: 49.0, goal_tolerance: 0.3}
+agents:
+  - {id: a1, start: [8.0024, 0.0901, 1.5], goal: [-8.0712, 0.0897, 1.5], shape_size: [1.0, 1.0, 1.0]}
+  - {id: a2, start: [-8.0376, -0.0153, 1.5], goal: [8.0655, -0.0182, 1.5], shape_size: [1.0, 1.0, 1.0]}

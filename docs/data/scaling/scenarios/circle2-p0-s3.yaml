@@ -1,0 +1,10 @@
+# 2 robots swap to the antipodal points of a circle of radius 8.00 m (the RVO2 / MADER benchmark).
+# Written by `riskmpc scenario`; every setting not given here takes its default.
+name: circle2
+description: 2 robots swap to the antipodal points of a circle of radius 8.00 m (the RVO2 / MADER benchmark).
+seed: 3
+model: {kind: quadrotor, max_speed: 2.0}
+sim: {t_final: 49.0, goal_tolerance: 0.3}
+agents:
+  - {id: a1, start: [7.9171, -0.0526, 1.5], goal: [-7.9397, 0.0164, 1.5], shape_size: [1.0, 1.0, 1.0]}
+  - {id: a2, start: [-8.0812, -0.0134, 1.5], goal: [7.9958, -0.0681, 1.5], shape_size: [1.0, 1.0, 1.0]}
