@@ -404,8 +404,9 @@ class HalfspaceController:
         """The feedback that holds the robot at rest at `rest`, (n_u, n_x): the first gain of
         the LQR over the horizon along hover there (a plan's own last gain looks one step ahead
         only, and does not hold it)."""
-        # Hover is the same everywhere but for the heading: one gain per 0.01 rad of it.
-        key = round(self.dynamics.yaw(rest), 2)
+        # Hover is the same everywhere but for the heading: one gain per 0.01 rad of it, taken
+        # modulo a turn (the heading is not wrapped in the state), so at most 629 of them.
+        key = round(float(np.mod(self.dynamics.yaw(rest), 2 * np.pi)), 2)
         if key not in self._hold:
             T = self.config.horizon
             at = self.dynamics.hover_state(np.zeros(3), key)
