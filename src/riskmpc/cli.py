@@ -450,15 +450,10 @@ def schema(
     then checked and completed as it is typed (VS Code's YAML extension, any YAML language
     server).
     """
+    from riskmpc.commands.scenario import write_text
     from riskmpc.config import scenario_json_schema
 
-    text = json.dumps(scenario_json_schema(), indent=2) + "\n"
-    if out is None:
-        typer.echo(text, nl=False)
-        return
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    console.print(f"wrote {out}")
+    write_text(json.dumps(scenario_json_schema(), indent=2) + "\n", out)
 
 
 @app.command()

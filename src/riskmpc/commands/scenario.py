@@ -24,7 +24,8 @@ _Agents = Annotated[int, typer.Option("--agents", min=2, max=64, help="Robots, 2
 _Seed = Annotated[int, typer.Option(min=0, help="Seed of the scenario.")]
 
 
-def _write(text: str, out: Path | None) -> None:
+def write_text(text: str, out: Path | None) -> None:
+    """Write `text` to the file `out` (making its folder), or to stdout when `out` is None."""
     if out is None:
         typer.echo(text, nl=False)
         return
@@ -52,7 +53,7 @@ def circle(
     except ValueError as exc:  # ScenarioError too
         _err.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(code=2) from None
-    _write(scenario_yaml(data), out)
+    write_text(scenario_yaml(data), out)
 
 
 @app.command()
@@ -72,4 +73,4 @@ def forest(
     except ValueError as exc:
         _err.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(code=2) from None
-    _write(scenario_yaml(data), out)
+    write_text(scenario_yaml(data), out)

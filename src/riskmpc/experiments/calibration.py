@@ -29,7 +29,7 @@ import pandas as pd
 from scipy.stats import binomtest
 
 from riskmpc.config import ScenarioConfig
-from riskmpc.geometry.polytope import box_point_distance, yaw_matrix
+from riskmpc.geometry.polytope import yawed_box_distance
 from riskmpc.record import load_audit, load_summary
 
 __all__ = ["calibration_instances", "calibration_table", "empirical_cvar"]
@@ -51,10 +51,7 @@ def empirical_cvar(losses: np.ndarray, alpha: float) -> float:
 
 def _box_gap(relative: np.ndarray, size: np.ndarray, yaws: np.ndarray) -> np.ndarray:
     """dist(r_n, O) for offsets r_n (n, 3) from a box of `size` turned by yaws_n about z."""
-    out = np.empty(len(relative))
-    for n, (r, yaw) in enumerate(zip(relative, yaws, strict=True)):
-        out[n] = box_point_distance(r, size, np.zeros(3), yaw_matrix(float(yaw)))
-    return out
+    return yawed_box_distance(relative[None], np.asarray(yaws)[None], (size / 2)[None])[0]
 
 
 def calibration_instances(run_dir: str | os.PathLike[str]) -> pd.DataFrame:

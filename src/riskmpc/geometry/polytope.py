@@ -249,3 +249,14 @@ def box_point_distance(
     excess = np.maximum(np.abs(local) - half, 0.0)
     distance = np.linalg.norm(excess, axis=1)
     return float(distance[0]) if single else distance
+
+
+def yawed_box_distance(offsets: FloatArray, yaws: FloatArray, halves: FloatArray) -> FloatArray:
+    """dist(offset, box) for offsets (M, S, 3) from boxes with half extents halves (M, 3) turned
+    by yaws (M, S) about z: the offset in the box's body frame (the inverse yaw rotation),
+    then ||max(|q| - half, 0)||."""
+    c, s = np.cos(yaws), np.sin(yaws)
+    x, y, z = offsets[..., 0], offsets[..., 1], offsets[..., 2]
+    local = np.stack([c * x + s * y, -s * x + c * y, z], axis=-1)
+    excess = np.maximum(np.abs(local) - halves[:, None, :], 0.0)
+    return np.linalg.norm(excess, axis=-1)

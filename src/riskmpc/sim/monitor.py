@@ -15,6 +15,7 @@ import numpy as np
 from riskmpc.config import AgentConfig, ObstacleConfig, SimConfig
 from riskmpc.dynamics import Dynamics
 from riskmpc.geometry import box, box_point_distance, polytope_distance
+from riskmpc.geometry.polytope import yawed_box_distance
 from riskmpc.types import ExitStatus, FloatArray
 
 __all__ = [
@@ -235,8 +236,8 @@ class RunMonitor:
             # dist(z_a, O_b): the offset in b's body frame; dist(z_b, O_a) likewise (the box is
             # symmetric, so the sign of the offset does not matter).
             point_to_shape = np.minimum(
-                _box_gap(rel, yaws[second], halves[second]),
-                _box_gap(rel, yaws[first], halves[first]),
+                yawed_box_distance(rel, yaws[second], halves[second]),
+                yawed_box_distance(rel, yaws[first], halves[first]),
             )
             hit = point_to_shape <= 0.0
             if self.config.collision == "shapes":
@@ -301,17 +302,6 @@ class RunMonitor:
         shape_a = box(self._sizes[a], xa[pos], yaw=dyn.yaw(xa))
         shape_b = box(self._sizes[b], xb[pos], yaw=dyn.yaw(xb))
         return polytope_distance(shape_a, shape_b) <= 0.0
-
-
-def _box_gap(offsets: FloatArray, yaws: FloatArray, halves: FloatArray) -> FloatArray:
-    """dist(offset, box) for offsets (M, S, 3) from boxes with half extents halves (M, 3) turned
-    by yaws (M, S) about z: the offset in the box's body frame (the inverse yaw rotation),
-    then ||max(|q| - half, 0)||."""
-    c, s = np.cos(yaws), np.sin(yaws)
-    x, y, z = offsets[..., 0], offsets[..., 1], offsets[..., 2]
-    local = np.stack([c * x + s * y, -s * x + c * y, z], axis=-1)
-    excess = np.maximum(np.abs(local) - halves[:, None, :], 0.0)
-    return np.linalg.norm(excess, axis=-1)
 
 
 class MonitoredPlant:
