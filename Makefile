@@ -8,12 +8,12 @@ STAMP := $(VENV)/.installed
 ROS_STAMP := .venv-ros/.installed
 export MPLBACKEND := Agg
 
-.PHONY: demo test bench lint mutate clean ros1 ros1-if-root
+.PHONY: demo test bench docs tables lint mutate clean ros1 ros1-if-root
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test,paper-stack,ray,mujoco,runtime]"
+	$(BIN)/python -m pip install --quiet -e ".[test,paper-stack,ray,mujoco,runtime,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -35,6 +35,14 @@ ros1-if-root:
 		echo "ros1: not root with apt-get, ROS 1 not installed; its tests skip without .venv-ros"; \
 	fi
 
+# The documentation site into site/ (open site/index.html); a warning fails it, as in CI.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+# Rewrite the tables of README.md and docs/ that come from docs/data (scripts/published_tables.py).
+tables: $(STAMP)
+	$(BIN)/python scripts/published_tables.py
+
 bench: $(STAMP)
 	$(BIN)/riskmpc bench --out runs/bench.json
 
@@ -50,4 +58,4 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check src tests
 
 clean:
-	rm -rf $(VENV) .venv-ros runs mutants
+	rm -rf $(VENV) .venv-ros runs mutants site

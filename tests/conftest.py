@@ -24,6 +24,7 @@ EXTRAS = {
     "msgspec": "runtime",
     "hypothesis": "test",
     "jsonschema": "test",
+    "mkdocs": "docs",
 }
 
 

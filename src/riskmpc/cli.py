@@ -803,6 +803,7 @@ class ExperimentName(StrEnum):
     NOISE = "noise"
     TIMING = "timing"
     SCALING = "scaling"
+    CALIBRATION = "calibration"
 
 
 def _experiment_command(
@@ -818,6 +819,7 @@ def _experiment_command(
     sigmas: str | None = None,
     sizes: str | None = None,
     pillars: str | None = None,
+    grid: dict[str, str | None] | None = None,
 ) -> str:
     """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
     args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
@@ -837,6 +839,9 @@ def _experiment_command(
         args += ["--sizes", sizes]
     if pillars is not None:
         args += ["--pillars", pillars]
+    for flag, value in (grid or {}).items():
+        if value is not None:
+            args += [f"--{flag}", value]
     for item in set_ or []:
         args += ["--set", item]
     return shlex.join(args)
@@ -847,7 +852,8 @@ def experiment(
     name: Annotated[
         ExperimentName,
         typer.Argument(
-            help="One of the paper's experiments, or scaling (swarms, not the paper's)."
+            help="One of the paper's experiments, or scaling (swarms) or calibration (does "
+            "alpha mean what it says), which are not the paper's."
         ),
     ],
     quick: Annotated[
@@ -868,8 +874,9 @@ def experiment(
         int | None,
         typer.Option(
             min=1,
-            help="Seeds per point for alpha-theta and noise (default 50, --quick 2) and "
-            "scaling (default 5, --quick 1); a smaller count is a prefix of the full sweep.",
+            help="Seeds per point for alpha-theta and noise (default 50, --quick 2), "
+            "scaling (default 5, --quick 1) and calibration (default 20, --quick 1); a "
+            "smaller count is a prefix of the full sweep.",
         ),
     ] = None,
     sizes: Annotated[
@@ -887,6 +894,21 @@ def experiment(
         str | None,
         typer.Option(help="noise only: the noise stds [m], e.g. 0,0.1,0.3 (default 0..0.3)."),
     ] = None,
+    alphas: Annotated[
+        str | None,
+        typer.Option(help="calibration only: the alphas, e.g. 0.1,0.3 (default 0.05..0.5)."),
+    ] = None,
+    thetas: Annotated[
+        str | None,
+        typer.Option(help="calibration only: the thetas [m], e.g. 0,0.01 (default 0..0.1)."),
+    ] = None,
+    noises: Annotated[
+        str | None,
+        typer.Option(
+            help="calibration only: error distributions from none, gaussian, student_t, "
+            "biased (default all)."
+        ),
+    ] = None,
     set_: Annotated[
         list[str] | None,
         typer.Option(
@@ -902,6 +924,7 @@ def experiment(
     """
     from riskmpc.experiments import LocalBackend, RayBackend
     from riskmpc.experiments.paper import EXPERIMENTS
+    from riskmpc.experiments.risk_calibration import calibration
     from riskmpc.experiments.scaling import scaling
 
     command = _experiment_command(
@@ -917,15 +940,26 @@ def experiment(
         sigmas,
         sizes,
         pillars,
+        {"alphas": alphas, "thetas": thetas, "noises": noises},
     )
-    sweeps = (ExperimentName.ALPHA_THETA, ExperimentName.NOISE, ExperimentName.SCALING)
+    sweeps = (
+        ExperimentName.ALPHA_THETA,
+        ExperimentName.NOISE,
+        ExperimentName.SCALING,
+        ExperimentName.CALIBRATION,
+    )
     try:
         if seeds is not None and name not in sweeps:
-            raise ValueError("--seeds: only for the sweeps, alpha-theta, noise and scaling")
+            raise ValueError(
+                "--seeds: only for the sweeps, alpha-theta, noise, scaling and calibration"
+            )
         if (sizes is not None or pillars is not None) and name is not ExperimentName.SCALING:
             raise ValueError("--sizes, --pillars: only for scaling")
         if sigmas is not None and name is not ExperimentName.NOISE:
             raise ValueError("--sigmas: only for noise")
+        calibrating = name is ExperimentName.CALIBRATION
+        if not calibrating and any(v is not None for v in (alphas, thetas, noises)):
+            raise ValueError("--alphas, --thetas, --noises: only for calibration")
         if set_ and name is ExperimentName.TIMING:
             raise ValueError("--set: not for timing (use riskmpc bench)")
         extra: dict[str, Any] = {}
@@ -939,6 +973,12 @@ def experiment(
             extra["pillars"] = (
                 [] if pillars.strip() == "none" else _ints(pillars, "--pillars", minimum=0)
             )
+        if alphas is not None:
+            extra["alphas"] = _floats(alphas, "--alphas")
+        if thetas is not None:
+            extra["thetas"] = _floats(thetas, "--thetas")
+        if noises is not None:
+            extra["noises"] = [n.strip() for n in noises.split(",") if n.strip()]
         if set_:
             extra["settings"] = _parse_set(set_)
         if backend is SweepBackend.LOCAL and address is not None:
@@ -946,7 +986,7 @@ def experiment(
         if backend is SweepBackend.RAY and workers is not None:
             raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
         runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
-        meta = {**EXPERIMENTS, "scaling": scaling}[name.value](
+        meta = {**EXPERIMENTS, "scaling": scaling, "calibration": calibration}[name.value](
             out,
             quick,
             runner,

@@ -205,10 +205,20 @@ class PredictionConfig(_Settings):
 
 
 class NoiseConfig(_Settings):
-    """Gaussian noise on what an agent perceives of the others (paper Sec. III-C)."""
+    """Noise on what an agent perceives of the others (paper Sec. III-C: Gaussian)."""
 
     observation_std: float = Field(0.0, ge=0, description="Std on perceived position/velocity.")
     prediction_std: float = Field(0.0, ge=0, description="Std on predicted positions [m].")
+    distribution: Literal["gaussian", "student_t", "laplace"] = Field(
+        "gaussian",
+        description="Shape of both noises, each scaled to its std: Gaussian (the paper's), "
+        "Student-t with 3 degrees of freedom (heavy tails) or Laplace.",
+    )
+    prediction_bias: Vector3 = Field(
+        (0.0, 0.0, 0.0),
+        description="Constant offset added to every predicted position [m] (a biased "
+        "predictor); (0, 0, 0): none.",
+    )
 
 
 class ModelConfig(_Settings):

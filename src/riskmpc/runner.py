@@ -25,9 +25,9 @@ from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
 from riskmpc.geometry import box
 from riskmpc.prediction import (
     ConstantVelocityPredictor,
-    GaussianNoise,
     NoNoise,
     Predictor,
+    RandomNoise,
     SharedPlanPredictor,
 )
 from riskmpc.sim.loop import Rollout, run_closed_loop
@@ -177,10 +177,15 @@ def build_agent(
     pred_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2 * n + 1,)))
     noise = scenario.noise
     observation_noise = (
-        GaussianNoise(noise.observation_std, obs_rng) if noise.observation_std > 0 else NoNoise()
+        RandomNoise(noise.observation_std, obs_rng, noise.distribution)
+        if noise.observation_std > 0
+        else NoNoise()
     )
+    bias = np.asarray(noise.prediction_bias, float)
     prediction_noise = (
-        GaussianNoise(noise.prediction_std, pred_rng) if noise.prediction_std > 0 else NoNoise()
+        RandomNoise(noise.prediction_std, pred_rng, noise.distribution, bias)
+        if noise.prediction_std > 0 or np.any(bias)
+        else NoNoise()
     )
     agent = Agent(
         spec.id,

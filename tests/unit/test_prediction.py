@@ -4,16 +4,18 @@ import re
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from riskmpc.prediction import (
     ConstantVelocityPredictor,
     ErrorBank,
-    GaussianNoise,
     NeighbourTrack,
     NoNoise,
+    RandomNoise,
     SharedPlan,
     SharedPlanPredictor,
 )
+from riskmpc.prediction.noise import DISTRIBUTIONS
 
 NAN = np.nan
 
@@ -311,9 +313,9 @@ def test_error_bank_last_errors_is_a_copy() -> None:
 
 def test_gaussian_noise_reproducible_with_same_seed() -> None:
     values = np.arange(12.0).reshape(4, 3)
-    a = GaussianNoise(0.3, np.random.default_rng(42)).perturb(values)
-    b = GaussianNoise(0.3, np.random.default_rng(42)).perturb(values)
-    c = GaussianNoise(0.3, np.random.default_rng(43)).perturb(values)
+    a = RandomNoise(0.3, np.random.default_rng(42)).perturb(values)
+    b = RandomNoise(0.3, np.random.default_rng(42)).perturb(values)
+    c = RandomNoise(0.3, np.random.default_rng(43)).perturb(values)
     np.testing.assert_array_equal(a, b)
     assert not np.allclose(a, c)
     assert a.shape == values.shape
@@ -321,7 +323,7 @@ def test_gaussian_noise_reproducible_with_same_seed() -> None:
 
 def test_gaussian_noise_statistics_and_input_untouched() -> None:
     values = np.full((100_000, 3), 5.0)
-    perturbed = GaussianNoise(0.2, np.random.default_rng(0)).perturb(values)
+    perturbed = RandomNoise(0.2, np.random.default_rng(0)).perturb(values)
     np.testing.assert_array_equal(values, 5.0)
     deviation = perturbed - 5.0
     # 300k draws: std of the sample std ~ 0.2 / sqrt(6e5) ~ 2.6e-4, of the mean ~ 3.7e-4.
@@ -333,7 +335,7 @@ def test_gaussian_noise_statistics_and_input_untouched() -> None:
 
 def test_zero_sigma_and_no_noise_return_new_equal_arrays() -> None:
     values = np.array([[1.0, 2.0, 3.0]])
-    for noise in (NoNoise(), GaussianNoise(0.0, np.random.default_rng(1))):
+    for noise in (NoNoise(), RandomNoise(0.0, np.random.default_rng(1))):
         out = noise.perturb(values)
         np.testing.assert_array_equal(out, values)
         assert out is not values
@@ -341,15 +343,48 @@ def test_zero_sigma_and_no_noise_return_new_equal_arrays() -> None:
         assert values[0, 0] == 1.0
 
 
+@pytest.mark.parametrize(
+    ("distribution", "reference"),
+    [
+        ("gaussian", stats.norm(scale=0.2)),
+        ("student_t", stats.t(3, scale=0.2 / np.sqrt(3.0))),
+        ("laplace", stats.laplace(scale=0.2 / np.sqrt(2.0))),
+    ],
+)
+def test_each_noise_distribution_is_its_law_with_the_given_std_and_bias(distribution, reference):
+    """Against scipy.stats' distributions (Kolmogorov-Smirnov), each with std sigma = 0.2; the
+    bias shifts the mean per axis and nothing else."""
+    bias = np.array([0.1, -0.2, 0.0])
+    values = np.zeros((20_000, 3))
+    out = RandomNoise(0.2, np.random.default_rng(5), distribution, bias).perturb(values)
+    np.testing.assert_array_equal(values, 0.0)
+    for axis in range(3):
+        assert stats.kstest(out[:, axis] - bias[axis], reference.cdf).pvalue > 1e-3
+    np.testing.assert_allclose(reference.std(), 0.2, rtol=1e-12)
+    others = [d for d in DISTRIBUTIONS if d != distribution]
+    for other in others:  # the test tells the shapes apart
+        law = {
+            "gaussian": stats.norm(scale=0.2),
+            "student_t": stats.t(3, scale=0.2 / np.sqrt(3.0)),
+            "laplace": stats.laplace(scale=0.2 / np.sqrt(2.0)),
+        }[other]
+        assert stats.kstest(out[:, 2], law.cdf).pvalue < 1e-3
+
+
+def test_noise_rejects_an_unknown_distribution() -> None:
+    with pytest.raises(ValueError, match="distribution must be one of"):
+        RandomNoise(0.1, np.random.default_rng(0), "cauchy")
+
+
 @pytest.mark.parametrize("sigma", [-0.1, NAN, np.inf])
 def test_gaussian_noise_rejects_bad_sigma(sigma: float) -> None:
     with pytest.raises(ValueError, match="sigma"):
-        GaussianNoise(sigma, np.random.default_rng(0))
+        RandomNoise(sigma, np.random.default_rng(0))
 
 
 def test_gaussian_noise_rejects_non_generator() -> None:
     with pytest.raises(ValueError, match="rng"):
-        GaussianNoise(0.1, 0)  # type: ignore[arg-type]
+        RandomNoise(0.1, 0)  # type: ignore[arg-type]
 
 
 def test_error_bank_equals_the_definition_over_random_gaps_and_missing_predictions() -> None:
@@ -376,3 +411,26 @@ def test_error_bank_equals_the_definition_over_random_gaps_and_missing_predictio
             np.testing.assert_array_equal(bank.samples(q), kept)
             np.testing.assert_array_equal(samples[q - 1, : len(kept)], kept)
             assert weights[q - 1].sum() == pytest.approx(1.0 if len(kept) else 0.0)
+
+
+def test_a_scenario_s_noise_shape_and_bias_reach_its_agents() -> None:
+    from riskmpc.config import load_scenario
+    from riskmpc.runner import build_agent, make_dynamics
+
+    scenario = load_scenario(
+        "scenarios/crossing.yaml",
+        {
+            "noise.prediction_std": 0.2,
+            "noise.observation_std": 0.1,
+            "noise.distribution": "laplace",
+            "noise.prediction_bias": [0.5, 0.0, -0.25],
+        },
+    )
+    agent, observation = build_agent(scenario, make_dynamics(scenario.model), "a1")
+    drawn = agent.prediction_noise.perturb(np.zeros((20_000, 3)))
+    np.testing.assert_allclose(drawn.mean(axis=0), [0.5, 0.0, -0.25], atol=0.01)
+    law = stats.laplace(loc=0.5, scale=0.2 / np.sqrt(2.0))
+    assert stats.kstest(drawn[:, 0], law.cdf).pvalue > 1e-3
+    seen = observation.perturb(np.zeros((20_000, 3)))
+    np.testing.assert_allclose(seen.mean(axis=0), 0.0, atol=0.01)  # no bias on observations
+    assert stats.kstest(seen[:, 1], stats.laplace(scale=0.1 / np.sqrt(2.0)).cdf).pvalue > 1e-3

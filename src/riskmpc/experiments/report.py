@@ -299,6 +299,26 @@ def _observe_scaling(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> l
     return out
 
 
+def _observe_calibration(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> list[str]:
+    t = tables["calibration"]
+    measured = t[t["n"] > 0]
+    holds = measured[measured["promise_holds"].astype(bool)]
+    out = [
+        f"The promise (P(F > 0) <= alpha and CVaR_alpha(F) <= 0 over the near-active "
+        f"instances) holds at {len(holds)} of {len(measured)} points with instances; "
+        f"{int(t['collisions'].sum())} of {int(t['runs'].sum())} runs collided."
+    ]
+    for (scenario, noise), rows in measured.groupby(["scenario", "noise"]):
+        worst = rows.loc[(rows["rate"] - rows["alpha"]).idxmax()]
+        out.append(
+            f"{scenario}, noise {noise}: the largest excess is at alpha = {_fmt(worst['alpha'])}, "
+            f"theta = {_fmt(worst['theta'])}: measured {_fmt(worst['rate'])} "
+            f"[{_fmt(worst['rate_low'])}, {_fmt(worst['rate_high'])}], CVaR "
+            f"{_fmt(worst['cvar_m'])} m."
+        )
+    return out
+
+
 _OBSERVERS = {
     "prediction-errors": _observe_errors,
     "alpha-theta": _observe_alpha_theta,
@@ -306,6 +326,7 @@ _OBSERVERS = {
     "noise": _observe_noise,
     "timing": _observe_timing,
     "scaling": _observe_scaling,
+    "calibration": _observe_calibration,
 }
 
 

@@ -11,6 +11,7 @@ import hashlib
 import itertools
 import json
 import math
+import tempfile
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -29,8 +30,11 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioError, load_scenario
+from riskmpc.experiments.calibration import DEFAULT_BAND_M, calibration_instances
 from riskmpc.experiments.store import finished_ids, write_consolidated, write_row
+from riskmpc.record import save_run
 from riskmpc.runner import run_scenario
 from riskmpc.sim.metrics import summarize
 
@@ -89,6 +93,9 @@ class RunSpec:
     scenario_path: str
     overrides: dict[str, Any] = field(hash=False)
     seed: int
+    # Where to keep the run's near-active constraint instances (`keep_instances`); None: not
+    # kept. Not part of the id: the run is the same either way.
+    instances_dir: str | None = field(default=None, compare=False)
 
     @classmethod
     def create(cls, scenario_path: str | Path, overrides: Mapping[str, Any], seed: int) -> RunSpec:
@@ -166,12 +173,33 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     }
     try:
         scenario = load_scenario(spec.scenario_path, {**spec.overrides, "seed": spec.seed})
-        summary = summarize(run_scenario(scenario).rollout)
+        result = run_scenario(scenario)
+        summary = summarize(result.rollout)
         metrics, error = _flat_metrics(summary), summary.get("error")
+        if spec.instances_dir is not None:
+            metrics.update(keep_instances(result, scenario, summary, spec))
     except Exception as exc:  # a failed run is a result of the sweep, kept rather than dropped
         metrics = {c: math.nan if c in _FLOAT_METRICS else None for c in METRIC_COLUMNS}
         error = f"{type(exc).__name__}: {exc}"
     return {**row, **metrics, "wall_time_s": time.perf_counter() - start, "error": error}
+
+
+def keep_instances(result, scenario, summary: dict[str, Any], spec: RunSpec) -> dict[str, Any]:
+    """Write the run's near-active constraint instances to `<instances_dir>/<run_id>.parquet`
+    (`riskmpc.experiments.calibration`: those within the band at planning time, with their
+    out-of-sample losses), and return their count and violations for the result row.
+
+    The audit record they come from is written to a temporary run directory and dropped.
+    """
+    with tempfile.TemporaryDirectory(prefix="riskmpc-instances-") as tmp:
+        save_run(tmp, scenario, result.rollout, result.controllers, summary)
+        instances = calibration_instances(tmp)
+    near = instances[instances["slack_nominal"] < DEFAULT_BAND_M].reset_index(drop=True)
+    near.insert(0, "run_id", spec.run_id)
+    folder = Path(spec.instances_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write(folder / f"{spec.run_id}.parquet", lambda p: near.to_parquet(p, index=False))
+    return {"near_active": len(near), "violations": int((near["F_plan"] > 0).sum())}
 
 
 def run_sweep(

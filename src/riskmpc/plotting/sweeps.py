@@ -15,8 +15,10 @@ from matplotlib.figure import Figure
 
 __all__ = [
     "alpha_theta_figure",
+    "calibration_curves_figure",
     "noise_collision_figure",
     "noise_distance_figure",
+    "rate_by_step_figure",
     "scaling_goals_figure",
     "scaling_solve_figure",
     "timing_figure",
@@ -273,4 +275,68 @@ def scaling_goals_figure(table: pd.DataFrame) -> Figure:
     ax.set_ylabel("time until every goal is reached [s]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
+    return fig
+
+
+def _panels(table: pd.DataFrame, height: float = 3.0):
+    """A figure with one panel per (scenario, noise) of a calibration table, and the pairs."""
+    pairs = sorted(table.groupby(["scenario", "noise"]).groups)
+    cols = min(4, len(pairs))
+    rows = -(-len(pairs) // cols)
+    fig = Figure(figsize=(3.3 * cols, height * rows), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    for ax in axes[len(pairs) :]:
+        ax.set_visible(False)
+    return fig, list(zip(pairs, axes, strict=False))
+
+
+def calibration_curves_figure(points: pd.DataFrame) -> Figure:
+    """Nominal alpha against the measured violation rate P(F > 0), with exact 95 % intervals:
+    a line per theta, a panel per scenario and noise, and the diagonal (the promise: on or
+    below it).
+
+    Args:
+        points: `riskmpc.experiments.risk_calibration` rows (calibration.csv).
+    """
+    _require(
+        points, ["scenario", "noise", "alpha", "theta", "rate", "rate_low", "rate_high"], "points"
+    )
+    fig, panels = _panels(points)
+    top = float(max(points["alpha"].max(), points["rate_high"].max(skipna=True) or 0.0))
+    for (scenario, noise), ax in panels:
+        rows = points[(points["scenario"] == scenario) & (points["noise"] == noise)]
+        ax.plot([0, top], [0, top], color="0.5", ls="--", lw=0.8, label="rate = α")
+        _lines(ax, rows, "alpha", "rate", "theta", "θ = {:g}", ("rate_low", "rate_high"), 0.01)
+        ax.set_title(f"{scenario}, noise: {noise}", fontsize=9)
+        ax.set_xlabel("nominal α")
+        ax.set_ylabel("measured P(F > 0)")
+        ax.grid(True, alpha=0.3)
+    panels[0][1].legend(fontsize=7)
+    return fig
+
+
+def rate_by_step_figure(steps: pd.DataFrame, theta: float | None = None) -> Figure:
+    """The violation rate against the horizon step l, a line per alpha, a panel per scenario
+    and noise, at one theta (default the grid's second smallest, else its only one); the
+    dashed lines are the alphas.
+
+    Args:
+        steps: `riskmpc.experiments.risk_calibration` rows per l (calibration_by_step.csv).
+    """
+    _require(steps, ["scenario", "noise", "alpha", "theta", "l", "rate"], "steps")
+    thetas = sorted(steps["theta"].unique())
+    theta = thetas[min(1, len(thetas) - 1)] if theta is None else theta
+    chosen = steps[steps["theta"] == theta]
+    _require(chosen, ["rate"], f"steps at theta = {theta}")
+    fig, panels = _panels(chosen)
+    for (scenario, noise), ax in panels:
+        rows = chosen[(chosen["scenario"] == scenario) & (chosen["noise"] == noise)]
+        _lines(ax, rows, "l", "rate", "alpha", "α = {:g}", None)
+        for n, alpha in enumerate(sorted(rows["alpha"].unique())):
+            ax.axhline(alpha, color=f"C{n}", ls="--", lw=0.7)
+        ax.set_title(f"{scenario}, noise: {noise}, θ = {theta:g}", fontsize=9)
+        ax.set_xlabel("horizon step l")
+        ax.set_ylabel("measured P(F > 0)")
+        ax.grid(True, alpha=0.3)
+    panels[0][1].legend(fontsize=7)
     return fig

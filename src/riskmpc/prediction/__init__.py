@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from riskmpc.prediction.error_bank import ErrorBank
-from riskmpc.prediction.noise import GaussianNoise, Noise, NoNoise
+from riskmpc.prediction.noise import Noise, NoNoise, RandomNoise
 from riskmpc.prediction.predictors import (
     ConstantVelocityPredictor,
     NeighbourTrack,
@@ -15,7 +15,7 @@ from riskmpc.prediction.predictors import (
 __all__ = [
     "ConstantVelocityPredictor",
     "ErrorBank",
-    "GaussianNoise",
+    "RandomNoise",
     "NeighbourTrack",
     "NoNoise",
     "Noise",

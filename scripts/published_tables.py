@@ -1,0 +1,207 @@
+"""The Markdown tables of README.md and docs/ that come from docs/data, generated, not typed.
+
+Each generated table sits between `<!-- table: NAME -->` and `<!-- end table -->` in its page.
+`python scripts/published_tables.py` rewrites them from the data; `--check` only compares and
+exits 1 with a diff where a page and its data disagree (tests/integration/test_docs.py runs it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import json
+import math
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "docs" / "data"
+
+
+def number(x: float) -> str:
+    """Three significant digits, no exponent; a dash for a missing value."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    return f"{x:.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
+def _rows(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def scaling() -> str:
+    """results.md: every case of the scaling experiment, one row over its seeds."""
+    df = pd.read_csv(DATA / "scaling" / "scaling.csv")
+    columns = [
+        ("kind", "scenario", str),
+        ("agents", "N", int),
+        ("pillars", "pillars", int),
+        ("setting", "setting", str),
+        ("runs", "runs", int),
+        ("success", "every goal, no collision", int),
+        ("collisions", "collisions", int),
+        ("min_robot_m", "closest robot-robot [m]", number),
+        ("min_obstacle_m", "closest to a pillar [m]", number),
+        ("time_to_all_goals_s", "time to all goals [s]", number),
+        ("certified_min_pct", "certified, worst run [%]", number),
+        ("braking_pct", "braking [%]", number),
+        ("deadlocked", "deadlocked agents", int),
+        ("solve_p50_ms", "solve p50 [ms]", number),
+        ("solve_p99_ms", "p99 [ms]", number),
+        ("solve_max_ms", "max [ms]", number),
+        ("budget_overrun_max_ms", "over budget, max [ms]", number),
+        ("min_altitude_m", "lowest z [m]", number),
+        ("max_tilt_rad", "max tilt [rad]", number),
+        ("wall_time_s", "wall [s]", number),
+    ]
+    rows = [[str(f(r[c])) for c, _, f in columns] for _, r in df.iterrows()]
+    return _rows([h for _, h, _ in columns], rows)
+
+
+def scaling_readme() -> str:
+    """README.md: the circle, by N, the two settings."""
+    df = pd.read_csv(DATA / "scaling" / "scaling.csv")
+    df = df[df.kind == "circle"].sort_values("agents")
+    by = {s: df[df.setting == s].set_index("agents") for s in ("distributed", "decentralized")}
+    ns = list(by["distributed"].index)
+
+    def share(r) -> str:
+        text = f"{int(r.success)}/{int(r.runs)}"
+        return text if r.success == r.runs else f"**{text}**"
+
+    dist, dec = by["distributed"], by["decentralized"]
+    rows = [
+        ["distributed: every goal, no collision"] + [share(dist.loc[n]) for n in ns],
+        ["distributed: closest approach [m] (d_min = 0.3)"]
+        + [f"{dist.loc[n].min_robot_m:.2g}" for n in ns],
+        ["distributed: time to all goals [s]"]
+        + [f"{dist.loc[n].time_to_all_goals_s:.1f}" for n in ns],
+        ["distributed: per-agent solve median / p99 [ms]"]
+        + [f"{dist.loc[n].solve_p50_ms:.1f} / {dist.loc[n].solve_p99_ms:.0f}" for n in ns],
+        ["distributed: certified, worst run [%]"]
+        + [f"{dist.loc[n].certified_min_pct:.0f}" for n in ns],
+        ["decentralized: every goal, no collision"] + [share(dec.loc[n]) for n in ns],
+    ]
+    return _rows(["N robots (circle)"] + [str(n) for n in ns], rows)
+
+
+def table_ii() -> str:
+    """performance.md: the Table II grid against the paper stack, mean ± std as the paper."""
+    cells = json.loads((DATA / "bench_vs_paper_stack.json").read_text())["grid"]["cells"]
+    rows = []
+    for c in cells:
+        ours, stack = c["paths"]["riskmpc"], c["paths"]["paper-stack"]
+        paper = c.get("paper_table_ii_ms", {})
+        rows.append(
+            [
+                str(c["horizon"]),
+                str(c["n_samples"]),
+                f"{ours['mean_ms']:.1f} ± {ours['std_ms']:.1f}",
+                f"{ours['median_ms']:.1f} / {ours['p95_ms']:.1f}",
+                f"{100 * c['certified_share']:.1f} %",
+                f"{stack['mean_ms']:.0f} ± {stack['std_ms']:.0f}",
+                f"{stack['median_ms']:.0f} ({100 * stack['success_share']:.0f} %)",
+                f"{c['speedup_vs']['paper-stack']:.1f}×",
+                f"{paper['mean']} ± {paper['std']}" if paper else "–",
+                c["exit_status"].replace("_", " "),
+            ]
+        )
+    header = [
+        "T",
+        "N_s",
+        "riskmpc mean ± std [ms]",
+        "riskmpc median / p95 [ms]",
+        "certified",
+        "paper stack mean ± std [ms]",
+        "paper stack median [ms] (solved)",
+        "× (medians)",
+        "paper's Table II [ms]",
+        "crossing",
+    ]
+    return _rows(header, rows)
+
+
+def projections() -> str:
+    """performance.md: the exact check's projections on the corpus."""
+    methods = json.loads((DATA / "bench_projections.json").read_text())["projections"]["methods"]
+    names = {
+        "daqp": "DAQP, as the controller uses it",
+        "clarabel": "Clarabel",
+        "halfspace-bound": "the half-space bound alone (no QP)",
+    }
+    rows = [
+        [
+            names[key],
+            str(m["failures"]),
+            str(m["unsound"]),
+            f"{m['p50_us']:.0f} / {m['p99_us']:.0f} / {m['max_us']:.0f}",
+            f"{m['shortfall_p99_m']:.2g} / {m['shortfall_max_m']:.3g}",
+        ]
+        for key, m in methods.items()
+    ]
+    header = [
+        "method",
+        "failures",
+        "unsound",
+        "p50 / p99 / max [µs]",
+        "falls short of the distance, p99 / max [m]",
+    ]
+    return _rows(header, rows)
+
+
+TABLES: dict[str, tuple[str, Callable[[], str]]] = {
+    "scaling": ("docs/results.md", scaling),
+    "scaling-readme": ("README.md", scaling_readme),
+    "table-ii": ("docs/performance.md", table_ii),
+    "projections": ("docs/performance.md", projections),
+}
+_BLOCK = re.compile(r"(<!-- table: ([\w-]+) -->\n)(.*?)(\n<!-- end table -->)", re.S)
+
+
+def render(page: str) -> str:
+    """The page with every generated table rewritten from the data."""
+    path = ROOT / page
+
+    def fill(match: re.Match) -> str:
+        name = match.group(2)
+        if name not in TABLES or TABLES[name][0] != page:
+            raise SystemExit(f"{page}: unknown table {name!r} (known: {sorted(TABLES)})")
+        return match.group(1) + TABLES[name][1]() + match.group(4)
+
+    return _BLOCK.sub(fill, path.read_text())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="compare only; exit 1 on a diff")
+    check = parser.parse_args(argv).check
+    pages = sorted({page for page, _ in TABLES.values()})
+    status = 0
+    for page in pages:
+        old, new = (ROOT / page).read_text(), render(page)
+        names = [n for n, (p, _) in TABLES.items() if p == page]
+        missing = [n for n in names if f"<!-- table: {n} -->" not in old]
+        if missing:
+            print(f"{page}: no block for {missing}", file=sys.stderr)
+            status = 1
+        if old != new:
+            if check:
+                sys.stdout.writelines(
+                    difflib.unified_diff(
+                        old.splitlines(True), new.splitlines(True), page, f"{page} from docs/data"
+                    )
+                )
+                status = 1
+            else:
+                (ROOT / page).write_text(new)
+                print(f"rewrote {page}")
+    return status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
