@@ -117,9 +117,7 @@ def _section(model: type[BaseModel], path: str, out: list[str]) -> None:
                 nested.append((candidate, sub_path))
                 kind = f"[{kind}](#{sub_path.replace('.', '')})"
         description = (field.description or "").replace("|", "\\|").replace("\n", " ")
-        out.append(
-            f"| `{name}` | {kind} | {_default(field)} | {_bounds(field)} | {description} |"
-        )
+        out.append(f"| `{name}` | {kind} | {_default(field)} | {_bounds(field)} | {description} |")
     out.append("")
     for sub, sub_path in nested:
         _section(sub, sub_path, out)

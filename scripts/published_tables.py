@@ -16,6 +16,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -126,6 +127,34 @@ def table_ii() -> str:
     return _rows(header, rows)
 
 
+def performance_readme() -> str:
+    """README.md: the crossing's Table II grid, riskmpc against the paper stack in one run."""
+    cells = json.loads((DATA / "bench_vs_paper_stack.json").read_text())["grid"]["cells"]
+    rows = []
+    for c in cells:
+        ours = c["paths"]["riskmpc"]
+        paper = c.get("paper_table_ii_ms", {})
+        rows.append(
+            [
+                str(c["horizon"]),
+                str(c["n_samples"]),
+                f"{ours['median_ms']:.1f} / {ours['p95_ms']:.1f} / {ours['max_ms']:.1f}",
+                f"{100 * c['certified_share']:.1f} %",
+                f"{c['speedup_vs']['paper-stack']:.1f}×",
+                f"{paper['mean']} ± {paper['std']}" if paper else "–",
+            ]
+        )
+    header = [
+        "T",
+        "N_s",
+        "solve median / p95 / max [ms]",
+        "plans certified",
+        "× paper stack (do-mpc, same problems)",
+        "paper's Table II (mean ± std) [ms]",
+    ]
+    return _rows(header, rows)
+
+
 def projections() -> str:
     """performance.md: the exact check's projections on the corpus."""
     methods = json.loads((DATA / "bench_projections.json").read_text())["projections"]["methods"]
@@ -154,9 +183,52 @@ def projections() -> str:
     return _rows(header, rows)
 
 
+def _calibration_grid(value: Callable[[pd.Series], str], theta: float | None) -> str:
+    """Rows scenario x noise, a column per alpha, from the calibration experiment."""
+    points = pd.read_csv(DATA / "calibration" / "calibration.csv")
+    if theta is not None:
+        points = points[np.isclose(points["theta"], theta)]
+    alphas = sorted(points["alpha"].unique())
+    rows = []
+    for (scenario, noise), group in points.groupby(["scenario", "noise"], sort=True):
+        by_alpha = {row["alpha"]: row for _, row in group.iterrows()}
+        rows.append([scenario, noise] + [value(by_alpha[a]) for a in alphas])
+    return _rows(["scenario", "noise"] + [f"α = {a:g}" for a in alphas], rows)
+
+
+def calibration_rates() -> str:
+    """results.md: the measured P(F > 0) at the default theta, with its interval."""
+
+    def cell(p: pd.Series) -> str:
+        text = f"{p['rate']:.3f} [{p['rate_low']:.3f}, {p['rate_high']:.3f}]"
+        return text if p["rate"] <= p["alpha"] else f"**{text}**"
+
+    return _calibration_grid(cell, 1e-3)
+
+
+def calibration_theta() -> str:
+    """results.md: the smallest theta of the grid at which the rate's interval is below alpha."""
+    smallest = pd.read_csv(DATA / "calibration" / "smallest_theta.csv")
+    alphas = sorted(smallest["alpha"].unique())
+    rows = []
+    for (scenario, noise), group in smallest.groupby(["scenario", "noise"], sort=True):
+        by_alpha = group.set_index("alpha")["smallest_theta"]
+        rows.append(
+            [scenario, noise]
+            + [
+                "none in the grid" if math.isnan(by_alpha[a]) else f"{by_alpha[a]:g}"
+                for a in alphas
+            ]
+        )
+    return _rows(["scenario", "noise"] + [f"α = {a:g}" for a in alphas], rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
+    "calibration-rates": ("docs/results.md", calibration_rates),
+    "calibration-theta": ("docs/results.md", calibration_theta),
     "scaling": ("docs/results.md", scaling),
     "scaling-readme": ("README.md", scaling_readme),
+    "performance-readme": ("README.md", performance_readme),
     "table-ii": ("docs/performance.md", table_ii),
     "projections": ("docs/performance.md", projections),
 }

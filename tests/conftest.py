@@ -22,6 +22,8 @@ EXTRAS = {
     "mujoco": "mujoco",
     "zenoh": "runtime",
     "msgspec": "runtime",
+    "psutil": "runtime",
+    "mcap": "runtime",
     "hypothesis": "test",
     "jsonschema": "test",
     "mkdocs": "docs",

@@ -7,6 +7,7 @@ time with a message naming the field's path and the allowed values, never with a
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any, Literal
 
@@ -513,14 +514,46 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
     return out
 
 
+# Scenario files are refused above this size [bytes] before they are read (a scenario of 64
+# robots is about 10 kB; a huge file would take a minute to parse only to be rejected).
+MAX_SCENARIO_BYTES = 1 << 20
+MAX_BYTES_ENV = "RISKMPC_MAX_SCENARIO_BYTES"
+
+
+def max_scenario_bytes() -> int:
+    """The cap on a scenario file's size: `MAX_SCENARIO_BYTES`, or the environment's
+    RISKMPC_MAX_SCENARIO_BYTES (a positive integer)."""
+    given = os.environ.get(MAX_BYTES_ENV)
+    if given is None:
+        return MAX_SCENARIO_BYTES
+    try:
+        cap = int(given)
+    except ValueError:
+        cap = 0
+    if cap < 1:
+        raise ScenarioError(MAX_BYTES_ENV, [f"must be a positive integer of bytes, got {given!r}"])
+    return cap
+
+
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> ScenarioConfig:
     """Load and validate a YAML scenario file, applying dotted-path overrides first.
 
     Raises:
-        ScenarioError: the file is missing or malformed, or a value is out of range.
+        ScenarioError: the file is missing, over `max_scenario_bytes()`, or malformed, or a
+            value is out of range.
     """
     path = Path(path)
+    cap = max_scenario_bytes()
     try:
+        size = path.stat().st_size
+        if size > cap:
+            raise ScenarioError(
+                str(path),
+                [
+                    f"the file has {size} bytes, over the cap of {cap} (a scenario is a few "
+                    f"kB; {MAX_BYTES_ENV} sets another cap)"
+                ],
+            )
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(str(path), [f"cannot read the file: {exc.strerror}"]) from None

@@ -314,8 +314,9 @@ def test_unknown_experiment_exits_2_and_lists_the_names():
     assert result.exit_code == 2
     for name in EXPERIMENTS:
         assert name in result.output
-    assert "scaling" in result.output  # the swarm experiment, not one of the paper's
-    assert {e.value for e in ExperimentName} == set(EXPERIMENTS) | {"scaling"}
+    # The swarm and calibration experiments, not the paper's.
+    assert "scaling" in result.output and "calibration" in result.output
+    assert {e.value for e in ExperimentName} == set(EXPERIMENTS) | {"scaling", "calibration"}
 
 
 def test_report_without_experiments_exits_2_naming_the_argument(tmp_path):

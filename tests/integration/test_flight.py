@@ -10,8 +10,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-pytest.importorskip("mcap", reason="the runtime extra (mcap) is not installed")
-pytest.importorskip("msgspec", reason="the runtime extra (msgspec) is not installed")
+from conftest import require  # noqa: E402
+
+require("mcap")
+require("msgspec")
 
 from mcap.reader import make_reader  # noqa: E402
 

@@ -20,8 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("zenoh", reason="the runtime extra (eclipse-zenoh) is not installed")
-psutil = pytest.importorskip("psutil", reason="the runtime extra (psutil) is not installed")
+from conftest import require  # noqa: E402
+
+require("zenoh")
+psutil = require("psutil")
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from riskmpc.config import load_scenario  # noqa: E402

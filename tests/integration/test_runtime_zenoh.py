@@ -19,9 +19,11 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-pytest.importorskip("zenoh", reason="the runtime extra (eclipse-zenoh) is not installed")
-msgspec = pytest.importorskip("msgspec", reason="the runtime extra (msgspec) is not installed")
-psutil = pytest.importorskip("psutil", reason="the runtime extra (psutil) is not installed")
+from conftest import require  # noqa: E402
+
+require("zenoh")
+msgspec = require("msgspec")
+psutil = require("psutil")
 
 from riskmpc.cli import app  # noqa: E402
 from riskmpc.config import load_scenario  # noqa: E402
@@ -83,7 +85,7 @@ def test_barrier_mode_reproduces_lockstep_across_processes(lockstep, tmp_path):
 
 def test_the_world_process_runs_the_physics_backend_as_lockstep_does(tmp_path):
     """The world owns whichever plant `sim.backend` names: MuJoCo here, barrier = lockstep."""
-    pytest.importorskip("mujoco", reason="the mujoco extra is not installed")
+    require("mujoco")
     physics = ["--set=sim.backend=mujoco", "--set=mpc.horizon=8", "--set=risk.n_samples=5"]
     physics += ["--set=sim.t_final=1.5", "--set=mpc.time_budget_s=10", "--no-progress"]
     runs = {}

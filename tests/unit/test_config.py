@@ -121,6 +121,25 @@ def test_a_file_that_is_not_utf8_fails_with_one_line_and_exit_code_2(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+def test_a_file_over_the_size_cap_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    """A valid scenario padded with comments past 1 MiB is refused, naming its size, the cap
+    and how to raise it; the cap comes from the environment when set there."""
+    path = _write(tmp_path, _base())
+    load_scenario(path)
+    path.write_text(path.read_text() + "#" * (1 << 20) + "\n")
+    size = path.stat().st_size
+    with pytest.raises(ScenarioError, match=f"has {size} bytes, over the cap of 1048576"):
+        load_scenario(path)
+    result = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2 and "RISKMPC_MAX_SCENARIO_BYTES" in result.output
+    assert not (tmp_path / "r").exists()
+    monkeypatch.setenv("RISKMPC_MAX_SCENARIO_BYTES", str(size))
+    assert load_scenario(path).agents
+    monkeypatch.setenv("RISKMPC_MAX_SCENARIO_BYTES", "lots")
+    with pytest.raises(ScenarioError, match="RISKMPC_MAX_SCENARIO_BYTES:\n  - must be a positive"):
+        load_scenario(path)
+
+
 def test_auto_picks_the_exact_fast_path_and_the_nlp_for_the_other_variants(tmp_path):
     path = _write(tmp_path, _base())
     assert solver_path(load_scenario(path)) == "halfspace"

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import require
 from riskmpc.config import load_scenario
 from riskmpc.record import save_run
 from riskmpc.runner import run_scenario
@@ -74,7 +75,7 @@ def test_an_mp4_holds_the_same_frames_as_the_gif(tmp_path):
 
 
 def test_render_refuses_an_unknown_video_format(tmp_path):
-    pytest.importorskip("mujoco", reason="the mujoco extra is not installed")
+    require("mujoco")
     from riskmpc.sim.mujoco_render import render_run
 
     with pytest.raises(ValueError, match=r"out: run.avi must end in one of \['.gif', '.mp4'\]"):

@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-pytest.importorskip("msgspec", reason="the runtime extra is not installed")
-pytest.importorskip("zenoh", reason="the runtime extra is not installed")
+from conftest import require  # noqa: E402
+
+require("msgspec")
+require("zenoh")
 
 from riskmpc.cli import app  # noqa: E402
 from riskmpc.config import load_scenario  # noqa: E402

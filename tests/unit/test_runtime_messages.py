@@ -7,7 +7,9 @@ import pickle
 import numpy as np
 import pytest
 
-msgspec = pytest.importorskip("msgspec", reason="the runtime extra is not installed")
+from conftest import require  # noqa: E402
+
+msgspec = require("msgspec")
 
 from riskmpc.runtime.faults import FaultError, Faults, ProcessFault, parse_faults  # noqa: E402
 from riskmpc.runtime.messages import (  # noqa: E402

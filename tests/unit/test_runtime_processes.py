@@ -15,7 +15,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-pytest.importorskip("msgspec", reason="the runtime extra is not installed")
+from conftest import require  # noqa: E402
+
+require("msgspec")
 
 from riskmpc.config import load_scenario  # noqa: E402
 from riskmpc.runtime.faults import Faults  # noqa: E402

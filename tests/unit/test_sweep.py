@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import math
@@ -284,6 +285,49 @@ def test_a_sweep_killed_mid_run_resumes_without_loss_or_rerun(tmp_path):
     )
     assert {n: after[n] for n in before} == before
     assert len(read_results(results)) == 6
+
+
+def test_the_workers_die_with_a_launcher_killed_alone(tmp_path):
+    """SIGKILL of the launcher only (not its process group), while both workers are inside a
+    long run (the quadrotor crossing, about 10 s each): they exit within seconds instead of
+    running on as orphans."""
+    psutil = require("psutil")
+    slow = {"mpc.time_budget_s": 10.0, "sim.t_final": 30.0}
+    cfg = {
+        "scenario": str(CROSSING),
+        "grid": {"risk.alpha": [0.05, 0.1]},
+        "seeds": 1,
+        "base": slow,
+        "out": str(tmp_path / "results.parquet"),
+    }
+    script = tmp_path / "killable_sweep.py"
+    script.write_text(_KILLABLE_SWEEP.replace("workers=1", "workers=2"))
+    proc = subprocess.Popen(
+        [sys.executable, str(script), json.dumps(cfg)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        launcher = psutil.Process(proc.pid)
+        deadline = time.monotonic() + 60
+        workers: list = []
+        while len(workers) < 2:  # both spawned and busy (past their imports)
+            assert time.monotonic() < deadline, "the workers did not start within 60 s"
+            workers = [
+                c
+                for c in launcher.children()
+                if "spawn_main" in " ".join(c.cmdline()) and c.cpu_times().user > 2.0
+            ]
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        _, alive = psutil.wait_procs(workers, timeout=10)
+        assert not alive, f"orphans still running: {[w.pid for w in alive]}"
+        assert not (tmp_path / "results.parquet").exists()
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
 
 
 def test_ray_gives_the_same_table_as_local(local_sweep, ray_backend, tmp_path):

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
+import signal
+import sys
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -26,12 +29,28 @@ class Backend(Protocol):
     def map_unordered(self, specs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]: ...
 
 
+_PR_SET_PDEATHSIG = 1  # prctl(2)
+
+
+def _die_with_parent(parent: int) -> None:
+    """Pool initializer: SIGTERM this worker when `parent` (the launcher) dies (Linux only)."""
+    if not sys.platform.startswith("linux"):
+        return
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
+        return  # not fatal: the worker then only outlives a launcher that was killed
+    if os.getppid() != parent:  # the launcher died before the signal was set
+        os._exit(1)
+
+
 @dataclass(frozen=True)
 class LocalBackend:
     """A pool of worker processes on this machine.
 
     A worker that dies (killed, out of memory, a crash in native code) breaks the pool, and
-    `BrokenProcessPool` propagates: the rows stored so far stay, and re-running resumes.
+    `BrokenProcessPool` propagates: the rows stored so far stay, and re-running resumes. A
+    launcher that dies (SIGKILL, SIGTERM) takes its workers with it (on Linux, the kernel's
+    parent-death signal): no orphan goes on computing runs nobody will store.
 
     Attributes:
         workers: Number of processes; None means one per core (`os.cpu_count()`).
@@ -50,7 +69,12 @@ class LocalBackend:
         workers = min(self.workers or os.cpu_count() or 1, len(specs))
         # Spawned workers start clean: CasADi and BLAS state are not safe to fork.
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+        pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=context,
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
+        )
         try:
             for future in as_completed([pool.submit(execute, spec) for spec in specs]):
                 yield future.result()

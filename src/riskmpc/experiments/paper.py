@@ -30,10 +30,10 @@ import pandas as pd
 from riskmpc.atomic import atomic_write
 from riskmpc.bench import bench_grid
 from riskmpc.config import load_scenario
-from riskmpc.experiments.backends import Backend, LocalBackend
-from riskmpc.experiments.sweep import RunSpec, expand_grid, run_sweep
+from riskmpc.experiments.backends import Backend
+from riskmpc.experiments.sweep import expand_grid
 from riskmpc.experiments.tables import aggregate_runs, error_statistics, timing_table
-from riskmpc.experiments.workspace import Workspace, run_metrics
+from riskmpc.experiments.workspace import Workspace, run_metrics, seed_count, sweep_results
 from riskmpc.plotting import plot_run, save_figure
 from riskmpc.plotting.sweeps import (
     alpha_theta_figure,
@@ -167,17 +167,17 @@ def alpha_theta(
     )
     alphas = [0.05, 0.3] if quick else [0.05, 0.1, 0.2, 0.3, 0.5]
     thetas = [0.001, 0.01] if quick else [0.001, 0.01, 0.05]
-    seeds = _seed_count(seeds, quick)
+    seeds = seed_count(seeds, 2 if quick else 50)
     base = {"noise.observation_std": _ALPHA_THETA_NOISE_STD, "prediction.setting": "distributed"}
     base.update({**(QUICK_CROSSING if quick else {}), **(settings or {})})
     grid = {"risk.alpha": alphas, "risk.theta": thetas}
-    frame = _sweep(ws, expand_grid(ws.scenario("crossing"), grid, seeds, base), backend)
+    frame = ws.sweep(expand_grid(ws.scenario("crossing"), grid, seeds, base), backend)
     table = aggregate_runs(frame, {"risk.alpha": "alpha", "risk.theta": "theta"})
     fig = alpha_theta_figure(table, title=f"Average minimum distance over {seeds} seeds")
     figures = {"alpha_theta": save_figure(fig, ws.folder / "alpha_theta")}
     tables = {"alpha_theta": ws.write_csv(table, "alpha_theta.csv")}
     parameters = {"scenario": "crossing", "grid": grid, "seeds": seeds, "overrides": base}
-    return ws.finish(parameters, figures, tables, _sweep_results(frame))
+    return ws.finish(parameters, figures, tables, sweep_results(frame))
 
 
 def formation6(
@@ -285,7 +285,7 @@ def noise(
     sigmas = [float(v) for v in sigmas]
     if not sigmas or any(not (math.isfinite(v) and v >= 0.0) for v in sigmas):
         raise ValueError(f"sigmas: finite numbers >= 0 [m] expected, got {sigmas}")
-    seeds = _seed_count(seeds, quick)
+    seeds = seed_count(seeds, 2 if quick else 50)
     common = {
         "risk.alpha": 0.05,
         "risk.theta": 0.001,
@@ -307,7 +307,7 @@ def noise(
                 # sample slot per step; a larger error bank would not fit that slot.
                 base["risk.n_samples"] = 1
             specs.extend(expand_grid(path, {}, seeds, base))
-    frame = _sweep(ws, specs, backend)
+    frame = ws.sweep(specs, backend)
     by = {"risk.mode": "mode", "prediction.setting": "setting", "noise.observation_std": "sigma"}
     table = aggregate_runs(frame, by)
     methods = [
@@ -326,7 +326,7 @@ def noise(
         "methods": [list(m) for m in _METHODS],
         "overrides": common,
     }
-    return ws.finish(parameters, figures, tables, _sweep_results(frame))
+    return ws.finish(parameters, figures, tables, sweep_results(frame))
 
 
 def timing(
@@ -377,32 +377,6 @@ def timing(
         "overrides": overrides,
     }
     return ws.finish(parameters, figures, tables, {"cpu": grid["versions"]["cpu"]})
-
-
-def _seed_count(seeds: int | None, quick: bool) -> int:
-    if seeds is None:
-        return 2 if quick else 50
-    if seeds < 1:
-        raise ValueError(f"seeds: must be >= 1, got {seeds}")
-    return seeds
-
-
-def _sweep(ws: Workspace, specs: list[RunSpec], backend: Backend | None) -> pd.DataFrame:
-    results = ws.folder / "results.parquet"
-    # Seed-major order: a sweep stopped at any time has covered all points about equally, and
-    # `seeds=K` then builds the tables from the K complete rounds without running them again.
-    ordered = sorted(specs, key=lambda s: s.seed)
-    return run_sweep(ordered, results, backend or LocalBackend(), progress=ws.progress)
-
-
-def _sweep_results(frame: pd.DataFrame) -> dict[str, Any]:
-    failed = frame["error"].notna()
-    return {
-        "runs": len(frame),
-        "failed": int(failed.sum()),
-        "errors": sorted(set(frame.loc[failed, "error"]))[:5],
-        "results_file": "results.parquet",
-    }
 
 
 # Name -> experiment function, in the paper's order.

@@ -33,9 +33,8 @@ import pandas as pd
 from riskmpc.atomic import atomic_write
 from riskmpc.experiments.backends import Backend
 from riskmpc.experiments.calibration import calibration_table, empirical_cvar
-from riskmpc.experiments.paper import _seed_count, _sweep, _sweep_results
 from riskmpc.experiments.sweep import RunSpec, expand_grid
-from riskmpc.experiments.workspace import Workspace
+from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.generators import circle_scenario, scenario_yaml
 from riskmpc.plotting import save_figure
 from riskmpc.plotting.sweeps import calibration_curves_figure, rate_by_step_figure
@@ -183,7 +182,7 @@ def calibration(
         command,
         progress,
     )
-    seeds = (1 if quick else 20) if seeds is None else _seed_count(seeds, quick)
+    seeds = seed_count(seeds, 1 if quick else 20)
     alphas = list(alphas or ((0.1, 0.3) if quick else ALPHAS))
     thetas = list(thetas if thetas is not None else ((1e-3,) if quick else THETAS))
     noises = list(noises or (("none", "student_t") if quick else NOISES))
@@ -213,7 +212,7 @@ def calibration(
                 )
                 kinds[spec.run_id] = (kind, noise)
                 specs.append(spec)
-    frame = _sweep(ws, specs, backend)
+    frame = ws.sweep(specs, backend)
     frame["scenario_kind"] = [kinds[r][0] for r in frame["run_id"]]
     frame["noise"] = [kinds[r][1] for r in frame["run_id"]]
     files = [instances_dir / f"{r}.parquet" for r in frame["run_id"]]
@@ -244,4 +243,4 @@ def calibration(
         "band_m": 0.5,
         "overrides": base,
     }
-    return ws.finish(parameters, figures, tables, _sweep_results(frame))
+    return ws.finish(parameters, figures, tables, sweep_results(frame))

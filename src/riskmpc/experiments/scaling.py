@@ -18,10 +18,9 @@ from typing import Any
 
 from riskmpc.atomic import atomic_write
 from riskmpc.experiments.backends import Backend
-from riskmpc.experiments.paper import _seed_count, _sweep, _sweep_results
 from riskmpc.experiments.sweep import RunSpec, expand_grid
 from riskmpc.experiments.tables import scaling_table
-from riskmpc.experiments.workspace import Workspace
+from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.generators import circle_scenario, forest_scenario, scenario_yaml
 from riskmpc.plotting import save_figure
 from riskmpc.plotting.sweeps import scaling_goals_figure, scaling_solve_figure
@@ -102,7 +101,7 @@ def scaling(
         command,
         progress,
     )
-    seeds = (1 if quick else 5) if seeds is None else _seed_count(seeds, quick)
+    seeds = seed_count(seeds, 1 if quick else 5)
     sizes = list(sizes if sizes is not None else (_QUICK_SIZES if quick else CIRCLE_SIZES))
     pillars = list(pillars if pillars is not None else ((4,) if quick else FOREST_PILLARS))
     if not sizes and not pillars:
@@ -120,7 +119,7 @@ def scaling(
         columns[stem] = case
         grid = {"prediction.setting": list(SETTINGS)}
         specs.extend(expand_grid(path, grid, [data["seed"]], base))
-    frame = _sweep(ws, specs, backend)
+    frame = ws.sweep(specs, backend)
     for name in ("kind", "agents", "pillars"):
         # The run's own agent count is in the row already; the case's fills runs that failed.
         frame[name] = [columns[stem][name] for stem in frame["scenario"]]
@@ -140,4 +139,4 @@ def scaling(
         "seeds": seeds,
         "overrides": base,
     }
-    return ws.finish(parameters, figures, tables, _sweep_results(frame))
+    return ws.finish(parameters, figures, tables, sweep_results(frame))

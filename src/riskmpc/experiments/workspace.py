@@ -18,11 +18,13 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
+from riskmpc.experiments.backends import Backend, LocalBackend
+from riskmpc.experiments.sweep import RunSpec, run_sweep
 from riskmpc.record import save_run, versions
 from riskmpc.runner import run_scenario
 from riskmpc.sim.metrics import summarize
 
-__all__ = ["Workspace", "find_scenarios_dir", "run_metrics"]
+__all__ = ["Workspace", "find_scenarios_dir", "run_metrics", "seed_count", "sweep_results"]
 
 
 @dataclass
@@ -108,6 +110,14 @@ class Workspace:
         save_run(run_dir, scenario, result.rollout, result.controllers, summary)
         return run_dir, summary
 
+    def sweep(self, specs: list[RunSpec], backend: Backend | None) -> pd.DataFrame:
+        """Run a sweep into `<folder>/results.parquet` (resuming it), seed-major; its rows."""
+        # Seed-major order: a sweep stopped at any time has covered all points about equally, and
+        # `seeds=K` then builds the tables from the K complete rounds without running them again.
+        ordered = sorted(specs, key=lambda s: s.seed)
+        results = self.folder / "results.parquet"
+        return run_sweep(ordered, results, backend or LocalBackend(), progress=self.progress)
+
     def finish(
         self,
         parameters: Mapping[str, Any],
@@ -166,6 +176,26 @@ def find_scenarios_dir(given: str | Path | None = None) -> Path:
         "scenarios_dir: no scenarios/crossing.yaml in the working directory or the source tree; "
         "pass the folder (CLI: --scenarios DIR)"
     )
+
+
+def seed_count(seeds: int | None, default: int) -> int:
+    """Seeds per point: `default` when None, else at least 1."""
+    if seeds is None:
+        return default
+    if seeds < 1:
+        raise ValueError(f"seeds: must be >= 1, got {seeds}")
+    return seeds
+
+
+def sweep_results(frame: pd.DataFrame) -> dict[str, Any]:
+    """The headline numbers of a sweep for experiment.json: runs, failures, a few errors."""
+    failed = frame["error"].notna()
+    return {
+        "runs": len(frame),
+        "failed": int(failed.sum()),
+        "errors": sorted(set(frame.loc[failed, "error"]))[:5],
+        "results_file": "results.parquet",
+    }
 
 
 def run_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
