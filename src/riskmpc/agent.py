@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from riskmpc.calibrated import CalibratedRadius
 from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.halfspace import HalfspaceController
@@ -54,7 +55,8 @@ class AgentStep:
         plan: The plan to broadcast, positions at steps k..k+T.
         forecasts: Per neighbour, the data the constraints were given.
         errors: Per neighbour, the q-step errors recorded this step, (T, 3), NaN where none.
-        theta: The Wasserstein radius given to the controller [m] (0 in deterministic mode).
+        theta: The Wasserstein radius given to the controller [m] (0 in deterministic mode):
+            one number, or one per step l (the calibrated radius), (T,).
         alpha: The CVaR level given to the controller.
         d_min: The safety margin given to the controller [m].
         goal_state: The reference state x_ref the controller tracked, (n_x,).
@@ -66,7 +68,7 @@ class AgentStep:
     plan: SharedPlan
     forecasts: dict[str, NeighbourForecast]
     errors: dict[str, FloatArray]
-    theta: float
+    theta: float | FloatArray
     alpha: float
     d_min: float
     goal_state: FloatArray
@@ -105,6 +107,7 @@ class Agent:
         risk: RiskConfig,
         prediction_noise: Noise | None = None,
         learn_without_plan: bool = True,
+        calibrated: CalibratedRadius | None = None,
     ) -> None:
         self.id = agent_id
         self.controller = controller
@@ -114,6 +117,7 @@ class Agent:
         self.risk = risk
         self.prediction_noise = prediction_noise if prediction_noise is not None else NoNoise()
         self.learn_without_plan = learn_without_plan
+        self.calibrated = calibrated
         T = controller.config.horizon
         self._banks = {j: ErrorBank(T, risk.n_samples) for j in self.neighbour_ids}
 
@@ -146,7 +150,11 @@ class Agent:
         forecasts, errors = {}, {}
         for j in self.neighbour_ids:
             forecasts[j], errors[j] = self._forecast(obs.step, by_id[j])
-        theta = self.risk.theta if self.risk.mode is Mode.DRCVAR else 0.0
+        theta: float | FloatArray = self.risk.theta if self.risk.mode is Mode.DRCVAR else 0.0
+        if self.calibrated is not None:
+            seen = {n.id: (n.position, n.yaw, n.shape_size) for n in obs.neighbours}
+            self.calibrated.update(obs.step, seen)
+            theta = self.calibrated.theta.copy()
         result = self.controller.step(
             obs.state,
             self.goal_state,
@@ -156,6 +164,8 @@ class Agent:
             d_min=self.risk.d_min,
         )
         positions = result.states[:, self.controller.dynamics.position_index]
+        if self.calibrated is not None:
+            self.calibrated.record(obs.step, positions, forecasts)
         n = len(self.neighbour_ids)
         chosen = result.active_neighbours
         active = tuple(
@@ -174,7 +184,7 @@ class Agent:
             SharedPlan(obs.step, positions.copy()),
             forecasts,
             errors,
-            float(theta),
+            theta if np.ndim(theta) else float(theta),
             self.risk.alpha,
             self.risk.d_min,
             self.goal_state,

@@ -23,6 +23,7 @@ from rich.table import Table
 
 from riskmpc.commands import scenario as scenario_commands
 from riskmpc.config import ScenarioError, load_scenario
+from riskmpc.memory import check_fits
 from riskmpc.types import Mode, Setting
 
 app = typer.Typer(
@@ -151,6 +152,8 @@ def run(
         overrides = {k: v for k, v in flags.items() if v is not None}
         overrides.update(_parse_set(set_ or []))
         config = load_scenario(scenario, overrides)
+        zenoh = runtime is RuntimeKind.ZENOH
+        check_fits(config, audit, len(config.agents) + 1 if zenoh else 1)
     except ScenarioError as exc:
         raise _fail(exc) from None
 
@@ -909,6 +912,14 @@ def experiment(
             "biased (default all)."
         ),
     ] = None,
+    chain: Annotated[
+        int | None,
+        typer.Option(
+            min=0,
+            help="calibration only: runs of the calibrated radius carried over, each against "
+            "fixed theta (default 5, --quick 2; 0: none).",
+        ),
+    ] = None,
     set_: Annotated[
         list[str] | None,
         typer.Option(
@@ -940,7 +951,12 @@ def experiment(
         sigmas,
         sizes,
         pillars,
-        {"alphas": alphas, "thetas": thetas, "noises": noises},
+        {
+            "alphas": alphas,
+            "thetas": thetas,
+            "noises": noises,
+            "chain": None if chain is None else str(chain),
+        },
     )
     sweeps = (
         ExperimentName.ALPHA_THETA,
@@ -958,8 +974,8 @@ def experiment(
         if sigmas is not None and name is not ExperimentName.NOISE:
             raise ValueError("--sigmas: only for noise")
         calibrating = name is ExperimentName.CALIBRATION
-        if not calibrating and any(v is not None for v in (alphas, thetas, noises)):
-            raise ValueError("--alphas, --thetas, --noises: only for calibration")
+        if not calibrating and any(v is not None for v in (alphas, thetas, noises, chain)):
+            raise ValueError("--alphas, --thetas, --noises, --chain: only for calibration")
         if set_ and name is ExperimentName.TIMING:
             raise ValueError("--set: not for timing (use riskmpc bench)")
         extra: dict[str, Any] = {}
@@ -979,6 +995,8 @@ def experiment(
             extra["thetas"] = _floats(thetas, "--thetas")
         if noises is not None:
             extra["noises"] = [n.strip() for n in noises.split(",") if n.strip()]
+        if chain is not None:
+            extra["chain"] = chain
         if set_:
             extra["settings"] = _parse_set(set_)
         if backend is SweepBackend.LOCAL and address is not None:

@@ -193,6 +193,32 @@ class RiskConfig(_Settings):
     theta: float = Field(1e-3, ge=0, description="Wasserstein radius theta [m].")
     n_samples: int = Field(10, ge=1, le=1000, description="Error samples per horizon step N_s.")
     d_min: float = Field(0.3, ge=0, description="Safety margin d_min [m].")
+    calibration: Literal["off", "adaptive"] = Field(
+        "off",
+        description="theta as given (off), or one theta per horizon step l, adapted online from "
+        "the realised losses of the robot's own plans so that the violation rate tracks alpha "
+        "(adaptive; riskmpc.calibrated; halfspace path, DR-CVaR only); theta is the start.",
+    )
+    calibration_step: float = Field(
+        0.002,
+        gt=0,
+        le=1.0,
+        description="adaptive: gamma, the change of theta_l per unit of (violation - alpha) [m].",
+    )
+    calibration_max: float = Field(
+        0.5, gt=0, le=10.0, description="adaptive: the largest theta_l [m]."
+    )
+    calibration_start: list[float] | None = Field(
+        None,
+        description="adaptive: theta_l to start from, one per horizon step [m] (a previous run's "
+        "summary.json calibrated_theta_mean: the calibration carried over); None: theta.",
+    )
+    calibration_band: float = Field(
+        0.5,
+        gt=0,
+        description="adaptive: an instance counts when its nominal slack at planning time was "
+        "below this [m] (near-active).",
+    )
     lambda_sharing: LambdaSharing = Field(
         LambdaSharing.SHARED, description="One dual vector for all samples, or one per sample."
     )
@@ -406,6 +432,23 @@ class ScenarioConfig(_Settings):
         exact = self.risk.mode is Mode.DETERMINISTIC or (
             self.risk.support is None and self.risk.lambda_sharing is LambdaSharing.SHARED
         )
+        if self.risk.calibration != "off" and (
+            self.risk.mode is not Mode.DRCVAR or solver_path(self) != "halfspace"
+        ):
+            raise ValueError(
+                "risk.calibration: adaptive needs risk.mode: drcvar on the halfspace path "
+                "(solver.nlp_solver: halfspace or auto with the exact risk setting)"
+            )
+        start = self.risk.calibration_start
+        if start is not None and (
+            len(start) != self.mpc.horizon
+            or not all(0 <= v <= self.risk.calibration_max for v in start)
+        ):
+            raise ValueError(
+                f"risk.calibration_start: needs one theta_l in [0, risk.calibration_max = "
+                f"{self.risk.calibration_max}] per step (mpc.horizon = {self.mpc.horizon}), got "
+                f"{len(start)} values"
+            )
         if self.solver.nlp_solver == "halfspace" and not exact:
             raise ValueError(
                 "solver.nlp_solver: halfspace is exact only for the deterministic constraint and "

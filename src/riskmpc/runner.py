@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from riskmpc.agent import Agent
+from riskmpc.calibrated import CalibratedRadius
 from riskmpc.config import ModelConfig, ObstacleConfig, RiskConfig, ScenarioConfig, solver_path
 from riskmpc.constraints import (
     CollisionConstraint,
@@ -196,8 +197,27 @@ def build_agent(
         scenario.risk,
         prediction_noise,
         learn_without_plan=scenario.prediction.setting is not Setting.DISTRIBUTED,
+        calibrated=_calibrated_radius(scenario),
     )
     return agent, observation_noise
+
+
+def _calibrated_radius(scenario: ScenarioConfig) -> CalibratedRadius | None:
+    risk = scenario.risk
+    if risk.calibration == "off":
+        return None
+    radius = CalibratedRadius(
+        scenario.mpc.horizon,
+        risk.theta,
+        risk.alpha,
+        risk.d_min,
+        risk.calibration_step,
+        risk.calibration_max,
+        risk.calibration_band,
+    )
+    if risk.calibration_start is not None:
+        radius.theta[:] = risk.calibration_start
+    return radius
 
 
 def build_agents(

@@ -118,3 +118,17 @@ def test_an_unknown_noise_is_refused_with_the_allowed_ones(tmp_path):
     result = CliRunner().invoke(app, args)
     assert result.exit_code != 0
     assert "noises: unknown ['cauchy']" in result.output and "student_t" in result.output
+
+
+def test_the_calibrated_chain_carries_theta_from_run_to_run_beside_fixed_theta(quick):
+    chain = pd.read_csv(quick / "calibrated.csv")
+    # Quick: the crossing and the circle of 4, noise none, 2 runs, each fixed and calibrated.
+    assert len(chain) == 8 and set(chain["noise"]) == {"none"}
+    assert sorted(chain["scenario"].unique()) == ["circle", "crossing"]
+    fixed = chain[chain["method"] == "fixed"]
+    calibrated = chain[chain["method"] == "calibrated"]
+    assert (fixed["theta_far_start"] == 1e-3).all()
+    assert (calibrated[calibrated["seed"] == 0]["theta_far_start"] == 1e-3).all()
+    assert not chain["collision"].any() and (chain["n"] > 0).all()
+    # The second calibrated run starts from what the first one learned, not from theta.
+    assert (calibrated[calibrated["seed"] == 1]["theta_far_start"] != 1e-3).all()

@@ -3,6 +3,7 @@ the bounding balls of the far neighbours, and the exact check on degenerate samp
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 
 import numpy as np
@@ -261,6 +262,13 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
         for field in ("centers", "A", "b", "samples", "weights"):
             np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
     np.testing.assert_array_equal(back.far.radius, far.radius)
+    assert back.theta == 1e-3 and problem.pack()[0] == 4
+    # One theta per step (the calibrated radius) packs as layout 5 and comes back per step.
+    per_step = dataclasses.replace(problem, theta=np.array([0.0, 0.01, 0.02, 0.05]))
+    data = per_step.pack()
+    assert data[0] == 5 and data.size == problem.pack().size + T - 1
+    np.testing.assert_array_equal(PeriodProblem.unpack(data, 12, T).theta, per_step.theta)
+    assert PeriodProblem.unpack(data, 12, T).alpha == 0.1
     old = problem.pack()
     old[0] = 3
     with pytest.raises(ValueError, match="layout 3"):

@@ -108,17 +108,17 @@ def effective_samples(
 
 
 def effective_arrays(
-    samples: FloatArray, weights: FloatArray, theta: float
+    samples: FloatArray, weights: FloatArray, theta: float | FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """`effective_samples` for every step at once: samples (T, N_s, 3), weights (T, N_s) ->
-    the same with the warm-up rule applied, and theta per step (T,)."""
+    """`effective_samples` for every step at once: samples (T, N_s, 3), weights (T, N_s) and
+    theta (one, or per step (T,)) -> the same with the warm-up rule applied, theta per step."""
     has = np.sum(weights, axis=-1) > 0
     warm = np.zeros_like(weights)
     warm[..., 0] = 1.0
     return (
         np.where(has[..., None, None], samples, 0.0),
         np.where(has[..., None], weights, warm),
-        np.where(has, float(theta), 0.0),
+        np.where(has, np.asarray(theta, float), 0.0),
     )
 
 

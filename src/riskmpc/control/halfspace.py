@@ -422,13 +422,14 @@ class HalfspaceController:
         x0: FloatArray,
         goal_state: FloatArray,
         neighbours: list[NeighbourForecast],
-        theta: float,
+        theta: float | FloatArray,
         alpha: float,
         d_min: float,
     ) -> ControlResult:
         """One period: continue the committed policy, plan within the time budget, commit.
 
         `neighbours[j].plan` (when given) is the side of neighbour j's reciprocal half-spaces.
+        `theta` is the Wasserstein radius [m], one number or one per step l = 1..T, (T,).
         """
         start = time.perf_counter()
         if self.n_neighbours is not None and len(neighbours) != self.n_neighbours:
@@ -492,7 +493,7 @@ class HalfspaceController:
         return PeriodProblem(
             x0,
             np.asarray(goal, float),
-            float(theta),
+            float(theta) if np.ndim(theta) == 0 else np.asarray(theta, float).reshape(T),
             float(alpha),
             float(d_min),
             near,

@@ -17,8 +17,11 @@ from riskmpc.types import FloatArray
 
 __all__ = ["FarNeighbours", "PeriodProblem", "PROBLEM_LAYOUT_VERSION"]
 
-# Bumped whenever the packing below changes; `unpack` refuses any other.
+# Bumped whenever the packing below changes; `unpack` refuses any other. Layout 5 is layout 4
+# with one theta per step l (the calibrated radius, `riskmpc.calibrated`); a scalar theta is
+# still packed as layout 4, so that records of either kind replay.
 PROBLEM_LAYOUT_VERSION = 4
+_PER_STEP_THETA_LAYOUT = 5
 _HEADER = 7  # version, J (near), F (far), P (paired), N_s, m (faces per shape), own plan (0/1)
 
 
@@ -61,7 +64,8 @@ class PeriodProblem:
     Attributes:
         x0: Current state (n_x,).
         goal: Reference state x_ref (n_x,).
-        theta, alpha, d_min: The risk parameters [m, -, m].
+        theta, alpha, d_min: The risk parameters [m, -, m]; theta is one number, or one per
+            step l = 1..T, (T,).
         neighbours: The near neighbours (static obstacles included), in full.
         own_plan: This robot's side of the reciprocal half-spaces, (T, 3); None: none.
         own_half: Half extents of this robot's box, aligned with the world axes [m], (3,).
@@ -75,7 +79,7 @@ class PeriodProblem:
 
     x0: FloatArray
     goal: FloatArray
-    theta: float
+    theta: float | FloatArray
     alpha: float
     d_min: float
     neighbours: tuple[NeighbourForecast, ...]
@@ -92,11 +96,14 @@ class PeriodProblem:
         J, F, P = len(self.neighbours), len(self.far), len(self.pair_index)
         n_s = self.neighbours[0].samples.shape[1] if J else 0
         m = self.neighbours[0].A.shape[0] if J else 0
+        per_step = np.ndim(self.theta) > 0
+        layout = _PER_STEP_THETA_LAYOUT if per_step else PROBLEM_LAYOUT_VERSION
         parts = [
-            [PROBLEM_LAYOUT_VERSION, J, F, P, n_s, m, float(self.own_plan is not None)],
+            [layout, J, F, P, n_s, m, float(self.own_plan is not None)],
             self.x0,
             self.goal,
-            [self.theta, self.alpha, self.d_min],
+            np.atleast_1d(self.theta),
+            [self.alpha, self.d_min],
             self.own_half,
         ]
         if self.own_plan is not None:
@@ -117,18 +124,21 @@ class PeriodProblem:
             ValueError: The vector was packed by another layout version, or is cut short.
         """
         data = np.asarray(data, float)
-        if data.size < _HEADER or int(data[0]) != PROBLEM_LAYOUT_VERSION:
+        layouts = (PROBLEM_LAYOUT_VERSION, _PER_STEP_THETA_LAYOUT)
+        if data.size < _HEADER or int(data[0]) not in layouts:
             found = int(data[0]) if data.size else None
             raise ValueError(
-                f"the period's data has layout {found}; this riskmpc reads layout "
-                f"{PROBLEM_LAYOUT_VERSION} only (the record was written by another version: "
+                f"the period's data has layout {found}; this riskmpc reads layouts "
+                f"{layouts} only (the record was written by another version: "
                 "run the scenario again to record it anew)"
             )
         J, F, P, n_s, m, has_own = (int(v) for v in data[1:_HEADER])
         T = horizon
         reader = _Reader(data, _HEADER)
         x0, goal = reader.take(n_x), reader.take(n_x)
-        theta, alpha, d_min = (float(v) for v in reader.take(3))
+        per_step = int(data[0]) == _PER_STEP_THETA_LAYOUT
+        theta = reader.take(T).copy() if per_step else float(reader.take(1)[0])
+        alpha, d_min = (float(v) for v in reader.take(2))
         own_half = reader.take(3)
         own_plan = reader.take(T * 3).reshape(T, 3) if has_own else None
         neighbours = tuple(

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +31,9 @@ from scipy.stats import binomtest
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.geometry.polytope import yawed_box_distance
-from riskmpc.record import load_audit, load_summary
+from riskmpc.record import load_audit, load_summary, save_run
 
-__all__ = ["calibration_instances", "calibration_table", "empirical_cvar"]
+__all__ = ["calibration_instances", "calibration_table", "empirical_cvar", "near_active_of_run"]
 
 # Nominal slack at planning time below which an instance counts as near-active [m].
 DEFAULT_BAND_M = 0.5
@@ -118,6 +119,16 @@ def calibration_instances(run_dir: str | os.PathLike[str]) -> pd.DataFrame:
             + ["slack_nominal"]
         )
     return pd.concat(frames, ignore_index=True)
+
+
+def near_active_of_run(result, scenario: ScenarioConfig, summary: dict[str, Any]) -> pd.DataFrame:
+    """The near-active instances (slack below `DEFAULT_BAND_M`) of a finished in-process run
+    (`riskmpc.runner.run_scenario`'s result): its records are written to a temporary run
+    directory, measured, and dropped."""
+    with tempfile.TemporaryDirectory(prefix="riskmpc-instances-") as tmp:
+        save_run(tmp, scenario, result.rollout, result.controllers, summary)
+        instances = calibration_instances(tmp)
+    return instances[instances["slack_nominal"] < DEFAULT_BAND_M].reset_index(drop=True)
 
 
 def _interval(k: int, n: int) -> tuple[float, float]:

@@ -31,13 +31,20 @@ import numpy as np
 import pandas as pd
 
 from riskmpc.atomic import atomic_write
+from riskmpc.config import load_scenario
 from riskmpc.experiments.backends import Backend
-from riskmpc.experiments.calibration import calibration_table, empirical_cvar
+from riskmpc.experiments.calibration import (
+    calibration_table,
+    empirical_cvar,
+    near_active_of_run,
+)
 from riskmpc.experiments.sweep import RunSpec, expand_grid
 from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.generators import circle_scenario, scenario_yaml
 from riskmpc.plotting import save_figure
 from riskmpc.plotting.sweeps import calibration_curves_figure, rate_by_step_figure
+from riskmpc.runner import run_scenario
+from riskmpc.sim.metrics import summarize
 
 __all__ = ["ALPHAS", "NOISES", "THETAS", "calibration"]
 
@@ -142,6 +149,64 @@ def _smallest_theta(points: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _chain_row(near: pd.DataFrame, summary: dict[str, Any], horizon: int) -> dict[str, Any]:
+    far = near[near["l"] > horizon // 2]
+    alpha = float(near["alpha"].iloc[0]) if len(near) else math.nan
+    return {
+        "n": len(near),
+        "rate": float((near["F_plan"] > 0).mean()) if len(near) else math.nan,
+        "n_far": len(far),
+        "rate_far": float((far["F_plan"] > 0).mean()) if len(far) else math.nan,
+        "cvar_m": empirical_cvar(near["F_plan"].to_numpy(), alpha) if len(near) else math.nan,
+        "collision": bool(summary["collision"]),
+        "min_distance_m": float(summary["min_point_to_shape_m"]),
+        "time_to_goal_s": summary["time_to_all_goals_s"],
+    }
+
+
+def calibrated_chain(
+    scenario_path: Path, noise: str, runs: int, base: Mapping[str, Any], progress=None
+) -> pd.DataFrame:
+    """The calibrated radius carried over `runs` runs (seeds 0..runs-1), against fixed theta.
+
+    Each adaptive run starts from the mean theta_l the previous one ended with
+    (`risk.calibration_start`), so that the robots' own earlier encounters calibrate the next
+    one; the fixed-theta run of the same seed is the comparison. Rows: method (fixed or
+    calibrated), seed, the near-active rate over all steps and over l > T / 2, the CVaR, the
+    outcome, and the mean theta_l over l > T / 2 the run started with.
+    """
+    rows, start = [], None
+    for seed in range(runs):
+        for method in ("fixed", "calibrated"):
+            overrides = {**base, **NOISES[noise], "seed": seed}
+            if method == "calibrated":
+                overrides["risk.calibration"] = "adaptive"
+                if start is not None:
+                    overrides["risk.calibration_start"] = start
+            scenario = load_scenario(scenario_path, overrides)
+            result = run_scenario(scenario)
+            summary = summarize(result.rollout)
+            near = near_active_of_run(result, scenario, summary)
+            T = scenario.mpc.horizon
+            theta = np.asarray(
+                start if method == "calibrated" and start else [scenario.risk.theta] * T
+            )
+            rows.append(
+                {
+                    "noise": noise,
+                    "method": method,
+                    "seed": seed,
+                    **_chain_row(near, summary, T),
+                    "theta_far_start": float(theta[T // 2 :].mean()),
+                }
+            )
+            if method == "calibrated":
+                start = summary["calibrated_theta_mean"]
+            if progress is not None:
+                progress()
+    return pd.DataFrame(rows)
+
+
 def calibration(
     out_dir: str | Path,
     quick: bool = False,
@@ -155,6 +220,7 @@ def calibration(
     alphas: Sequence[float] | None = None,
     thetas: Sequence[float] | None = None,
     noises: Sequence[str] | None = None,
+    chain: int | None = None,
 ) -> dict[str, Any]:
     """The grid alpha x theta x noise on the crossing and the 8-robot circle, pooled over seeds.
 
@@ -169,6 +235,8 @@ def calibration(
         seeds: Seeds per point (0 .. seeds-1); default 20, or 1 when quick.
         alphas, thetas: The grid's values (default as above).
         noises: Names from `NOISES` (default all; quick: none and student_t).
+        chain: Runs of the calibrated radius carried over (`calibrated_chain`, alpha = 0.1,
+            noises none and gaussian, each against fixed theta; default 5, quick 2; 0: none).
 
     Returns:
         The content of experiment.json plus `out_dir`.
@@ -220,6 +288,13 @@ def calibration(
         [pd.read_parquet(f) for f in files if f.exists()] or [pd.DataFrame(columns=_COLUMNS)],
         ignore_index=True,
     )
+    chain = (2 if quick else 5) if chain is None else chain
+    chained = [
+        calibrated_chain(path, noise, chain, {**base, "risk.alpha": 0.1}).assign(scenario=kind)
+        for kind, path in scenarios.items()
+        for noise in ("none", "gaussian")
+        if chain > 0 and noise in noises
+    ]
     points = _points(frame, instances, by_step=False)
     steps = _points(frame, instances, by_step=True)
     smallest = _smallest_theta(points)
@@ -228,6 +303,8 @@ def calibration(
         "calibration_by_step": ws.write_csv(steps, "calibration_by_step.csv"),
         "smallest_theta": ws.write_csv(smallest, "smallest_theta.csv"),
     }
+    if chained:
+        tables["calibrated"] = ws.write_csv(pd.concat(chained, ignore_index=True), "calibrated.csv")
     figures = {
         "calibration_curves": save_figure(
             calibration_curves_figure(points), ws.folder / "calibration_curves"
@@ -241,6 +318,7 @@ def calibration(
         "noises": {n: NOISES[n] for n in noises},
         "seeds": seeds,
         "band_m": 0.5,
+        "chain": chain,
         "overrides": base,
     }
     return ws.finish(parameters, figures, tables, sweep_results(frame))

@@ -11,7 +11,6 @@ import hashlib
 import itertools
 import json
 import math
-import tempfile
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -32,9 +31,8 @@ from rich.progress import (
 
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioError, load_scenario
-from riskmpc.experiments.calibration import DEFAULT_BAND_M, calibration_instances
+from riskmpc.experiments.calibration import near_active_of_run
 from riskmpc.experiments.store import finished_ids, write_consolidated, write_row
-from riskmpc.record import save_run
 from riskmpc.runner import run_scenario
 from riskmpc.sim.metrics import summarize
 
@@ -186,15 +184,9 @@ def execute(spec: RunSpec) -> dict[str, Any]:
 
 def keep_instances(result, scenario, summary: dict[str, Any], spec: RunSpec) -> dict[str, Any]:
     """Write the run's near-active constraint instances to `<instances_dir>/<run_id>.parquet`
-    (`riskmpc.experiments.calibration`: those within the band at planning time, with their
-    out-of-sample losses), and return their count and violations for the result row.
-
-    The audit record they come from is written to a temporary run directory and dropped.
-    """
-    with tempfile.TemporaryDirectory(prefix="riskmpc-instances-") as tmp:
-        save_run(tmp, scenario, result.rollout, result.controllers, summary)
-        instances = calibration_instances(tmp)
-    near = instances[instances["slack_nominal"] < DEFAULT_BAND_M].reset_index(drop=True)
+    (`riskmpc.experiments.calibration.near_active_of_run`: those within the band at planning
+    time, with their out-of-sample losses), and return their count and violations for the row."""
+    near = near_active_of_run(result, scenario, summary)
     near.insert(0, "run_id", spec.run_id)
     folder = Path(spec.instances_dir)
     folder.mkdir(parents=True, exist_ok=True)

@@ -60,6 +60,11 @@ def _period(rollout: Rollout) -> float:
     return rollout.times[1] - rollout.times[0] if len(rollout.times) > 1 else np.inf
 
 
+def _mean_theta(agents: dict[str, dict[str, Any]]) -> list[float] | None:
+    thetas = [v["calibrated_theta"] for v in agents.values() if v["calibrated_theta"]]
+    return np.mean(thetas, axis=0).tolist() if thetas else None
+
+
 def summarize(rollout: Rollout) -> dict[str, Any]:
     """The metrics of a run as plain JSON-ready data."""
     pairs = {
@@ -122,6 +127,10 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
             "deadlock_s": float(len(stuck) * _period(rollout)) if len(stuck) else 0.0,
             "deadlock_first_s": float(stuck[0]) if len(stuck) else None,
             "max_tilt_rad": tilts.get(a),
+            # The calibrated radius theta_l of its last period (risk.calibration: adaptive).
+            "calibrated_theta": np.asarray(steps[-1].theta, float).tolist()
+            if steps and np.ndim(steps[-1].theta)
+            else None,
         }
     all_times = np.concatenate(
         [[s.result.solve_time_s for s in steps] for steps in rollout.steps.values()]
@@ -145,6 +154,8 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         ),
         "max_tilt_rad": max(tilts.values(), default=None),
         "fallbacks": sum(v["fallbacks"] for v in agents.values()),
+        # Their mean over the agents: the risk.calibration_start a next run can take on.
+        "calibrated_theta_mean": _mean_theta(agents),
         "certified_share": sum(v["certified"] for v in agents.values()) / max(len(all_times), 1),
         "time_budget_cuts": sum(v["time_budget_cuts"] for v in agents.values()),
         "budget_overrun_max_ms": _overrun_ms(all_times, budget),
