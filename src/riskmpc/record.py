@@ -276,6 +276,16 @@ def load_audit(run_dir: str | os.PathLike[str], agent_id: str) -> dict[str, Floa
     path = Path(run_dir) / f"audit_{agent_id}.npz"
     if not path.is_file():
         available = sorted(p.stem.removeprefix("audit_") for p in Path(run_dir).glob("audit_*.npz"))
-        raise FileNotFoundError(f"no audit record for agent '{agent_id}' (available: {available})")
+        if available:
+            raise FileNotFoundError(
+                f"no audit record for agent '{agent_id}' (available: {available})"
+            )
+        # None at all: the run was saved without them (--no-audit), or they were left out of a
+        # committed copy for their size; the scenario in summary.json makes them again.
+        raise FileNotFoundError(
+            f"no audit record for agent '{agent_id}': {run_dir} has none (a run saved with "
+            "--no-audit, or a copy without its audit_<agent>.npz files); `riskmpc run` on its "
+            "scenario (summary.json's scenario and command) records them again"
+        )
     with np.load(path, allow_pickle=False) as data:
         return {k: data[k] for k in data.files}

@@ -239,6 +239,8 @@ def test_cli_run_without_audit_writes_no_audit_and_replay_says_why(tmp_path):
     assert (out / "trajectory.png").is_file() and not (out / "prediction_errors.png").exists()
     shown = CliRunner().invoke(app, ["replay", str(out), "--agent", "a1", "--step", "3"])
     assert shown.exit_code == 2 and "no audit record" in shown.output
+    said = " ".join(shown.output.split())  # the console wraps long lines
+    assert "--no-audit" in said and "records them again" in said
 
 
 def test_cli_replay_prints_the_replayed_step_as_json(distributed_run):
