@@ -223,7 +223,42 @@ def calibration_theta() -> str:
     return _rows(["scenario", "noise"] + [f"α = {a:g}" for a in alphas], rows)
 
 
+def calibration_chain() -> str:
+    """results.md: the calibrated radius carried from run to run, against fixed theta."""
+    chain = pd.read_csv(DATA / "calibration" / "calibrated.csv")
+    rows = []
+    for (scenario, noise, seed), group in chain.groupby(["scenario", "noise", "seed"], sort=True):
+        by = {r["method"]: r for _, r in group.iterrows()}
+        fixed, cal = by["fixed"], by["calibrated"]
+        rows.append(
+            [
+                scenario,
+                noise,
+                str(int(seed) + 1),
+                f"{cal['theta_far_start']:.3f}",
+                f"{fixed['rate']:.3f} / {cal['rate']:.3f}",
+                f"{fixed['rate_far']:.3f} / {cal['rate_far']:.3f}",
+                f"{fixed['cvar_m']:+.3f} / {cal['cvar_m']:+.3f}",
+                f"{fixed['min_distance_m']:.2f} / {cal['min_distance_m']:.2f}",
+                f"{fixed['time_to_goal_s']:.1f} / {cal['time_to_goal_s']:.1f}",
+            ]
+        )
+    header = [
+        "scenario",
+        "noise",
+        "run",
+        "θ_l started from, mean over l > T/2 [m]",
+        "P(F > 0), fixed / calibrated",
+        "l > T/2",
+        "CVaR_α(F) [m]",
+        "closest [m]",
+        "time to goals [s]",
+    ]
+    return _rows(header, rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
+    "calibration-chain": ("docs/results.md", calibration_chain),
     "calibration-rates": ("docs/results.md", calibration_rates),
     "calibration-theta": ("docs/results.md", calibration_theta),
     "scaling": ("docs/results.md", scaling),
