@@ -8,9 +8,9 @@ k - l, neighbour j, step l) has matured, with the loss
 
     F = d_min - dist(z_i(k|k-l) - z_j(k), O_j(k))
 
-against where j really is now. `CalibratedRadius` raises theta_l after each violation among
-the near-active instances (nominal slack at planning time below the band) and lowers it slowly
-otherwise, the update of adaptive conformal inference (Gibbs & Candès, NeurIPS 2021):
+against where the robot now perceives j. `CalibratedRadius` raises theta_l after each
+violation among the near-active instances (nominal slack at planning time below the band) and
+lowers it slowly otherwise, the update of adaptive conformal inference (Gibbs & Candès, 2021):
 
     theta_l <- clip(theta_l + gamma * (violations_l - alpha * n_l), 0, theta_max),
 

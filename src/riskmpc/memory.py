@@ -35,7 +35,7 @@ def estimate_run_bytes(scenario: ScenarioConfig, audit: bool = True, processes: 
     n_x, n_u = (12, 4) if scenario.model.kind == "quadrotor" else (6, 3)
     near = min(others, scenario.solver.max_neighbours)
     far = others - near
-    paired = agents - 1  # every robot (shared plans, or stopping in place when decentralized)
+    paired = agents - 1  # every robot: its shared plan, or its position when decentralized
     periods = int(scenario.sim.t_final / scenario.mpc.dt) + 1
     forecast = T * 3 + 24 + T * n_s * 4 + T * 3  # centres, A and b, samples, weights, plan
     problem = 2 * n_x + T * 3 + near * forecast + paired * (T * 3 + 4) + far * (T * 5 + 1)

@@ -14,7 +14,9 @@ below 0.5 m). The seeds of a point are pooled. It writes into `out_dir/calibrati
 - `smallest_theta.csv`: per scenario, noise and alpha, the smallest theta of the grid whose
   interval lies below alpha (the promise holds at 95 % confidence), if any;
 - figures `calibration_curves` (nominal alpha against the measured rate, one line per theta,
-  a panel per scenario and noise) and `rate_by_step`.
+  a panel per scenario and noise) and `rate_by_step`;
+- `calibrated.csv`: the calibrated radius (`riskmpc.calibrated`) carried over a chain of runs,
+  each against fixed theta (`calibrated_chain`).
 
 The runs take a large time budget (`mpc.time_budget_s` = 10 s), so that their numbers do not
 depend on the machine's load.
@@ -46,7 +48,7 @@ from riskmpc.plotting.sweeps import calibration_curves_figure, rate_by_step_figu
 from riskmpc.runner import run_scenario
 from riskmpc.sim.metrics import summarize
 
-__all__ = ["ALPHAS", "NOISES", "THETAS", "calibration"]
+__all__ = ["ALPHAS", "NOISES", "THETAS", "calibrated_chain", "calibration"]
 
 ALPHAS = (0.05, 0.1, 0.2, 0.3, 0.5)
 THETAS = (0.0, 1e-3, 1e-2, 0.1)
@@ -104,10 +106,8 @@ def _points(frame: pd.DataFrame, instances: pd.DataFrame, by_step: bool) -> pd.D
             out = dict(zip(["scenario", "noise", "alpha", "theta"], point, strict=True))
             if by_step:
                 out["l"] = int(row["l"])
-                group = near[near["l"] == out["l"]]
             else:
-                group = near
-                low, high = _cvar_interval(group["F_plan"].to_numpy(), out["alpha"], rng)
+                low, high = _cvar_interval(near["F_plan"].to_numpy(), out["alpha"], rng)
             out.update(
                 n=int(row["n"]),
                 violations=int(row["violations"]),
