@@ -257,7 +257,72 @@ def calibration_chain() -> str:
     return _rows(header, rows)
 
 
+def _mean_std(row: pd.Series, digits: int = 3, std: bool = True) -> str:
+    mean = f"{row['mean_min_point_to_shape_m']:.{digits}f}"
+    return f"{mean} ({row['std_min_point_to_shape_m']:.{digits}f})" if std else mean
+
+
+def alpha_theta() -> str:
+    """results.md, experiment 2: mean (std) of the closest approach per alpha and theta."""
+    table = pd.read_csv(DATA / "alpha-theta" / "alpha_theta.csv")
+    thetas = sorted(table["theta"].unique())
+    rows = []
+    for alpha, group in table.groupby("alpha", sort=True):
+        by = {r["theta"]: r for _, r in group.iterrows()}
+        rows.append([f"{alpha:g}"] + [_mean_std(by[t]) for t in thetas])
+    return _rows(["α"] + [f"θ = {t:g}" for t in thetas], rows)
+
+
+_METHODS = (
+    "deterministic decentralized",
+    "deterministic distributed",
+    "DR-CVaR decentralized",
+    "DR-CVaR distributed",
+)
+
+
+def _noise(folder: str, cell: Callable[[pd.Series], str]) -> str:
+    table = pd.read_csv(DATA / folder / "noise.csv")
+    sigmas = sorted(table["sigma"].unique())
+    rows = []
+    for method in _METHODS:
+        by = {r["sigma"]: r for _, r in table[table["method"] == method].iterrows()}
+        rows.append([method] + [cell(by[s]) for s in sigmas])
+    return _rows(["method"] + [f"σ = {s:g}" if s == 0 else f"{s:g}" for s in sigmas], rows)
+
+
+def noise_distance() -> str:
+    """results.md, experiment 4: mean (std) of the closest approach (no std at sigma = 0, where
+    the seeds barely differ)."""
+    return _noise("noise", lambda r: _mean_std(r, std=r["sigma"] > 0))
+
+
+def noise_fallbacks() -> str:
+    """results.md, experiment 4: fallback periods per run."""
+    return _noise("noise", lambda r: f"{r['mean_fallbacks']:.2f}")
+
+
+def physics_noise() -> str:
+    """results.md, the noise experiment on MuJoCo against its numerical twin."""
+    mujoco = pd.read_csv(DATA / "physics" / "noise" / "noise.csv")
+    twin = pd.read_csv(DATA / "physics-numerical" / "noise" / "noise.csv")
+    sigmas = sorted(mujoco["sigma"].unique())
+    rows = []
+    for method in _METHODS:
+        a = {r["sigma"]: r for _, r in mujoco[mujoco["method"] == method].iterrows()}
+        b = {r["sigma"]: r for _, r in twin[twin["method"] == method].iterrows()}
+        rows.append(
+            [method]
+            + [f"{_mean_std(a[s], std=s > 0)} / {_mean_std(b[s], std=s > 0)}" for s in sigmas]
+        )
+    return _rows(["method"] + [f"σ = {s:g}" for s in sigmas], rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
+    "alpha-theta": ("docs/results.md", alpha_theta),
+    "noise-distance": ("docs/results.md", noise_distance),
+    "noise-fallbacks": ("docs/results.md", noise_fallbacks),
+    "physics-noise": ("docs/results.md", physics_noise),
     "calibration-chain": ("docs/results.md", calibration_chain),
     "calibration-rates": ("docs/results.md", calibration_rates),
     "calibration-theta": ("docs/results.md", calibration_theta),
