@@ -155,6 +155,43 @@ def performance_readme() -> str:
     return _rows(header, rows)
 
 
+def bench_halfspace() -> str:
+    """performance.md: the Table II grid at 35bb645, riskmpc against the paper stack and IPOPT."""
+    cells = json.loads((DATA / "bench_halfspace.json").read_text())["grid"]["cells"]
+    rows = []
+    for c in cells:
+        ours, stack, ipopt = (c["paths"][k] for k in ("riskmpc", "paper-stack", "ipopt"))
+        paper = c.get("paper_table_ii_ms", {})
+        outcome = f"{c['exit_status'].replace('_', ' ')} ({c['min_point_to_shape_m']:.2f} m)"
+        rows.append(
+            [
+                str(c["horizon"]),
+                str(c["n_samples"]),
+                f"{ours['median_ms']:.1f} / {ours['p95_ms']:.1f} / {ours['max_ms']:.1f}",
+                f"{100 * c['certified_share']:.1f}%".replace(".0%", "%"),
+                outcome,
+                f"{stack['median_ms']:.0f} ({100 * stack['success_share']:.0f}%)",
+                f"{c['speedup_vs']['paper-stack']:.1f}×",
+                f"{ipopt['median_ms']:.0f}",
+                f"{c['speedup_vs']['ipopt']:.1f}×",
+                f"{paper['mean']} ± {paper['std']}" if paper else "–",
+            ]
+        )
+    header = [
+        "T",
+        "N_s",
+        "halfspace median / p95 / max [ms]",
+        "certified",
+        "outcome (closest)",
+        "paper stack median [ms] (accepted)",
+        "× paper stack",
+        "our IPOPT median [ms]",
+        "× IPOPT",
+        "paper Table II (MA27, 5800H)",
+    ]
+    return _rows(header, rows)
+
+
 def projections() -> str:
     """performance.md: the exact check's projections on the corpus."""
     methods = json.loads((DATA / "bench_projections.json").read_text())["projections"]["methods"]
@@ -330,6 +367,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "scaling-readme": ("README.md", scaling_readme),
     "performance-readme": ("README.md", performance_readme),
     "table-ii": ("docs/performance.md", table_ii),
+    "bench-halfspace": ("docs/performance.md", bench_halfspace),
     "projections": ("docs/performance.md", projections),
 }
 _BLOCK = re.compile(r"(<!-- table: ([\w-]+) -->\n)(.*?)(\n<!-- end table -->)", re.S)
