@@ -45,7 +45,6 @@ class _QuickRuns:
     def __init__(self, root: Path) -> None:
         self.root = root
         self._done: dict[str, dict] = {}
-        self.order: list[str] = []
 
     def __call__(self, name: str) -> dict:
         if name not in self._done:
@@ -53,7 +52,6 @@ class _QuickRuns:
             result = CliRunner().invoke(app, [*args, "--scenarios", str(SCENARIOS)])
             assert result.exit_code == 0, result.output
             self._done[name] = json.loads((self.root / name / "experiment.json").read_text())
-            self.order.append(name)
         return self._done[name]
 
 
@@ -181,20 +179,19 @@ def test_seeds_option_is_only_for_the_sweeps(tmp_path):
 
 
 def test_formation6_after_a_crossing_in_this_process_matches_a_fresh_interpreter(quick, tmp_path):
-    """Runs do not depend on earlier runs in the same process (README): the quick formation6
-    that ran here after the quick crossing equals one run alone, to 1e-12 in every number."""
+    """Runs do not depend on earlier runs in the same process (README): a quick formation6 run
+    here after the quick crossing (and whatever else the tests ran before, in any order) equals
+    one run alone, to 1e-12 in every number."""
     quick("prediction-errors")
-    quick("formation6")
-    assert quick.order.index("prediction-errors") < quick.order.index("formation6")
-    assert set(
-        pd.read_parquet(_folder(quick, "formation6") / "run" / "steps.parquet")["agent"]
-    ) == {f"a{i}" for i in range(1, 7)}
-    args = ["experiment", "formation6", "--quick", "--out", str(tmp_path)]
-    command = [sys.executable, "-m", "riskmpc.cli", *args, "--scenarios", str(SCENARIOS)]
+    args = ["experiment", "formation6", "--quick", "--scenarios", str(SCENARIOS)]
+    result = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "here")])
+    assert result.exit_code == 0, result.output
+    here = pd.read_parquet(tmp_path / "here" / "formation6" / "run" / "steps.parquet")
+    assert set(here["agent"]) == {f"a{i}" for i in range(1, 7)}
+    command = [sys.executable, "-m", "riskmpc.cli", *args, "--out", str(tmp_path / "alone")]
     alone = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert alone.returncode == 0, alone.stdout + alone.stderr
-    here = pd.read_parquet(_folder(quick, "formation6") / "run" / "steps.parquet")
-    fresh = pd.read_parquet(tmp_path / "formation6" / "run" / "steps.parquet")
+    fresh = pd.read_parquet(tmp_path / "alone" / "formation6" / "run" / "steps.parquet")
     wall_clock = ["solve_time_s"]
     pd.testing.assert_frame_equal(
         here.drop(columns=wall_clock),

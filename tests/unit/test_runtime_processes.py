@@ -100,7 +100,7 @@ def test_inbox_drop_fault_spares_the_senders_it_is_told_to():
     assert inbox.seen("a2") == 199  # a dropped message still counts as come
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def node():
     scenario = load_scenario(CROSSING, FAST)
     spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r1", "tcp/127.0.0.1:1", (), Faults())
@@ -128,8 +128,10 @@ def test_fresh_neighbour_comes_with_its_plan(node):
 
 def test_stale_neighbour_falls_back_to_constant_velocity_from_its_last_odometry(node):
     n, session = node
+    keys = Keys("r1")
+    session.deliver(keys.of("a2", "odom"), encode(_odom("a2", 10, (3.0, 0.2, 1.0), (-1.0, 0, 0))))
     before = n.report.stale_periods["a2"]
-    # The newest messages from a2 are from period 10; a1 is now at period 15 (0.5 s > 0.35 s).
+    # The newest message from a2 is from period 10; a1 is now at period 15 (0.5 s > 0.35 s).
     obs, stale = n.observe(_odom("a1", 15, (-2.5, -0.2, 1.0), (1.0, 0, 0)))
     (neighbour,) = obs.neighbours
     assert stale == ("a2",)

@@ -18,6 +18,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from conftest import require
 from riskmpc.config import load_scenario
@@ -289,12 +290,16 @@ def test_a_sweep_killed_mid_run_resumes_without_loss_or_rerun(tmp_path):
 
 def test_the_workers_die_with_a_launcher_killed_alone(tmp_path):
     """SIGKILL of the launcher only (not its process group), while both workers are inside a
-    long run (the quadrotor crossing, about 10 s each): they exit within seconds instead of
-    running on as orphans."""
+    long run (the crossing with goals 300 m apart, 600 s simulated: far longer than the test
+    waits): they exit within seconds instead of running on as orphans."""
     psutil = require("psutil")
-    slow = {"mpc.time_budget_s": 10.0, "sim.t_final": 30.0}
+    far = yaml.safe_load(CROSSING.read_text())
+    for agent in far["agents"]:  # goals 300 m apart: no run ends before its time limit
+        agent["goal"] = [150.0 if agent["goal"][0] > 0 else -150.0, *agent["goal"][1:]]
+    (tmp_path / "far.yaml").write_text(yaml.safe_dump(far))
+    slow = {"model.kind": "double_integrator", "sim.t_final": 600.0}
     cfg = {
-        "scenario": str(CROSSING),
+        "scenario": str(tmp_path / "far.yaml"),
         "grid": {"risk.alpha": [0.05, 0.1]},
         "seeds": 1,
         "base": slow,
