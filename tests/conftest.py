@@ -27,6 +27,7 @@ EXTRAS = {
     "hypothesis": "test",
     "jsonschema": "test",
     "mkdocs": "docs",
+    "mypy": "test",
 }
 
 

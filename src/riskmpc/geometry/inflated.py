@@ -278,8 +278,8 @@ def inflated_distance(
         # and the closest point is the box's; the QP would have no freedom left in p, which
         # DAQP fails on about once in 5000 such cases with 30 samples.
         normal = frame.outward_directions(r - W.T @ (caps / caps.sum()))
-        exact = InflatedDistance(bound(normal), normal, True)
-        return exact if exact.lower >= best.lower else dataclasses.replace(best, solved=True)
+        closed = InflatedDistance(bound(normal), normal, True)
+        return closed if closed.lower >= best.lower else dataclasses.replace(best, solved=True)
     M = np.hstack([frame.rotation, W.T])
     lower = np.concatenate([-frame.half, np.zeros(n)])
     upper = np.concatenate([frame.half, caps])
