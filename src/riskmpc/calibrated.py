@@ -84,23 +84,22 @@ class CalibratedRadius:
             l = step - plan.step  # noqa: E741 (the paper's step index)
             if not 1 <= l <= len(self.theta):
                 continue
-            hits = n = 0
-            for j, slack in plan.slack.items():
-                if j not in seen or not slack[l - 1] < self.band_m:
-                    continue
-                position, yaw, size = seen[j]
-                gap = yawed_box_distance(
-                    (plan.positions[l - 1] - np.asarray(position, float))[None, None],
-                    np.array([[yaw]]),
-                    (np.asarray(size, float) / 2)[None],
-                )[0, 0]
-                hits += bool(self.d_min - gap > 0)
-                n += 1
-            if n:
-                self.violations[l - 1] += hits
-                self.instances[l - 1] += n
-                change = self.step_m * (hits - self.alpha * n)
-                self.theta[l - 1] = float(np.clip(self.theta[l - 1] + change, 0.0, self.max_m))
+            near = [
+                j for j, slack in plan.slack.items() if j in seen and slack[l - 1] < self.band_m
+            ]
+            if not near:
+                continue
+            where = np.array([seen[j][0] for j in near], float)
+            gaps = yawed_box_distance(
+                (plan.positions[l - 1] - where)[:, None],
+                np.array([[seen[j][1]] for j in near], float),
+                np.array([seen[j][2] for j in near], float) / 2,
+            )[:, 0]
+            hits, n = int(np.sum(self.d_min - gaps > 0)), len(near)
+            self.violations[l - 1] += hits
+            self.instances[l - 1] += n
+            change = self.step_m * (hits - self.alpha * n)
+            self.theta[l - 1] = float(np.clip(self.theta[l - 1] + change, 0.0, self.max_m))
 
     def record(
         self, step: int, planned: FloatArray, forecasts: dict[str, NeighbourForecast]
