@@ -24,6 +24,8 @@ EXTRAS = {
     "msgspec": "runtime",
     "psutil": "runtime",
     "mcap": "runtime",
+    "rosbags": "ros2",
+    "xxhash": "ros2",
     "hypothesis": "test",
     "jsonschema": "test",
     "mkdocs": "docs",

@@ -130,6 +130,13 @@ def run(
             "error figure); about 25 MB per robot-minute at 64 robots."
         ),
     ] = True,
+    ros2: Annotated[
+        bool,
+        typer.Option(
+            "--ros2",
+            help="zenoh only: also publish as ROS 2 topics over rmw_zenoh (runtime.ros2).",
+        ),
+    ] = False,
 ) -> None:
     """Run one closed-loop scenario and write its figures, summary and audit record."""
     from riskmpc.plotting import plot_run
@@ -147,6 +154,7 @@ def run(
         "noise.observation_std": noise,
         "noise.prediction_std": noise,
         "seed": seed,
+        "runtime.ros2": True if ros2 else None,
     }
     try:
         overrides = {k: v for k, v in flags.items() if v is not None}
@@ -166,8 +174,8 @@ def run(
         disable=not progress or not err_console.is_terminal,
         transient=True,
     )
-    if (fault or remote) and runtime is not RuntimeKind.ZENOH:
-        raise _fail(ValueError("--fault, --remote: only with --runtime zenoh"))
+    if (fault or remote or config.runtime.ros2) and runtime is not RuntimeKind.ZENOH:
+        raise _fail(ValueError("--fault, --remote, --ros2: only with --runtime zenoh"))
     try:
         with bar:
             task = bar.add_task(config.name, total=config.sim.t_final)
@@ -284,6 +292,17 @@ def agent(
     listen: Annotated[
         str, typer.Option(help="Endpoint this agent listens on (peers connect to it).")
     ] = "tcp/127.0.0.1:0",
+    ros2: Annotated[
+        bool, typer.Option("--ros2", help="Also publish as ROS 2 topics (runtime.ros2).")
+    ] = False,
+    odom_from_ros2: Annotated[
+        bool,
+        typer.Option(
+            "--odom-from-ros2",
+            help="Take this agent's odometry from the ROS 2 topic /riskmpc/<id>/odom_in "
+            "(nav_msgs/msg/Odometry over rmw_zenoh); implies --ros2.",
+        ),
+    ] = False,
     set_: _SetOption = None,
 ) -> None:
     """Run one agent of a zenoh run in this process, e.g. on another machine (see --remote)."""
@@ -292,10 +311,15 @@ def agent(
         from riskmpc.runtime.faults import Faults
         from riskmpc.runtime.node import NodeSpec, run_standalone
 
-        config = _named_run(scenario, run_name, set_ or [])
+        extra = ["runtime.ros2=true"] if ros2 or odom_from_ros2 else []
+        config = _named_run(scenario, run_name, [*(set_ or []), *extra])
         ids = [a.id for a in config.agents]
         if agent_id not in ids:
             raise ValueError(f"--id: unknown agent '{agent_id}' (agents: {ids})")
+        if config.runtime.ros2:
+            from riskmpc.ros2.mirror import check_ros2
+
+            check_ros2(config)
         spec = NodeSpec(
             config.model_dump(mode="json"),
             agent_id,
@@ -303,6 +327,7 @@ def agent(
             listen,
             (connect,),
             Faults(),
+            odom_from_ros2=odom_from_ros2,
         )
         report = dataclasses.asdict(run_standalone(spec))
     except (ValueError, ImportError, RuntimeError) as exc:
@@ -1025,6 +1050,35 @@ def experiment(
     for file in meta["tables"].values():
         console.print(f"table: {folder / file}")
     console.print(f"wrote {folder / 'experiment.json'}")
+
+
+@app.command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory written by `riskmpc run`.")],
+    rosbag2: Annotated[
+        Path, typer.Option("--rosbag2", help="The rosbag2 directory to write (must not exist).")
+    ],
+) -> None:
+    """Write a run as a rosbag2 (MCAP, CDR): odometry, plans, commands, /tf and shape markers,
+    for `ros2 bag play` and Foxglove (needs the ros2 extra)."""
+    try:
+        from riskmpc.ros2.bag import export_rosbag2
+
+        written = export_rosbag2(run_dir, rosbag2)
+    except ImportError as exc:
+        hint = f"export needs the ros2 extra: pip install 'riskmpc[ros2]' ({exc})"
+        raise _fail(ImportError(hint)) from None
+    except (FileNotFoundError, FileExistsError, ValueError) as exc:
+        raise _fail(exc) from None
+    total = sum(written.messages.values())
+    plans = (
+        "no plans (the run has neither flight.mcap nor audit records)"
+        if written.plans_from == "none"
+        else f"plans from {written.plans_from}"
+    )
+    console.print(
+        f"wrote {written.path}/: {total} messages on {len(written.messages)} topics, {plans}"
+    )
 
 
 @app.command()

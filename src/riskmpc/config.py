@@ -393,6 +393,15 @@ class RuntimeConfig(_Settings):
     barrier_timeout_s: float = Field(
         60.0, gt=0, le=3600, description="Barrier mode: wall time to wait for a live command [s]."
     )
+    ros2: bool = Field(
+        False,
+        description=(
+            "Also publish every robot's odometry, plan, command and /tf as ROS 2 topics in "
+            "rmw_zenoh's format (ROS 2 Jazzy types, domain ROS_DOMAIN_ID): ROS 2 nodes on "
+            "rmw_zenoh see the run with no bridge. Needs the ros2 extra; agent ids must be "
+            "legal ROS 2 names."
+        ),
+    )
     delay_compensation: bool = Field(
         True,
         description=(

@@ -23,6 +23,7 @@ CHECKED = [
     "src/riskmpc/control/reciprocal.py",
     "src/riskmpc/control/problem.py",
     "src/riskmpc/control/qp.py",
+    "src/riskmpc/ros2",
 ]
 
 

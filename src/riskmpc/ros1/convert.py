@@ -59,7 +59,7 @@ def _has_attitude(dynamics: Dynamics) -> bool:
     if dynamics.n_x == 6:
         return False
     raise ValueError(
-        f"the ROS 1 bridge knows the 6-state point mass and the quadrotor layouts, not "
+        f"the ROS bridges know the 6-state point mass and the quadrotor layouts, not "
         f"{dynamics.name} ({', '.join(dynamics.state_names)})"
     )
 

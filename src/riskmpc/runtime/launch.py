@@ -23,6 +23,7 @@ import numpy as np
 
 from riskmpc.agent import Agent
 from riskmpc.config import ScenarioConfig
+from riskmpc.ros2.mirror import check_ros2, ros2_record
 from riskmpc.runner import build_agents, describe, make_dynamics
 from riskmpc.runtime.faults import Faults, ProcessFault
 from riskmpc.runtime.node import NodeReport, NodeSpec, StepReport, node_main
@@ -176,6 +177,8 @@ def run_zenoh(
         )
     if any(p.agent in remote for p in faults.processes):
         raise ValueError("--fault kill/restart: only for agents started here, not --remote ones")
+    if scenario.runtime.ros2:
+        check_ros2(scenario)
     launcher = _Launcher(scenario, faults, tuple(remote))
     world = launcher.start_world()
     pending = list(faults.processes)
@@ -317,4 +320,5 @@ def _runtime_record(
         "latency": _percentiles(latencies),
         "agents": agents,
         "faults": {**faults.as_dict(), "applied": launcher.applied},
+        "ros2": ros2_record(scenario),
     }

@@ -22,6 +22,7 @@ import numpy as np
 from riskmpc.agent import AgentStep, NeighbourObservation, Observation
 from riskmpc.config import ScenarioConfig
 from riskmpc.prediction import SharedPlan
+from riskmpc.ros2.mirror import mirror_for
 from riskmpc.runner import build_agent, make_dynamics
 from riskmpc.runtime.deadtime import DeadTime
 from riskmpc.runtime.faults import Faults
@@ -51,6 +52,7 @@ class NodeSpec:
     connect: tuple[str, ...]
     faults: Faults
     incarnation: int = 0
+    odom_from_ros2: bool = False  # own odometry from /riskmpc/<agent>/odom_in (runtime.ros2)
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,7 @@ class NodeReport:
     dead_time_periods: int = 0  # the largest m: periods planned ahead (delay compensation)
     largest_dead_time_s: float = 0.0  # odometry latency x 2 + compute [plant s]
     topics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    odom_in: dict[str, int] = field(default_factory=dict)  # ROS 2 odometry taken, by outcome
 
 
 def _fault_rngs(
@@ -108,7 +111,9 @@ class _Node:
         # The robot's own odometry is its onboard estimate: delayed like all, never lost.
         others = lambda agent: agent != self.me  # noqa: E731
         faults = spec.faults
-        self.out = Outbox(session, keys)
+        self.ros2 = mirror_for(session, scenario, self.dynamics, self.me)
+        self.out = Outbox(session, keys, None if self.ros2 is None else self.ros2.publish)
+        self.commanded_period = -1  # the newest period whose command went out
         n_x = self.dynamics.n_x
 
         def check(odom: Odometry) -> None:
@@ -150,6 +155,14 @@ class _Node:
             max_periods=_MAX_PERIODS_AHEAD,
         )
         self.compute_s = 0.0  # the last period's compute time [plant s]
+        if spec.odom_from_ros2:
+            if self.ros2 is None:
+                raise ValueError("odom_from_ros2 needs runtime.ros2 (riskmpc agent --ros2)")
+            self.ros2.take_odometry(
+                self.me,
+                commanded=lambda k: self.commanded_period == k - 1,
+                forward=lambda odom: self.out.put("odom", odom),
+            )
 
     def heartbeat(self, seq: int, stamp: float) -> None:
         ready = all(self.beats.latest(a.id) is not None for a in self.neighbours)
@@ -256,6 +269,7 @@ class _Node:
         self.out.put("plan", Plan(self.me, k, t, now_ns(), positions))
         self.out.put("cmd", command := _command(self.me, k, t, out.result))
         self.dead_time.sent(command)
+        self.commanded_period = k
         self.heartbeat(mine.seq, mine.stamp)
         self.report.steps += 1
         self.compute_s = (time.perf_counter() - started) * rtf
@@ -269,6 +283,8 @@ class _Node:
         self.report.topics = {name: s.as_dict() for name, s in topics.items()}
         self.report.dead_time_periods = self.dead_time.largest_periods
         self.report.largest_dead_time_s = self.dead_time.largest_s
+        if self.ros2 is not None:
+            self.report.odom_in = dict(self.ros2.odom_in)
         return self.report
 
 

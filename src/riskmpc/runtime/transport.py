@@ -133,10 +133,17 @@ class TopicStats:
 
 
 class Outbox:
-    """Typed publishers of one process, one per (agent, topic), with send counts."""
+    """Typed publishers of one process, one per (agent, topic), with send counts.
 
-    def __init__(self, session: Any, keys: Keys) -> None:
-        self._session, self._keys = session, keys
+    `mirror(topic, message)`, if given, also publishes each message in another format (the
+    ROS 2 form, `riskmpc.ros2.mirror`) and returns whether it did; those are counted under
+    "ros2_<topic>".
+    """
+
+    def __init__(
+        self, session: Any, keys: Keys, mirror: Callable[[str, Message], bool] | None = None
+    ) -> None:
+        self._session, self._keys, self._mirror = session, keys, mirror
         self._publishers: dict[str, Any] = {}
         self.stats: dict[str, TopicStats] = {}
 
@@ -147,6 +154,8 @@ class Outbox:
             publisher = self._publishers[key] = self._session.declare_publisher(key, express=True)
         publisher.put(encode(message))
         self.stats.setdefault(topic, TopicStats()).sent += 1
+        if self._mirror is not None and self._mirror(topic, message):
+            self.stats.setdefault(f"ros2_{topic}", TopicStats()).sent += 1
 
 
 @dataclass(frozen=True)

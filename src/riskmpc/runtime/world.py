@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from riskmpc.config import ScenarioConfig
+from riskmpc.ros2.mirror import WORLD_NODE, mirror_for
 from riskmpc.runner import make_dynamics, make_plant
 from riskmpc.runtime.deadtime import played_input
 from riskmpc.runtime.faults import Faults
@@ -107,7 +108,8 @@ class _World:
         self.dynamics = self.plant.dynamics
         self.plant_time, self.alive = plant_time, alive
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
-        self.out = Outbox(session, keys)
+        self.ros2 = mirror_for(session, scenario, self.dynamics, WORLD_NODE)
+        self.out = Outbox(session, keys, None if self.ros2 is None else self.ros2.publish)
         n_u, n_x = self.dynamics.n_u, self.dynamics.n_x
 
         def check(c: Command) -> None:
