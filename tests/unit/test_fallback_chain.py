@@ -18,6 +18,7 @@ from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.halfspace import HalfspaceController, Policy
 from riskmpc.control.qp import DaqpQP
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor, simulate_zoh
+from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.geometry import box
 from riskmpc.geometry.inflated import project_inflated
 from riskmpc.types import SolveStatus
@@ -109,6 +110,46 @@ def test_a_continued_plan_that_leaves_the_floor_is_not_applied():
     assert r.solver_status.startswith("fallback:brake-input")
     assert r.failures["bounds:floor"] >= 1
     np.testing.assert_allclose(r.command, dyn.brake_input(x0, floor_z=FLOOR))
+
+
+def test_the_stopping_height_is_the_depth_a_late_climb_sinks():
+    """Integrated, not from the formula: a descent at v held for GUARD_HOLD_S, then the
+    braking law's climb, sinks by exactly `stopping_height(v)` before it turns."""
+    dyn = DoubleIntegrator()
+    climb = dyn.brake_climb_accel
+    for v in (0.5, 1.5, 3.0):
+        x = np.array([0.0, 0.0, 2.0, 0.0, 0.0, -v])
+        coast = simulate_zoh(dyn, x, np.zeros(3), GUARD_HOLD_S, 1e-4)
+        turn = v / climb  # the climb's duration until v_z = 0 [s]
+        up = simulate_zoh(dyn, coast[-1], np.array([0.0, 0.0, climb]), turn, turn / 1000)
+        lowest = min(coast[:, 2].min(), up[:, 2].min())
+        assert 2.0 - lowest == pytest.approx(float(stopping_height(-v, climb)), abs=1e-9)
+    assert float(stopping_height(0.7, climb)) == 0.0  # rising: nothing to stop
+
+
+def test_a_plan_that_dives_to_pull_up_late_is_not_applied():
+    """Above the floor at every instant, but descending faster than the braking law could
+    still stop above it: refused in every branch that would continue it."""
+    c = _quadrotor()
+    dyn = c.dynamics
+    x0, goal = dyn.hover_state([0.0, 0.0, 1.0]), dyn.hover_state([3.0, 0.0, 1.0])
+    far = _forecast([[40.0, 40.0, 1.0]])
+    c.step(x0, goal, [far], THETA, ALPHA, DMIN)
+    committed, _, shared = c.snapshot()
+    steps = np.arange(1, T + 1)
+    for drop, accepted in ((0.2, False), (0.1, True)):
+        # A reference that sinks `drop` per period for two periods; continued from x0 through
+        # the model (LQR tracking), it sinks to 0.57 m at 1.96 m/s, which needs 0.65 m of
+        # height above the floor bound to stop (0.72 m at 1.36 m/s for drop = 0.1 is enough).
+        states = committed.states.copy()
+        states[1:, 2] = np.maximum(1.0 - drop * steps, 1.0 - 2 * drop)
+        states[1:, 5] = np.where(steps <= 2, -drop / 0.1, 0.0)
+        broke = _quadrotor(time_budget_s=1e-9)
+        broke.restore((Policy(committed.inputs, states, committed.gains), 0, shared))
+        r = broke.step(x0, goal, [far], THETA, ALPHA, DMIN)
+        assert r.solver_status.startswith("fallback:shifted") is accepted
+        # The floor is checked first and would say "floor": it alone would not refuse it.
+        assert r.failures == ({} if accepted else {"bounds:descent": 1})
 
 
 def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
@@ -223,7 +264,10 @@ def test_the_summary_reports_failures_overruns_tilt_and_deadlocks(setting, tmp_p
     assert summary["time_to_all_goals_s"] == max(
         a["time_to_goal_s"] for a in summary["agents"].values()
     )
-    assert summary["deadlocked_agents"] == 0 and summary["failures"] == {}
+    assert summary["deadlocked_agents"] == 0
+    # No numerical failure; the decentralized robots dive under each other, and a few of their
+    # rollouts leave the descent envelope (and are planned again).
+    assert set(summary["failures"]) <= {"bounds:descent"}
     assert summary["budget_overrun_max_ms"] >= 0.0
     tilt = pd.read_parquet(out / "steps.parquet")[["phi", "theta"]].abs().to_numpy().max()
     assert summary["max_tilt_rad"] >= tilt  # every plant step, not only the control instants

@@ -34,9 +34,10 @@ plan hovers there as long as it takes, held by an LQR gain of the hover: the com
 which the neighbours have planned around, never runs out.
 
 "Accepted" (`_Checks`) means: the paper's constraint certified against every neighbour, the
-reciprocal half-spaces kept, the floor and the state bounds (attitude, rates, speed) kept. Without
-an accepted candidate the fallback chain applies, in this order, the first that passes its
-checks (every branch is checked; none is applied blindly):
+reciprocal half-spaces kept, the floor, the descent envelope (the braking law could still stop
+the robot above the floor from every state) and the state bounds (attitude, rates, speed) kept.
+Without an accepted candidate the fallback chain applies, in this order, the first that passes
+its checks (every branch is checked; none is applied blindly):
 
 - `fallback:shifted`: the committed policy continued, if it is still accepted as a whole;
 - `fallback:brake`: a braking QP that stops the robot with the paper's half-spaces softened and
@@ -74,6 +75,7 @@ from riskmpc.control.problem import PeriodProblem
 from riskmpc.control.qp import DaqpQP
 from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.dynamics import Dynamics, rk4_step
+from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.geometry.polytope import yaw_matrix
 from riskmpc.types import FloatArray, SolveStatus
 
@@ -305,6 +307,13 @@ class HalfspaceController:
         self._qp_lb = self._x_lb[self._bounded].copy()
         if self._floor is not None:
             self._qp_lb[self._bounded == self._z] += _FLOOR_MARGIN_M
+        # The descent envelope: every applied state can still be stopped above the floor by the
+        # braking law (height >= `stopping_height`), whichever branch comes next. The QP keeps
+        # its linear bound z + tau v_z >= floor + margin, which implies it for every descent
+        # within the speed bound: tau |v| >= v^2 / 2 climb + |v| hold while |v| <= v_max.
+        self._vz = dynamics.velocity_index.start + 2
+        self._climb = dynamics.brake_climb_accel
+        self._descent_tau = -dynamics.x_lb[self._vz] / (2.0 * self._climb) + GUARD_HOLD_S
         # How far the robot can fly by step l: its speed bound per axis, with the rollout's
         # tolerance, along the diagonal.
         speed = dynamics.x_ub[dynamics.velocity_index]
@@ -751,13 +760,25 @@ class HalfspaceController:
             period.failures[f"bounds:{broken}"] += 1
         return checks
 
+    def _descent_slack(self, states: FloatArray) -> FloatArray:
+        """Height above the floor bound minus the braking law's stopping height [m], (n,)."""
+        assert self._floor is not None
+        height = states[:, self._z] - self._floor
+        return height - stopping_height(states[:, self._vz], self._climb)
+
     def _bound_broken(self, states: FloatArray, x0: FloatArray) -> str | None:
-        """The first state whose bound the plan breaks at steps 1..T (the floor: "floor"), or
-        None: within _BOUND_TOL of each bound, never worse than x0, the floor within 1 mm."""
+        """The first state whose bound the plan breaks at steps 1..T (the floor: "floor", the
+        descent envelope: "descent"), or None: within _BOUND_TOL of each bound, never worse than
+        x0, the floor and the envelope within 1 mm."""
         if self._floor is not None:
             # Anchored at the floor: a robot already below it (a disturbance) may only rise.
             if np.any(states[1:, self._z] < min(self._floor - _FLOOR_TOL_M, x0[self._z])):
                 return "floor"
+            # A descent the braking law could no longer stop above the floor (a plan that
+            # free-falls to pull up late) is refused, anchored the same way.
+            now = float(self._descent_slack(x0[None])[0])
+            if np.any(self._descent_slack(states[1:]) < min(-_FLOOR_TOL_M, now)):
+                return "descent"
         lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
         slack = _BOUND_TOL * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
         xs, now = states[1:, self._bounded], x0[self._bounded]
@@ -910,9 +931,25 @@ class HalfspaceController:
         # the QP), so that every committed plan stops within the horizon and, held there,
         # stays a plan the neighbours can plan around for as long as it takes.
         end = ref_x[-1, self._rest]
-        bound_rows = np.vstack([G[:, self._bounded].reshape(-1, T * nu), G[-1, self._rest]])
-        bound_lo = np.concatenate([np.minimum(lo - xb, 0.0).ravel(), -self._rest_tol - end])
-        bound_hi = np.concatenate([np.maximum(hi - xb, 0.0).ravel(), self._rest_tol - end])
+        parts = [
+            (G[:, self._bounded].reshape(-1, T * nu), np.minimum(lo - xb, 0.0).ravel(),
+             np.maximum(hi - xb, 0.0).ravel()),
+            (G[-1, self._rest], -self._rest_tol - end, self._rest_tol - end),
+        ]  # fmt: skip
+        if self._floor is not None:
+            # The descent envelope's linear bound, relaxed like the others.
+            tau = self._descent_tau
+            reached = ref_x[1:, self._z] + tau * ref_x[1:, self._vz]
+            parts.append(
+                (
+                    G[:, self._z] + tau * G[:, self._vz],
+                    np.minimum(self._floor + _FLOOR_MARGIN_M - reached, 0.0),
+                    np.full(T, np.inf),
+                )
+            )
+        bound_rows = np.vstack([rows for rows, _, _ in parts])
+        bound_lo = np.concatenate([low for _, low, _ in parts])
+        bound_hi = np.concatenate([high for _, _, high in parts])
         Gz = G[:, pos]
         # Half-space rows n^T dz_l >= need (dz = the QP's change of the positions): the
         # reciprocal ones (hard unless `soft_reciprocal`), then the paper's (soft in the

@@ -94,6 +94,11 @@ class Dynamics(ABC):
         """Headings (rad) of a trajectory of states (n, n_x), shape (n,): `yaw` of each row."""
         return np.array([self.yaw(x) for x in np.atleast_2d(states)], dtype=float)
 
+    @property
+    @abstractmethod
+    def brake_climb_accel(self) -> float:
+        """The upward acceleration [m/s^2] the braking law commands near the floor (> 0)."""
+
     @abstractmethod
     def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
         """Safe fallback input within the bounds that brings the robot to rest, shape (n_u,).
@@ -127,6 +132,13 @@ class Dynamics(ABC):
 GUARD_HOLD_S = 0.1
 
 
+def stopping_height(vz: npt.ArrayLike, climb: float) -> FloatArray:
+    """Height [m] a descent at vz [m/s] needs to stop once the braking law climbs at `climb`
+    [m/s^2] from the next period on: v^2 / 2 climb + |v| GUARD_HOLD_S (0 while not descending)."""
+    down = np.minimum(np.asarray(vz, dtype=float), 0.0)
+    return down * down / (2.0 * climb) - down * GUARD_HOLD_S
+
+
 def floor_guard(z: float, vz: float, accel_z: float, floor_z: float | None, climb: float) -> float:
     """The vertical acceleration [m/s^2] a braking law commands, overruled near the floor.
 
@@ -143,8 +155,7 @@ def floor_guard(z: float, vz: float, accel_z: float, floor_z: float | None, clim
     if floor_z is None:
         return accel_z
     height = z - floor_z
-    stopping = vz * vz / (2.0 * climb) + abs(vz) * GUARD_HOLD_S if vz < 0 else 0.0
-    if height <= 0.0 or height <= stopping:
+    if height <= 0.0 or height <= float(stopping_height(vz, climb)):
         return max(accel_z, climb)
     return accel_z
 

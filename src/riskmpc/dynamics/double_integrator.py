@@ -72,11 +72,16 @@ class DoubleIntegrator(Dynamics):
         self.validate_state(x)
         return 0.0
 
+    @property
+    def brake_climb_accel(self) -> float:
+        """The acceleration bound [m/s^2]: the braking law climbs at full thrust."""
+        return self.max_accel
+
     def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
         """Velocity damping a = -v / tau clipped to the acceleration bounds, shape (3,); with
         `floor_z`, never a descent through it (`floor_guard`, at the full upward bound)."""
         x = self.validate_state(x)
         a = np.clip(-x[self.velocity_index] / self.brake_time_s, self.u_lb, self.u_ub)
         if self.dim == 3:
-            a[2] = floor_guard(x[2], x[5], a[2], floor_z, self.max_accel)
+            a[2] = floor_guard(x[2], x[5], a[2], floor_z, self.brake_climb_accel)
         return a

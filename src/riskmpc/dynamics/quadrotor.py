@@ -81,6 +81,11 @@ class Quadrotor(Dynamics):
             raise ValueError(f"states must be finite, of shape (n, {self.n_x}), got {x.shape}")
         return x[:, 8].copy()
 
+    @property
+    def brake_climb_accel(self) -> float:
+        """g/2: the braking law's vertical acceleration limit [m/s^2]."""
+        return _BRAKE_MAX_CLIMB_ACCEL * self.params.gravity
+
     def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
         """Cascaded PD that stops translation, levels the airframe and holds the heading.
 
@@ -108,7 +113,7 @@ class Quadrotor(Dynamics):
         horizontal = np.hypot(accel[0], accel[1])
         if horizontal > max_horizontal:
             accel[:2] *= max_horizontal / horizontal
-        climb = _BRAKE_MAX_CLIMB_ACCEL * g
+        climb = self.brake_climb_accel
         accel[2] = np.clip(accel[2], -climb, climb)
         accel[2] = floor_guard(x[2], x[5], accel[2], floor_z, climb)
         phi, theta, psi = x[6:9]
