@@ -4,9 +4,12 @@ The references are quoted from outside this project, each with its source, so th
 convention fails here rather than silently on a ROS 2 system:
 - ros2/rmw_zenoh docs/design.md (commit 2feea92b2e423b74ae2a4c0171c56ac851db45af, the
   design document of the 0.2.x release line) for key expressions, tokens and attachments;
-- rosidl-generated C headers of ROS 2 Jazzy (`<pkg>/msg/detail/<name>__struct.h`,
-  `..._TYPE_HASH = {1, {0x.., ...}}`, as vendored in micro-ROS/micro_ros_arduino) for the RIHS01
-  hashes other than String's.
+- for the RIHS01 hashes other than String's: the golden values of CARLA's ROS 2 type-hash test
+  (LibCarla, `TypeHash.GoldenValuesMatchCanonicalPackages`), extracted from the REP 2011 type
+  descriptions that ROS 2 Jazzy installs (osrf/ros:jazzy-desktop,
+  /opt/ros/jazzy/share/<pkg>/msg/<Type>.json); Odometry, Path, Twist and PoseStamped agree with
+  the rosidl-generated Jazzy headers vendored in micro-ROS/micro_ros_arduino
+  (`<pkg>/msg/detail/<name>__struct.h`, `..._TYPE_HASH = {1, {0x.., ...}}`).
 """
 
 from __future__ import annotations
@@ -51,8 +54,7 @@ STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f
     [
         # rmw_zenoh docs/design.md, the /chatter example.
         (STRING, STRING_HASH),
-        # ROS 2 Jazzy generated headers (nav_msgs odometry__struct.h, path__struct.h,
-        # tf2_msgs tf_message__struct.h, geometry_msgs twist__struct.h, pose_stamped__struct.h).
+        # ROS 2 Jazzy's installed type descriptions (see the module docstring).
         (
             "nav_msgs/msg/Odometry",
             "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0",
@@ -72,6 +74,18 @@ STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f
         (
             "geometry_msgs/msg/PoseStamped",
             "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
+        ),
+        (
+            "geometry_msgs/msg/TransformStamped",
+            "RIHS01_0a241f87d04668d94099cbb5ba11691d5ad32c2f29682e4eb5653424bd275206",
+        ),
+        (
+            "std_msgs/msg/Header",
+            "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01",
+        ),
+        (
+            "builtin_interfaces/msg/Time",
+            "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197",
         ),
     ],
 )
