@@ -832,6 +832,7 @@ class ExperimentName(StrEnum):
     TIMING = "timing"
     SCALING = "scaling"
     CALIBRATION = "calibration"
+    REALTIME = "realtime"
 
 
 def _experiment_command(
@@ -880,8 +881,9 @@ def experiment(
     name: Annotated[
         ExperimentName,
         typer.Argument(
-            help="One of the paper's experiments, or scaling (swarms) or calibration (does "
-            "alpha mean what it says), which are not the paper's."
+            help="One of the paper's experiments, or scaling (swarms), calibration (does "
+            "alpha mean what it says) or realtime (formation6 over Zenoh on the real clock, "
+            "repeated), which are not the paper's."
         ),
     ],
     quick: Annotated[
@@ -903,8 +905,9 @@ def experiment(
         typer.Option(
             min=1,
             help="Seeds per point for alpha-theta and noise (default 50, --quick 2), "
-            "scaling (default 5, --quick 1) and calibration (default 20, --quick 1); a "
-            "smaller count is a prefix of the full sweep.",
+            "scaling (default 5, --quick 1) and calibration (default 20, --quick 1), runs per "
+            "rtf for realtime (default 10, --quick 2); a smaller count is a prefix of the "
+            "full sweep.",
         ),
     ] = None,
     sizes: Annotated[
@@ -945,6 +948,10 @@ def experiment(
             "fixed theta (default 5, --quick 2; 0: none).",
         ),
     ] = None,
+    rtfs: Annotated[
+        str | None,
+        typer.Option(help="realtime only: the real-time factors, e.g. 1,0.5 (default 1,0.5)."),
+    ] = None,
     set_: Annotated[
         list[str] | None,
         typer.Option(
@@ -960,6 +967,7 @@ def experiment(
     """
     from riskmpc.experiments import LocalBackend, RayBackend
     from riskmpc.experiments.paper import EXPERIMENTS
+    from riskmpc.experiments.realtime import realtime
     from riskmpc.experiments.risk_calibration import calibration
     from riskmpc.experiments.scaling import scaling
 
@@ -981,6 +989,7 @@ def experiment(
             "thetas": thetas,
             "noises": noises,
             "chain": None if chain is None else str(chain),
+            "rtfs": rtfs,
         },
     )
     sweeps = (
@@ -988,11 +997,13 @@ def experiment(
         ExperimentName.NOISE,
         ExperimentName.SCALING,
         ExperimentName.CALIBRATION,
+        ExperimentName.REALTIME,
     )
     try:
         if seeds is not None and name not in sweeps:
             raise ValueError(
-                "--seeds: only for the sweeps, alpha-theta, noise, scaling and calibration"
+                "--seeds: only for the sweeps, alpha-theta, noise, scaling, calibration and "
+                "realtime"
             )
         if (sizes is not None or pillars is not None) and name is not ExperimentName.SCALING:
             raise ValueError("--sizes, --pillars: only for scaling")
@@ -1001,6 +1012,10 @@ def experiment(
         calibrating = name is ExperimentName.CALIBRATION
         if not calibrating and any(v is not None for v in (alphas, thetas, noises, chain)):
             raise ValueError("--alphas, --thetas, --noises, --chain: only for calibration")
+        if rtfs is not None and name is not ExperimentName.REALTIME:
+            raise ValueError("--rtfs: only for realtime")
+        if name is ExperimentName.REALTIME and (workers or 1) > 1:
+            raise ValueError("--workers: realtime runs one run at a time (each uses every core)")
         if set_ and name is ExperimentName.TIMING:
             raise ValueError("--set: not for timing (use riskmpc bench)")
         extra: dict[str, Any] = {}
@@ -1022,6 +1037,8 @@ def experiment(
             extra["noises"] = [n.strip() for n in noises.split(",") if n.strip()]
         if chain is not None:
             extra["chain"] = chain
+        if rtfs is not None:
+            extra["factors"] = _floats(rtfs, "--rtfs")
         if set_:
             extra["settings"] = _parse_set(set_)
         if backend is SweepBackend.LOCAL and address is not None:
@@ -1029,7 +1046,8 @@ def experiment(
         if backend is SweepBackend.RAY and workers is not None:
             raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
         runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
-        meta = {**EXPERIMENTS, "scaling": scaling, "calibration": calibration}[name.value](
+        others = {"scaling": scaling, "calibration": calibration, "realtime": realtime}
+        meta = {**EXPERIMENTS, **others}[name.value](
             out,
             quick,
             runner,

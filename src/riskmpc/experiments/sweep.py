@@ -39,7 +39,7 @@ from riskmpc.sim.metrics import summarize
 if TYPE_CHECKING:
     from riskmpc.experiments.backends import Backend
 
-__all__ = ["METRIC_COLUMNS", "RunSpec", "execute", "expand_grid", "run_sweep"]
+__all__ = ["METRIC_COLUMNS", "RUNTIME_COLUMNS", "RunSpec", "execute", "expand_grid", "run_sweep"]
 
 # Result columns every row has besides run_id, scenario, seed and the overrides.
 METRIC_COLUMNS = (
@@ -71,6 +71,16 @@ METRIC_COLUMNS = (
     "wall_time_s",
     "error",
 )
+RUNTIMES = ("lockstep", "zenoh")
+# Columns a zenoh run's row adds (`_runtime_metrics`).
+RUNTIME_COLUMNS = (
+    "deadline_misses",
+    "deadline_misses_max",
+    "late_commands",
+    "world_max_lag_s",
+    "latency_p50_ms",
+    "latency_p99_ms",
+)
 _FLOAT_METRICS = frozenset(
     c for c in METRIC_COLUMNS if c.endswith(("_m", "_s", "_ms", "_rad", "_share", "_mean"))
 )
@@ -94,17 +104,35 @@ class RunSpec:
     # Where to keep the run's near-active constraint instances (`keep_instances`); None: not
     # kept. Not part of the id: the run is the same either way.
     instances_dir: str | None = field(default=None, compare=False)
+    # "lockstep" (in this process) or "zenoh" (a process per robot and the world, on the real
+    # clock `sim.real_time_factor`); part of the id unless lockstep, so older ids stay.
+    runtime: str = "lockstep"
 
     @classmethod
-    def create(cls, scenario_path: str | Path, overrides: Mapping[str, Any], seed: int) -> RunSpec:
-        """A spec with its id computed from the scenario file's name, overrides and seed."""
+    def create(
+        cls,
+        scenario_path: str | Path,
+        overrides: Mapping[str, Any],
+        seed: int,
+        runtime: str = "lockstep",
+    ) -> RunSpec:
+        """A spec with its id computed from the scenario file's name, overrides, seed (and the
+        runtime, unless lockstep)."""
         overrides = {k: _plain(v) for k, v in overrides.items()}
         if "seed" in overrides:
             raise ValueError("overrides: must not contain 'seed'; pass the seed separately")
-        key = {"scenario": Path(scenario_path).stem, "overrides": overrides, "seed": int(seed)}
+        if runtime not in RUNTIMES:
+            raise ValueError(f"runtime: must be one of {list(RUNTIMES)}, got {runtime!r}")
+        key: dict[str, Any] = {
+            "scenario": Path(scenario_path).stem,
+            "overrides": overrides,
+            "seed": int(seed),
+        }
+        if runtime != "lockstep":
+            key["runtime"] = runtime
         text = json.dumps(key, sort_keys=True, separators=(",", ":"), allow_nan=False)
         run_id = hashlib.sha256(text.encode()).hexdigest()[:16]
-        return cls(run_id, str(scenario_path), overrides, int(seed))
+        return cls(run_id, str(scenario_path), overrides, int(seed), runtime=runtime)
 
 
 def expand_grid(
@@ -112,6 +140,7 @@ def expand_grid(
     grid: Mapping[str, Sequence[Any]],
     seeds: int | Sequence[int],
     base_overrides: Mapping[str, Any] | None = None,
+    runtime: str = "lockstep",
 ) -> list[RunSpec]:
     """Every combination of the grid's values, each with every seed, validated before any run.
 
@@ -120,6 +149,7 @@ def expand_grid(
         grid: Dotted setting path -> the values to try, e.g. {"risk.alpha": [0.05, 0.1]}.
         seeds: A count n (seeds 0 .. n-1) or an explicit list of distinct seeds >= 0.
         base_overrides: Overrides applied to every run; their keys must not be in `grid`.
+        runtime: Where every run runs, from `RUNTIMES`.
 
     Returns:
         The specs, grid points in the order of the cartesian product, seeds innermost.
@@ -140,7 +170,7 @@ def expand_grid(
             load_scenario(scenario_path, point)
         except ScenarioError as exc:
             raise ScenarioError(f"{scenario_path} with {point}", exc.messages) from None
-        specs.extend(RunSpec.create(scenario_path, overrides, s) for s in seed_list)
+        specs.extend(RunSpec.create(scenario_path, overrides, s, runtime) for s in seed_list)
     return specs
 
 
@@ -169,15 +199,26 @@ def execute(spec: RunSpec) -> dict[str, Any]:
         "seed": spec.seed,
         **spec.overrides,
     }
+    if spec.runtime != "lockstep":
+        row["runtime"] = spec.runtime
     try:
         scenario = load_scenario(spec.scenario_path, {**spec.overrides, "seed": spec.seed})
-        result = run_scenario(scenario)
+        if spec.runtime == "zenoh":
+            from riskmpc.runtime.launch import run_zenoh
+
+            result = run_zenoh(scenario)
+        else:
+            result = run_scenario(scenario)
         summary = summarize(result.rollout)
         metrics, error = _flat_metrics(summary), summary.get("error")
+        if spec.runtime == "zenoh":
+            metrics.update(_runtime_metrics(result.runtime))
         if spec.instances_dir is not None:
             metrics.update(keep_instances(result, scenario, summary, spec))
     except Exception as exc:  # a failed run is a result of the sweep, kept rather than dropped
         metrics = {c: math.nan if c in _FLOAT_METRICS else None for c in METRIC_COLUMNS}
+        if spec.runtime == "zenoh":
+            metrics.update({c: math.nan for c in RUNTIME_COLUMNS})
         error = f"{type(exc).__name__}: {exc}"
     return {**row, **metrics, "wall_time_s": time.perf_counter() - start, "error": error}
 
@@ -292,6 +333,21 @@ def _flat_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
                 default=None,
             )
         ),
+    }
+
+
+def _runtime_metrics(runtime: Mapping[str, Any]) -> dict[str, Any]:
+    """A zenoh run's clock and link: deadline misses (all agents, and the most of one agent),
+    late commands, how far the world fell behind the clock [s], message latency [ms]."""
+    agents = runtime["agents"].values()
+    misses = [a["deadline_misses"] for a in agents]
+    return {
+        "deadline_misses": int(sum(misses)),
+        "deadline_misses_max": int(max(misses, default=0)),
+        "late_commands": int(sum(a["late_commands"] for a in agents)),
+        "world_max_lag_s": float(runtime["world_max_lag_s"]),
+        "latency_p50_ms": _float(runtime["latency"]["p50_ms"]),
+        "latency_p99_ms": _float(runtime["latency"]["p99_ms"]),
     }
 
 

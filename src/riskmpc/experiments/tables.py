@@ -174,3 +174,55 @@ def scaling_table(frame: pd.DataFrame) -> pd.DataFrame:
         )
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def realtime_table(frame: pd.DataFrame, floor_bound_m: float) -> pd.DataFrame:
+    """One row per real-time factor of the realtime experiment's runs (over Zenoh).
+
+    Args:
+        frame: Sweep rows of `riskmpc.experiments.execute` with runtime "zenoh" (the
+            `RUNTIME_COLUMNS` filled) and the column `sim.real_time_factor`.
+        floor_bound_m: z_floor + clearance of the runs [m].
+
+    Returns:
+        Columns rtf, runs, errors, success (every goal, no collision, no error), collisions,
+        min_robot_m (closest point-to-shape approach over the runs) and min_robot_median_m
+        (median of the runs' closest), min_altitude_m (lowest at any plant step), below_floor
+        (runs whose lowest altitude was under the floor bound minus 1 cm), time_to_all_goals_s
+        (median over the runs where every robot arrived), certified_pct (mean) and
+        certified_min_pct, deadline_misses_per_agent_max (the most of one agent in any run),
+        deadline_misses_median (all agents' of a run, median over the runs), world_max_lag_s,
+        latency_p99_ms (largest of the runs' p99), solve_p50_ms (median of the runs' medians).
+    """
+    required = ["sim.real_time_factor", "deadline_misses", "scenario"]
+    missing = [c for c in required if c not in frame.columns]
+    if missing:
+        raise ValueError(f"frame: missing columns {missing}")
+    rows = []
+    for rtf, group in frame.groupby("sim.real_time_factor", sort=True):
+        errors = group["error"].notna()
+        collided = group["collision"].fillna(False).astype(bool)
+        arrived = group["goals_reached"] == group["agents"]
+        lowest = group["min_altitude_plant_m"]
+        rows.append(
+            {
+                "rtf": float(rtf),
+                "runs": len(group),
+                "errors": int(errors.sum()),
+                "success": int((arrived & ~collided & ~errors).sum()),
+                "collisions": int(collided.sum()),
+                "min_robot_m": group["min_point_to_shape_m"].min(),
+                "min_robot_median_m": group["min_point_to_shape_m"].median(),
+                "min_altitude_m": lowest.min(),
+                "below_floor": int((lowest < floor_bound_m - 0.01).sum()),
+                "time_to_all_goals_s": group.loc[arrived, "time_to_goal_s"].median(),
+                "certified_pct": 100.0 * group["certified_share"].mean(),
+                "certified_min_pct": 100.0 * group["certified_share"].min(),
+                "deadline_misses_per_agent_max": group["deadline_misses_max"].max(),
+                "deadline_misses_median": group["deadline_misses"].median(),
+                "world_max_lag_s": group["world_max_lag_s"].max(),
+                "latency_p99_ms": group["latency_p99_ms"].max(),
+                "solve_p50_ms": group["solve_time_median_ms"].median(),
+            }
+        )
+    return pd.DataFrame(rows)

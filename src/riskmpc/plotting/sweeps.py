@@ -340,3 +340,36 @@ def rate_by_step_figure(steps: pd.DataFrame, theta: float | None = None) -> Figu
         ax.grid(True, alpha=0.3)
     panels[0][1].legend(fontsize=7)
     return fig
+
+
+def realtime_figure(frame: pd.DataFrame, d_min: float | None = None) -> Figure:
+    """Each run of the realtime experiment: its closest approach and its deadline misses,
+    against the real-time factor (one dot per run; a collision is a red cross at 0)."""
+    _require(
+        frame,
+        ["sim.real_time_factor", "min_point_to_shape_m", "deadline_misses", "collision"],
+        "frame",
+    )
+    fig = Figure(figsize=(8.0, 3.4), layout="constrained")
+    near, late = fig.subplots(1, 2)
+    factors = sorted(frame["sim.real_time_factor"].unique())
+    rng = np.random.default_rng(0)  # a little horizontal jitter, so that equal runs show
+    for i, rtf in enumerate(factors):
+        runs = frame[frame["sim.real_time_factor"] == rtf]
+        x = i + rng.uniform(-0.12, 0.12, len(runs))
+        hit = runs["collision"].fillna(False).astype(bool).to_numpy()
+        near.scatter(x[~hit], runs["min_point_to_shape_m"][~hit], s=18, color="C0")
+        near.scatter(x[hit], np.zeros(hit.sum()), s=40, marker="x", color="C3")
+        late.scatter(x, runs["deadline_misses"], s=18, color="C1")
+    if d_min is not None:
+        near.axhline(d_min, color="0.4", linestyle="--", linewidth=1, label="d_min")
+        near.legend(fontsize=8)
+    for ax in (near, late):
+        ax.set_xticks(range(len(factors)), labels=[f"{f:g}" for f in factors])
+        ax.set_xlabel("real-time factor")
+        ax.grid(True, alpha=0.3)
+    near.set_ylim(bottom=0.0)
+    late.set_ylim(bottom=0.0)
+    near.set_ylabel("closest approach of two robots [m]")
+    late.set_ylabel("deadline misses per run (all agents)")
+    return fig
