@@ -355,6 +355,30 @@ def physics_noise() -> str:
     return _rows(["method"] + [f"σ = {s:g}" for s in sigmas], rows)
 
 
+def realtime() -> str:
+    """runtime.md: the realtime experiment, one row per real-time factor."""
+    df = pd.read_csv(DATA / "realtime" / "realtime.csv")
+    columns = [
+        ("rtf", "rtf", number),
+        ("runs", "runs", int),
+        ("success", "every goal, no collision", int),
+        ("collisions", "collisions", int),
+        ("min_robot_m", "closest [m]", number),
+        ("min_robot_median_m", "closest, median run [m]", number),
+        ("min_altitude_m", "lowest z [m]", number),
+        ("below_floor", "runs under the floor bound", int),
+        ("time_to_all_goals_s", "time to all goals, median [s]", number),
+        ("certified_min_pct", "certified, worst run [%]", number),
+        ("deadline_misses_per_agent_max", "misses of one agent, max", int),
+        ("deadline_misses_median", "misses per run, median", number),
+        ("world_max_lag_s", "world behind the clock, max [s]", number),
+        ("latency_p99_ms", "latency p99, max [ms]", number),
+        ("solve_p50_ms", "solve p50 [ms]", number),
+    ]
+    rows = [[str(f(r[c])) for c, _, f in columns] for _, r in df.iterrows()]
+    return _rows([h for _, h, _ in columns], rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "alpha-theta": ("docs/results.md", alpha_theta),
     "noise-distance": ("docs/results.md", noise_distance),
@@ -369,6 +393,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "table-ii": ("docs/performance.md", table_ii),
     "bench-halfspace": ("docs/performance.md", bench_halfspace),
     "projections": ("docs/performance.md", projections),
+    "realtime": ("docs/runtime.md", realtime),
 }
 _BLOCK = re.compile(r"(<!-- table: ([\w-]+) -->\n)(.*?)(\n<!-- end table -->)", re.S)
 

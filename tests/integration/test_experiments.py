@@ -311,9 +311,10 @@ def test_unknown_experiment_exits_2_and_lists_the_names():
     assert result.exit_code == 2
     for name in EXPERIMENTS:
         assert name in result.output
-    # The swarm and calibration experiments, not the paper's.
-    assert "scaling" in result.output and "calibration" in result.output
-    assert {e.value for e in ExperimentName} == set(EXPERIMENTS) | {"scaling", "calibration"}
+    # The swarm, calibration and real-time experiments, not the paper's.
+    others = {"scaling", "calibration", "realtime"}
+    assert all(name in result.output for name in others)
+    assert {e.value for e in ExperimentName} == set(EXPERIMENTS) | others
 
 
 def test_report_without_experiments_exits_2_naming_the_argument(tmp_path):

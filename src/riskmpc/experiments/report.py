@@ -319,6 +319,19 @@ def _observe_calibration(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) 
     return out
 
 
+def _observe_realtime(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> list[str]:
+    out = []
+    for _, row in tables["realtime"].iterrows():
+        out.append(
+            f"rtf {_fmt(row['rtf'])}: {int(row['success'])} of {int(row['runs'])} runs reached "
+            f"every goal with no collision ({int(row['collisions'])} collided); closest "
+            f"approach {_fmt(row['min_robot_m'])} m (median {_fmt(row['min_robot_median_m'])} "
+            f"m); lowest altitude {_fmt(row['min_altitude_m'])} m; at most "
+            f"{_fmt(row['deadline_misses_per_agent_max'])} deadline misses per agent."
+        )
+    return out
+
+
 _OBSERVERS = {
     "prediction-errors": _observe_errors,
     "alpha-theta": _observe_alpha_theta,
@@ -327,6 +340,7 @@ _OBSERVERS = {
     "timing": _observe_timing,
     "scaling": _observe_scaling,
     "calibration": _observe_calibration,
+    "realtime": _observe_realtime,
 }
 
 
