@@ -9,9 +9,8 @@ import numpy as np
 from riskmpc.calibrated import CalibratedRadius
 from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
-from riskmpc.control.halfspace import HalfspaceController
-from riskmpc.control.mpc import ControlResult, MPCController
-from riskmpc.control.pruning import PrunedController
+from riskmpc.control.mpc import ControlResult
+from riskmpc.control.protocol import Controller
 from riskmpc.prediction import (
     ErrorBank,
     NeighbourTrack,
@@ -100,7 +99,7 @@ class Agent:
     def __init__(
         self,
         agent_id: str,
-        controller: MPCController | PrunedController | HalfspaceController,
+        controller: Controller,
         goal_state: FloatArray,
         neighbour_ids: list[str],
         predictor: Predictor,

@@ -23,8 +23,7 @@ import pandas as pd
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
 from riskmpc.constraints.base import effective_arrays
-from riskmpc.control.halfspace import HalfspaceController
-from riskmpc.control.pruning import PrunedController
+from riskmpc.control.protocol import Controller
 from riskmpc.sim.loop import Rollout
 from riskmpc.types import FloatArray
 
@@ -39,15 +38,6 @@ __all__ = [
 ]
 
 AUDIT_VERSION = 4
-AgentController = HalfspaceController | PrunedController
-
-
-def solver_path_of(controller: AgentController) -> str:
-    """ "halfspace", or the NLP solver ("ipopt", "fatrop") of a pruned NLP controller."""
-    if isinstance(controller, HalfspaceController):
-        return "halfspace"
-    chosen = controller.controller_for(controller.n_neighbours).solver_config.nlp_solver
-    return "fatrop" if chosen == "fatrop" else "ipopt"
 
 
 _PACKAGES = (
@@ -116,7 +106,7 @@ def _padded(rows: list[FloatArray]) -> FloatArray:
     return out
 
 
-def audit_arrays(agent_id: str, rollout: Rollout, controller: AgentController) -> dict[str, Any]:
+def audit_arrays(agent_id: str, rollout: Rollout, controller: Controller) -> dict[str, Any]:
     """The audit arrays of one agent (see docs/method.md, "Audit record").
 
     The neighbour arrays have one slot per neighbour the controller worked on at that step
@@ -166,7 +156,7 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: AgentController) -
             getattr(getattr(controller.constraint, "lambda_sharing", None), "value", "")
         ),
         "time": np.array([rollout.times[s.plan.step] for s in steps]),
-        "solver_path": np.array(solver_path_of(controller)),
+        "solver_path": np.array(controller.solver_path),
         "state": np.array([s.result.states[0] for s in steps]),
         "goal_state": np.array([s.goal_state for s in steps]),
         "alpha": alpha,
@@ -197,7 +187,7 @@ def _neighbour_ids(steps: list[Any]) -> list[str]:
     return list(seen)
 
 
-def _step_table(rollout: Rollout, controllers: dict[str, AgentController]) -> pd.DataFrame:
+def _step_table(rollout: Rollout, controllers: dict[str, Controller]) -> pd.DataFrame:
     """One row per agent and control instant; the last row of an agent is the final state."""
     rows = []
     for agent_id, steps in rollout.steps.items():
@@ -235,7 +225,7 @@ def save_run(
     out_dir: str | os.PathLike[str],
     scenario: ScenarioConfig,
     rollout: Rollout,
-    controllers: dict[str, AgentController],
+    controllers: dict[str, Controller],
     summary: dict[str, Any],
     audit: bool = True,
 ) -> dict[str, Path]:

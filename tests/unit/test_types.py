@@ -24,6 +24,7 @@ CHECKED = [
     "src/riskmpc/control/problem.py",
     "src/riskmpc/control/qp.py",
     "src/riskmpc/ros2",
+    "src/riskmpc/control/protocol.py",
 ]
 
 
@@ -37,3 +38,44 @@ def test_the_annotated_modules_type_check():
         timeout=600,
     )
     assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-2000:]
+
+
+# Every agent controller, where a `Controller` is wanted: mypy checks each against the protocol
+# (members, and `step`'s signature), reading the controllers' modules without judging them.
+_CONFORMANCE = """
+from riskmpc.control import Controller, HalfspaceController, MPCController, PrunedController
+
+
+def wants(controller: Controller) -> str:
+    return controller.solver_path
+
+
+def each(h: HalfspaceController, m: MPCController, p: PrunedController) -> None:
+    wants(h)
+    wants(m)
+    wants(p)
+"""
+
+
+def test_every_solver_path_satisfies_the_controller_protocol(tmp_path):
+    require("mypy")
+    probe = tmp_path / "conformance.py"
+    probe.write_text(_CONFORMANCE)
+    done = subprocess.run(
+        [sys.executable, "-m", "mypy", "--follow-imports=silent", str(probe)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-2000:]
+    # And the check has teeth: an object without `step` is refused.
+    probe.write_text(_CONFORMANCE + "\n\nclass Lame:\n    n_neighbours = None\n\n\nwants(Lame())\n")
+    refused = subprocess.run(
+        [sys.executable, "-m", "mypy", "--follow-imports=silent", str(probe)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert refused.returncode == 1 and "Controller" in refused.stdout

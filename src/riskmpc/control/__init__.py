@@ -4,11 +4,13 @@
 from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
 from riskmpc.control.halfspace import HalfspaceController, Policy
 from riskmpc.control.mpc import ControlResult, MPCController, SolveRecord
+from riskmpc.control.protocol import Controller
 from riskmpc.control.pruning import PrunedController
 
 __all__ = [
     "Certificate",
     "ControlResult",
+    "Controller",
     "HalfspaceController",
     "InflatedForecasts",
     "MPCController",

@@ -336,6 +336,11 @@ class HalfspaceController:
         self._hold: dict[float, FloatArray] = {}  # `_hold_gain` by heading
 
     @property
+    def solver_path(self) -> str:
+        """What the run record names this path."""
+        return "halfspace"
+
+    @property
     def constraint(self):
         """What the audit record names the collision constraint."""
         return _ConstraintName("drcvar" if self.robust else "deterministic")

@@ -311,6 +311,11 @@ class MPCController:
     def variable_layout(self):
         return self._builder.x_layout
 
+    @property
+    def solver_path(self) -> str:
+        """What the run record names this path: the NLP solver, "ipopt" or "fatrop"."""
+        return "fatrop" if self.solver_config.nlp_solver == "fatrop" else "ipopt"
+
     def reset(self) -> None:
         """Forget the previous plan and warm start."""
         self._last_ok, self._age, self._warm = None, 0, None

@@ -64,6 +64,10 @@ class PrunedController:
     def constraint(self):
         return self._full.constraint
 
+    @property
+    def solver_path(self) -> str:
+        return self._full.solver_path
+
     def controller_for(self, k: int) -> MPCController:
         """The controller with slots for k neighbours (built on first use)."""
         if k not in self._controllers:
