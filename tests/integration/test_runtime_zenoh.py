@@ -353,3 +353,43 @@ def test_barrier_mode_with_16_agents_equals_lockstep(tmp_path):
     assert runs["zenoh"]["agent"].nunique() == 16
     assert len(runs["zenoh"]) == len(runs["lockstep"])
     np.testing.assert_allclose(runs["zenoh"][STATE], runs["lockstep"][STATE], rtol=0, atol=1e-9)
+
+
+def test_the_world_and_the_agents_die_with_a_launcher_killed_alone(tmp_path):
+    """SIGKILL of `riskmpc run --runtime zenoh` only (not its process group), mid-run on the
+    paced clock: the world and agent processes exit within seconds instead of flying on."""
+    import contextlib
+    import time
+
+    import yaml
+
+    far = yaml.safe_load(CROSSING.read_text())
+    for agent in far["agents"]:  # goals 300 m apart: the run lasts until its time limit
+        agent["goal"] = [150.0 if agent["goal"][0] > 0 else -150.0, *agent["goal"][1:]]
+    (tmp_path / "far.yaml").write_text(yaml.safe_dump(far))
+    command = [sys.executable, "-m", "riskmpc.cli", "run", str(tmp_path / "far.yaml")]
+    command += ["--runtime", "zenoh", "--out", str(tmp_path / "run"), "--no-progress"]
+    command += ["--set", "sim.t_final=120", "--set", "model.kind=double_integrator"]
+    proc = subprocess.Popen(
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    try:
+        launcher = psutil.Process(proc.pid)
+        deadline = time.monotonic() + 60
+        children: list = []
+        while len(children) < 3:  # the world and both agents, past their imports
+            assert time.monotonic() < deadline, "the run's processes did not start within 60 s"
+            children = [
+                c
+                for c in launcher.children()
+                if "spawn_main" in " ".join(c.cmdline()) and c.cpu_times().user > 1.5
+            ]
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        _, alive = psutil.wait_procs(children, timeout=10)
+        assert not alive, f"orphans still running: {[c.pid for c in alive]}"
+        assert not (tmp_path / "run" / "summary.json").exists()
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import ctypes
 import multiprocessing
 import os
-import signal
-import sys
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from riskmpc.experiments.sweep import RunSpec, execute
+from riskmpc.lifetime import die_with_parent
 
 __all__ = ["Backend", "LocalBackend", "RayBackend"]
 
@@ -27,20 +25,6 @@ class Backend(Protocol):
     """
 
     def map_unordered(self, specs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]: ...
-
-
-_PR_SET_PDEATHSIG = 1  # prctl(2)
-
-
-def _die_with_parent(parent: int) -> None:
-    """Pool initializer: SIGTERM this worker when `parent` (the launcher) dies (Linux only)."""
-    if not sys.platform.startswith("linux"):
-        return
-    libc = ctypes.CDLL(None, use_errno=True)
-    if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
-        return  # not fatal: the worker then only outlives a launcher that was killed
-    if os.getppid() != parent:  # the launcher died before the signal was set
-        os._exit(1)
 
 
 @dataclass(frozen=True)
@@ -72,7 +56,7 @@ class LocalBackend:
         pool = ProcessPoolExecutor(
             max_workers=workers,
             mp_context=context,
-            initializer=_die_with_parent,
+            initializer=die_with_parent,
             initargs=(os.getpid(),),
         )
         try:

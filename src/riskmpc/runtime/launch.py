@@ -23,6 +23,7 @@ import numpy as np
 
 from riskmpc.agent import Agent
 from riskmpc.config import ScenarioConfig
+from riskmpc.lifetime import die_with_parent
 from riskmpc.ros2.mirror import check_ros2, ros2_record
 from riskmpc.runner import build_agents, describe, make_dynamics
 from riskmpc.runtime.faults import Faults, ProcessFault
@@ -113,7 +114,9 @@ class _Launcher:
 
     def _spawn(self, target: Callable[..., None], *args: Any) -> _Child:
         parent, child = self.ctx.Pipe(duplex=False)
-        process = self.ctx.Process(target=target, args=(args[0], child, *args[1:]), daemon=True)
+        process = self.ctx.Process(
+            target=_tied, args=(target, os.getpid(), args[0], child, *args[1:]), daemon=True
+        )
         process.start()
         child.close()
         out = _Child(process, parent)
@@ -144,6 +147,12 @@ class _Launcher:
                 child.process.join(5.0)
             if child.reader is not None:
                 child.reader.join(5.0)
+
+
+def _tied(target: Callable[..., None], launcher: int, *args: Any) -> None:
+    """A child's entry: it dies with the launcher (SIGKILLed or not), then runs `target`."""
+    die_with_parent(launcher)
+    target(*args)
 
 
 def run_zenoh(
