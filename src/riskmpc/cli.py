@@ -9,7 +9,9 @@ import math
 import os
 import re
 import shlex
+import signal
 import sys
+import threading
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
@@ -24,7 +26,7 @@ from rich.table import Table
 from riskmpc.commands import scenario as scenario_commands
 from riskmpc.config import ScenarioError, load_scenario
 from riskmpc.memory import check_fits
-from riskmpc.types import Mode, Setting
+from riskmpc.types import ExitStatus, Mode, Setting
 
 app = typer.Typer(
     add_completion=False,
@@ -141,7 +143,6 @@ def run(
     """Run one closed-loop scenario and write its figures, summary and audit record."""
     from riskmpc.plotting import plot_run
     from riskmpc.record import save_run
-    from riskmpc.runner import run_scenario
     from riskmpc.sim.metrics import summarize
 
     flags = {
@@ -183,7 +184,7 @@ def run(
             if runtime is RuntimeKind.ZENOH:
                 result = _run_zenoh(config, fault or [], remote or [], on_step)
             else:
-                result = run_scenario(config, on_step=on_step)
+                result = _run_stoppable(config, on_step)
     # ValueError: e.g. a bad --fault or a linear solver IPOPT cannot load on this machine;
     # RuntimeError: the world process ended without a result.
     except (ValueError, ImportError, RuntimeError) as exc:  # also a missing extra
@@ -196,17 +197,40 @@ def run(
     flight = _write_flight(out, config, result)
     figures = plot_run(out)
     if result.rollout.error is not None:
-        # The run is saved up to the period that failed; say so in one line, and fail.
+        # The run is saved up to the period that failed (or was stopped); say so in one line,
+        # and fail (130 for a signal, as shells do).
+        stopped = result.rollout.exit_status is ExitStatus.INTERRUPTED
         err_console.print(
-            f"[bold red]error:[/] the run ended at t = {summary['duration_s']:.1f} s: "
-            f"{escape(result.rollout.error)} (recorded up to then in {out}/)"
+            f"[bold red]{'interrupted' if stopped else 'error'}:[/] the run ended at "
+            f"t = {summary['duration_s']:.1f} s: {escape(result.rollout.error)} (recorded up "
+            f"to then in {out}/)"
         )
-        raise typer.Exit(code=1)
+        raise typer.Exit(code=130 if stopped else 1)
     _print_summary(config.name, summary)
     audits = ", audit_<agent>.npz" if audit else ""
     console.print(f"wrote {out}/: summary.json, steps.parquet{audits}{flight}")
     for files in figures.values():
         console.print(f"figure: {files[0]}")
+
+
+def _run_stoppable(config: Any, on_step: Any) -> Any:
+    """A lockstep run that SIGINT (Ctrl-C) or SIGTERM ends after its current period, so that
+    what it recorded is saved; a second signal ends it at once."""
+    from riskmpc.runner import run_scenario
+
+    stop = threading.Event()
+    defaults = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+
+    def request_stop(signum: int, frame: Any) -> None:
+        stop.set()
+        signal.signal(signum, defaults[signal.Signals(signum)])
+
+    previous = {s: signal.signal(s, request_stop) for s in defaults}
+    try:
+        return run_scenario(config, on_step=on_step, stop=stop.is_set)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _write_flight(out: Path, config: Any, result: Any) -> str:

@@ -245,9 +245,12 @@ class RunResult:
 
 
 def run_scenario(
-    scenario: ScenarioConfig, on_step: Callable[[int, float], None] | None = None
+    scenario: ScenarioConfig,
+    on_step: Callable[[int, float], None] | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> RunResult:
-    """Build everything a scenario describes and run it in closed loop."""
+    """Build everything a scenario describes and run it in closed loop (`stop`:
+    `run_closed_loop`'s)."""
     start = time.perf_counter()
     dynamics = make_dynamics(scenario.model)
     agents, observation_noise = build_agents(scenario, dynamics)
@@ -259,6 +262,7 @@ def run_scenario(
         observation_noise,
         seed=scenario.seed,
         on_step=on_step,
+        stop=stop,
     )
     describe(rollout, scenario)
     return RunResult(scenario, rollout, agents, time.perf_counter() - start)

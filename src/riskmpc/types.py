@@ -53,6 +53,7 @@ class ExitStatus(StrEnum):
     TIME_LIMIT = "time_limit"
     UNSTABLE = "unstable"  # the physics engine reported a bad state (e.g. MuJoCo's bad qacc)
     ERROR = "error"  # an exception ended the run (a bug); what was recorded up to it is kept
+    INTERRUPTED = "interrupted"  # stopped by SIGINT (Ctrl-C) or SIGTERM; kept likewise
 
     @property
     def is_terminal(self) -> bool:

@@ -4,6 +4,9 @@ leave the bounds, numerical failures, the time budget, far neighbours, and a run
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -273,3 +276,33 @@ def test_the_summary_reports_failures_overruns_tilt_and_deadlocks(setting, tmp_p
     assert summary["max_tilt_rad"] >= tilt  # every plant step, not only the control instants
     for a in summary["agents"].values():
         assert 1.0 <= a["path_ratio"] < 1.2
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_run_stopped_by_a_signal_is_saved_up_to_then(sig, tmp_path):
+    """`riskmpc run` stopped mid-run (SIGTERM, or Ctrl-C's SIGINT) writes every record up to
+    the last whole period, with exit status "interrupted", and exits 130."""
+    import yaml
+
+    far = yaml.safe_load(CROSSING.read_text())
+    for agent in far["agents"]:  # goals 3 km apart: more than a minute of wall time
+        agent["goal"] = [1500.0 if agent["goal"][0] > 0 else -1500.0, *agent["goal"][1:]]
+    (tmp_path / "far.yaml").write_text(yaml.safe_dump(far))
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "riskmpc.cli", "run", str(tmp_path / "far.yaml")]
+    command += ["--out", str(out), "--set", "model.kind=double_integrator"]
+    command += ["--set", "sim.t_final=1200", "--progress"]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(12)  # imports, then a few dozen periods
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "stopped by SIGINT or SIGTERM" in err and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["exit_status"] == "interrupted"
+    steps = pd.read_parquet(out / "steps.parquet")
+    periods = steps.groupby("agent")["step"].max()
+    assert periods.nunique() == 1 and periods.iloc[0] >= 5  # whole periods, both agents
+    assert summary["duration_s"] == pytest.approx(0.1 * periods.iloc[0])
+    for name in ("audit_a1.npz", "flight.mcap", "trajectory.png"):
+        assert (out / name).is_file()

@@ -98,11 +98,14 @@ def run_closed_loop(
     observation_noise: Mapping[str, object] | None = None,
     seed: int = 0,
     on_step: Callable[[int, float], None] | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> Rollout:
     """Run until every agent is at its goal, a collision, the time limit, or an exception.
 
     An exception in a period ends the run with exit status ERROR and `Rollout.error` set; the
-    periods before it are kept whole (no agent has a step more than the others).
+    periods before it are kept whole (no agent has a step more than the others). When `stop()`
+    turns true (checked after every period; `riskmpc run` sets it on SIGINT or SIGTERM), the run
+    ends there with exit status INTERRUPTED.
 
     All agents solve synchronously: at step k each receives the plans its neighbours broadcast
     at step k-1 (distributed setting), as in the paper's ROS setup.
@@ -114,6 +117,7 @@ def run_closed_loop(
         observation_noise: Per agent, noise on what it perceives of the others (NoNoise default).
         seed: Passed to `sim.reset`.
         on_step: Called with (step, time) after every period (progress bars).
+        stop: Asked after every period whether to end the run there (see above).
     """
     noise = {a: (observation_noise or {}).get(a, NoNoise()) for a in agents}
     states = sim.reset(seed=seed)
@@ -142,11 +146,16 @@ def run_closed_loop(
                 on_step(k, info.time)
             if status.is_terminal:
                 break
+            if stop is not None and stop():
+                status = ExitStatus.INTERRUPTED
+                rollout.error = "stopped by SIGINT or SIGTERM"
+                break
     # A bug must not lose the run: everything up to the last whole period is kept, and the
     # status says why it ended. KeyboardInterrupt and SystemExit still stop it at once.
     except Exception as exc:
         status = ExitStatus.ERROR
         rollout.error = f"{type(exc).__name__}: {exc}"
+
     finally:
         gc.unfreeze()  # what the run leaves behind may be collected again
     rollout.exit_status = status
