@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +12,7 @@ from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.mpc import ControlResult
 from riskmpc.control.protocol import Controller
+from riskmpc.dynamics import Dynamics
 from riskmpc.prediction import (
     ErrorBank,
     NeighbourTrack,
@@ -34,6 +36,30 @@ class NeighbourObservation:
     yaw: float  # [rad]
     shape_size: FloatArray  # box side lengths [m], (3,)
     plan: SharedPlan | None = None  # j's last broadcast plan (distributed setting)
+
+    @classmethod
+    def perceived(
+        cls,
+        neighbour_id: str,
+        x: FloatArray,
+        dynamics: Dynamics,
+        shape_size: Sequence[float],
+        noise: Noise,
+        plan: SharedPlan | None = None,
+        position: FloatArray | None = None,
+    ) -> NeighbourObservation:
+        """What the robot perceives of a neighbour in state x (n_x,): its position (or
+        `position`, e.g. extrapolated) and velocity through `noise` (position first: both
+        runtimes draw the same stream), its yaw, its shape and its plan."""
+        where = x[dynamics.position_index] if position is None else position
+        return cls(
+            id=neighbour_id,
+            position=noise.perturb(where),
+            velocity=noise.perturb(x[dynamics.velocity_index]),
+            yaw=dynamics.yaw(x),
+            shape_size=np.asarray(shape_size, float),
+            plan=plan,
+        )
 
 
 @dataclass(frozen=True)

@@ -244,14 +244,10 @@ class _Node:
                 plan = None
             if np.isfinite(age) and (is_stale or ahead):  # constant velocity from its odometry
                 position = position + (age + ahead * self.dt) * velocity
+            shared = None if plan is None else SharedPlan(plan.seq, np.asarray(plan.positions))
             neighbours.append(
-                NeighbourObservation(
-                    id=a.id,
-                    position=self.noise.perturb(position),
-                    velocity=self.noise.perturb(velocity),
-                    yaw=dyn.yaw(x),
-                    shape_size=np.asarray(a.shape_size, float),
-                    plan=None if plan is None else SharedPlan(plan.seq, np.asarray(plan.positions)),
+                NeighbourObservation.perceived(
+                    a.id, x, dyn, a.shape_size, self.noise, shared, position=position
                 )
             )
         state = self.dead_time.predict(np.asarray(mine.state, float), k, ahead)

@@ -77,16 +77,9 @@ def _observe(
     for a in sim.agents:
         if a.id == me:
             continue
-        x = states[a.id]
+        plan = plans.get(a.id) if setting is Setting.DISTRIBUTED else None
         neighbours.append(
-            NeighbourObservation(
-                id=a.id,
-                position=noise.perturb(x[dyn.position_index]),
-                velocity=noise.perturb(x[dyn.velocity_index]),
-                yaw=dyn.yaw(x),
-                shape_size=np.asarray(a.shape_size, float),
-                plan=plans.get(a.id) if setting is Setting.DISTRIBUTED else None,
-            )
+            NeighbourObservation.perceived(a.id, states[a.id], dyn, a.shape_size, noise, plan)
         )
     return Observation(k, states[me].copy(), tuple(neighbours))
 
