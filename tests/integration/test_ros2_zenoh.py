@@ -146,7 +146,7 @@ def test_what_ros2_receives_decodes_to_the_runs_states_to_the_last_bit(six_agent
     for agent, states in rollout.states.items():
         odoms = _decoded(listener, "odom", agent)
         # The listener joins once the processes are up, and may miss the first periods; then
-        # it hears nearly all (keep-last publishers drop under congestion, as rmw_zenoh's do;
+        # it hears nearly all (Zenoh drops samples under congestion by default;
         # the final state is not published: no one steps on it).
         heard = sorted({_period(msg, dt) for msg, _ in odoms})
         assert set(heard) <= set(range(periods - 1)) and len(heard) >= periods // 2
