@@ -8,7 +8,8 @@ Topics (ROS 2 Jazzy types, `riskmpc.ros2.messages`), log times in plant nanoseco
 - `/tf` (tf2_msgs/msg/TFMessage): world -> every agent at each instant;
 - `/riskmpc/markers` (visualization_msgs/msg/MarkerArray): the robots' boxes and the obstacles.
 The bag is written beside OUT and renamed into place, so a failed export leaves nothing half
-written. `ros2 bag play` and Foxglove read it (MCAP with ros2msg schemas and RIHS01 hashes).
+written. It is made for `ros2 bag play` and Foxglove: MCAP with ros2msg schemas, CDR messages
+and RIHS01 hashes (checked by the tests; neither tool is installed here to try it).
 """
 
 from __future__ import annotations
