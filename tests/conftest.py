@@ -11,6 +11,8 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import subprocess
+from pathlib import Path
 from types import ModuleType
 
 import pytest
@@ -56,3 +58,44 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
     if _under_ci():
         pytest.fail(f"{reason}, but CI installs it with `make test`", pytrace=False)
     pytest.skip(reason)
+
+
+CROSSING = Path(__file__).resolve().parents[1] / "scenarios" / "crossing.yaml"
+
+
+def far_crossing(folder: Path, half_m: float) -> Path:
+    """The crossing with goals `2 half_m` apart, written into `folder`: a run that lasts until
+    its time limit (or long), to be stopped or killed mid-run."""
+    import yaml
+
+    far = yaml.safe_load(CROSSING.read_text())
+    for agent in far["agents"]:
+        agent["goal"] = [half_m if agent["goal"][0] > 0 else -half_m, *agent["goal"][1:]]
+    path = folder / "far.yaml"
+    path.write_text(yaml.safe_dump(far))
+    return path
+
+
+def orphans_after_killing(launcher: subprocess.Popen, children: int, cpu_s: float) -> list:
+    """Wait (up to 60 s) until `launcher` has `children` spawned children that are past their
+    imports (`cpu_s` of user CPU each), SIGKILL the launcher alone, and return those children
+    still alive 10 s later."""
+    import signal
+    import time
+
+    psutil = require("psutil")
+    parent = psutil.Process(launcher.pid)
+    deadline = time.monotonic() + 60
+    busy: list = []
+    while len(busy) < children:
+        assert time.monotonic() < deadline, f"{children} children did not start within 60 s"
+        busy = [
+            c
+            for c in parent.children()
+            if "spawn_main" in " ".join(c.cmdline()) and c.cpu_times().user > cpu_s
+        ]
+        time.sleep(0.2)
+    launcher.send_signal(signal.SIGKILL)
+    launcher.wait()
+    _, alive = psutil.wait_procs(busy, timeout=10)
+    return alive

@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from conftest import require  # noqa: E402
+from conftest import far_crossing, orphans_after_killing, require  # noqa: E402
 
 require("zenoh")
 msgspec = require("msgspec")
@@ -359,35 +359,16 @@ def test_the_world_and_the_agents_die_with_a_launcher_killed_alone(tmp_path):
     """SIGKILL of `riskmpc run --runtime zenoh` only (not its process group), mid-run on the
     paced clock: the world and agent processes exit within seconds instead of flying on."""
     import contextlib
-    import time
 
-    import yaml
-
-    far = yaml.safe_load(CROSSING.read_text())
-    for agent in far["agents"]:  # goals 300 m apart: the run lasts until its time limit
-        agent["goal"] = [150.0 if agent["goal"][0] > 0 else -150.0, *agent["goal"][1:]]
-    (tmp_path / "far.yaml").write_text(yaml.safe_dump(far))
-    command = [sys.executable, "-m", "riskmpc.cli", "run", str(tmp_path / "far.yaml")]
+    far = far_crossing(tmp_path, 150.0)  # goals 300 m apart: the run lasts until its time limit
+    command = [sys.executable, "-m", "riskmpc.cli", "run", str(far)]
     command += ["--runtime", "zenoh", "--out", str(tmp_path / "run"), "--no-progress"]
     command += ["--set", "sim.t_final=120", "--set", "model.kind=double_integrator"]
     proc = subprocess.Popen(
         command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
     try:
-        launcher = psutil.Process(proc.pid)
-        deadline = time.monotonic() + 60
-        children: list = []
-        while len(children) < 3:  # the world and both agents, past their imports
-            assert time.monotonic() < deadline, "the run's processes did not start within 60 s"
-            children = [
-                c
-                for c in launcher.children()
-                if "spawn_main" in " ".join(c.cmdline()) and c.cpu_times().user > 1.5
-            ]
-            time.sleep(0.2)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        _, alive = psutil.wait_procs(children, timeout=10)
+        alive = orphans_after_killing(proc, children=3, cpu_s=1.5)  # the world and both agents
         assert not alive, f"orphans still running: {[c.pid for c in alive]}"
         assert not (tmp_path / "run" / "summary.json").exists()
     finally:

@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+from conftest import far_crossing
 from riskmpc.cli import app
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
@@ -96,13 +97,20 @@ def test_the_braking_law_never_descends_through_the_floor():
     assert _fly(free, x0, _pressing_down, 25)[0] < FLOOR - 0.1
 
 
-def test_a_continued_plan_that_leaves_the_floor_is_not_applied():
+def _hovering_plan():
+    """A robot hovering at 1 m with a goal 3 m ahead, one far neighbour, and the plan it
+    committed: (dynamics, x0, goal, neighbour, committed policy, shared plan)."""
     c = _quadrotor()
     dyn = c.dynamics
     x0, goal = dyn.hover_state([0.0, 0.0, 1.0]), dyn.hover_state([3.0, 0.0, 1.0])
     far = _forecast([[40.0, 40.0, 1.0]])
     c.step(x0, goal, [far], THETA, ALPHA, DMIN)
     committed, _, shared = c.snapshot()
+    return dyn, x0, goal, far, committed, shared
+
+
+def test_a_continued_plan_that_leaves_the_floor_is_not_applied():
+    dyn, x0, goal, far, committed, shared = _hovering_plan()
     # The same plan, but diving: its states sink to 1 m under the floor.
     states = committed.states.copy()
     states[:, 2] = np.linspace(1.0, -1.0, T + 1)
@@ -133,12 +141,7 @@ def test_the_stopping_height_is_the_depth_a_late_climb_sinks():
 def test_a_plan_that_dives_to_pull_up_late_is_not_applied():
     """Above the floor at every instant, but descending faster than the braking law could
     still stop above it: refused in every branch that would continue it."""
-    c = _quadrotor()
-    dyn = c.dynamics
-    x0, goal = dyn.hover_state([0.0, 0.0, 1.0]), dyn.hover_state([3.0, 0.0, 1.0])
-    far = _forecast([[40.0, 40.0, 1.0]])
-    c.step(x0, goal, [far], THETA, ALPHA, DMIN)
-    committed, _, shared = c.snapshot()
+    dyn, x0, goal, far, committed, shared = _hovering_plan()
     steps = np.arange(1, T + 1)
     for drop, accepted in ((0.2, False), (0.1, True)):
         # A reference that sinks `drop` per period for two periods; continued from x0 through
@@ -282,14 +285,9 @@ def test_the_summary_reports_failures_overruns_tilt_and_deadlocks(setting, tmp_p
 def test_a_run_stopped_by_a_signal_is_saved_up_to_then(sig, tmp_path):
     """`riskmpc run` stopped mid-run (SIGTERM, or Ctrl-C's SIGINT) writes every record up to
     the last whole period, with exit status "interrupted", and exits 130."""
-    import yaml
-
-    far = yaml.safe_load(CROSSING.read_text())
-    for agent in far["agents"]:  # goals 3 km apart: more than a minute of wall time
-        agent["goal"] = [1500.0 if agent["goal"][0] > 0 else -1500.0, *agent["goal"][1:]]
-    (tmp_path / "far.yaml").write_text(yaml.safe_dump(far))
+    far = far_crossing(tmp_path, 1500.0)  # goals 3 km apart: more than a minute of wall time
     out = tmp_path / "run"
-    command = [sys.executable, "-m", "riskmpc.cli", "run", str(tmp_path / "far.yaml")]
+    command = [sys.executable, "-m", "riskmpc.cli", "run", str(far)]
     command += ["--out", str(out), "--set", "model.kind=double_integrator"]
     command += ["--set", "sim.t_final=1200", "--progress"]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -224,7 +224,7 @@ def test_a_point_mass_odometry_is_bit_exact_and_plans_and_commands_too():
     )
     assert cmd.data.tolist() == [0.5, -1 / 3, 9.81]
     assert [(d.label, d.size, d.stride) for d in cmd.layout.dim] == [("ax,ay,az", 3, 3)]
-    tf = ros.tf([Odometry("a2", 3, 0.3, 0, x)]).transforms[0]
+    tf = ros.tf([ros.odometry(Odometry("a2", 3, 0.3, 0, x))]).transforms[0]
     assert (tf.header.frame_id, tf.child_frame_id) == ("world", "a2")
     assert (tf.transform.translation.x, tf.transform.rotation.w) == (0.1, 1.0)
     assert tuple(state_from_odometry(odometry_fields(x, ros.dynamics), ros.dynamics)) == x

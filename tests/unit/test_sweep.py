@@ -18,9 +18,8 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
-from conftest import require
+from conftest import far_crossing, orphans_after_killing, require
 from riskmpc.config import load_scenario
 from riskmpc.experiments import (
     LocalBackend,
@@ -292,14 +291,10 @@ def test_the_workers_die_with_a_launcher_killed_alone(tmp_path):
     """SIGKILL of the launcher only (not its process group), while both workers are inside a
     long run (the crossing with goals 300 m apart, 600 s simulated: far longer than the test
     waits): they exit within seconds instead of running on as orphans."""
-    psutil = require("psutil")
-    far = yaml.safe_load(CROSSING.read_text())
-    for agent in far["agents"]:  # goals 300 m apart: no run ends before its time limit
-        agent["goal"] = [150.0 if agent["goal"][0] > 0 else -150.0, *agent["goal"][1:]]
-    (tmp_path / "far.yaml").write_text(yaml.safe_dump(far))
+    far = far_crossing(tmp_path, 150.0)  # goals 300 m apart: no run ends before its time limit
     slow = {"model.kind": "double_integrator", "sim.t_final": 600.0}
     cfg = {
-        "scenario": str(tmp_path / "far.yaml"),
+        "scenario": str(far),
         "grid": {"risk.alpha": [0.05, 0.1]},
         "seeds": 1,
         "base": slow,
@@ -314,20 +309,7 @@ def test_the_workers_die_with_a_launcher_killed_alone(tmp_path):
         start_new_session=True,
     )
     try:
-        launcher = psutil.Process(proc.pid)
-        deadline = time.monotonic() + 60
-        workers: list = []
-        while len(workers) < 2:  # both spawned and busy (past their imports)
-            assert time.monotonic() < deadline, "the workers did not start within 60 s"
-            workers = [
-                c
-                for c in launcher.children()
-                if "spawn_main" in " ".join(c.cmdline()) and c.cpu_times().user > 2.0
-            ]
-            time.sleep(0.2)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        _, alive = psutil.wait_procs(workers, timeout=10)
+        alive = orphans_after_killing(proc, children=2, cpu_s=2.0)  # both workers in a run
         assert not alive, f"orphans still running: {[w.pid for w in alive]}"
         assert not (tmp_path / "results.parquet").exists()
     finally:

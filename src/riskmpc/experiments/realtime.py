@@ -17,6 +17,7 @@ from typing import Any
 
 from riskmpc.config import load_scenario
 from riskmpc.experiments.backends import Backend, LocalBackend
+from riskmpc.experiments.paper import QUICK_CROSSING
 from riskmpc.experiments.sweep import expand_grid
 from riskmpc.experiments.tables import realtime_table
 from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
@@ -26,13 +27,7 @@ from riskmpc.plotting.sweeps import realtime_figure
 __all__ = ["REAL_TIME_FACTORS", "realtime"]
 
 REAL_TIME_FACTORS = (1.0, 0.5)
-# The quick version: the double-integrator crossing, twice as fast as real time, two runs.
-_QUICK_OVERRIDES: dict[str, Any] = {
-    "model.kind": "double_integrator",
-    "mpc.horizon": 10,
-    "risk.n_samples": 5,
-    "sim.t_final": 10.0,
-}
+# The quick version: the other experiments' quick crossing, twice as fast as real time.
 _QUICK_FACTORS = (2.0,)
 
 
@@ -75,7 +70,7 @@ def realtime(
     )
     runs = seed_count(seeds, 2 if quick else 10)
     name = "crossing" if quick else "formation6"
-    base = {**(_QUICK_OVERRIDES if quick else {}), **(settings or {})}
+    base = {**(QUICK_CROSSING if quick else {}), **(settings or {})}
     specs = expand_grid(
         ws.scenario(name), {"sim.real_time_factor": factors}, runs, base, runtime="zenoh"
     )

@@ -134,9 +134,10 @@ def export_rosbag2(run_dir: str | Path, out: str | Path) -> BagReport:
 
             for _, odoms in sorted(_odometry(steps, dyn).items()):
                 stamp = odoms[0].stamp
-                for odom in odoms:
-                    put(f"/riskmpc/{odom.agent}/odom", "odom", stamp, ros.odometry(odom))
-                put("/tf", "tf", stamp, ros.tf(odoms))
+                odometries = [ros.odometry(odom) for odom in odoms]
+                for odom, msg in zip(odoms, odometries, strict=True):
+                    put(f"/riskmpc/{odom.agent}/odom", "odom", stamp, msg)
+                put("/tf", "tf", stamp, ros.tf(odometries))
                 put(MARKERS_TOPIC, "markers", stamp, ros.markers(odoms))
             for command in _commands(steps, dyn):
                 put(f"/riskmpc/{command.agent}/cmd", "cmd", command.stamp, ros.command(command))

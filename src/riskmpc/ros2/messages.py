@@ -148,19 +148,22 @@ class Ros2Messages:
             data=np.asarray(command.command, dtype=np.float64),
         )
 
-    def tf(self, odoms: Sequence[Odometry]) -> Any:
-        """tf2_msgs/msg/TFMessage: world -> <agent> for each odometry (its pose)."""
+    def tf(self, odometries: Sequence[Any]) -> Any:
+        """tf2_msgs/msg/TFMessage: world -> <agent> for each nav_msgs/msg/Odometry (`odometry`'s
+        messages: their pose, not converted again)."""
         t = self._t
         transforms = []
-        for odom in odoms:
-            f = odometry_fields(odom.state, self.dynamics)
+        for msg in odometries:
+            pose = msg.pose.pose
             transforms.append(
                 t["geometry_msgs/msg/TransformStamped"](
-                    header=self._header(odom.stamp),
-                    child_frame_id=odom.agent,
+                    header=msg.header,
+                    child_frame_id=msg.child_frame_id,
                     transform=t["geometry_msgs/msg/Transform"](
-                        translation=self._vector(f.position),
-                        rotation=self._quaternion(f.orientation),
+                        translation=self._vector(
+                            (pose.position.x, pose.position.y, pose.position.z)
+                        ),
+                        rotation=pose.orientation,
                     ),
                 )
             )

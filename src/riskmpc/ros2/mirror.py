@@ -54,8 +54,9 @@ class Ros2Mirror:
         base = f"{NAMESPACE}/{message.agent}"
         ros = self.messages
         if isinstance(message, Odometry) and topic == "odom":
-            self._put(f"{base}/odom", "odom", ros.odometry(message))
-            self._put("/tf", "tf", ros.tf([message]))
+            odometry = ros.odometry(message)
+            self._put(f"{base}/odom", "odom", odometry)
+            self._put("/tf", "tf", ros.tf([odometry]))
         elif isinstance(message, Plan) and topic == "plan":
             self._put(f"{base}/plan", "plan", ros.path(message))
         elif isinstance(message, Command) and topic == "cmd":
