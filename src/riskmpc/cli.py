@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import importlib.util
 import json
@@ -12,6 +13,7 @@ import shlex
 import signal
 import sys
 import threading
+from collections.abc import Callable, Iterator
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
@@ -80,13 +82,15 @@ def _runtime_extra() -> None:
         ) from None
 
 
-def _run_zenoh(config: Any, fault_items: list[str], remote: list[str], on_step: Any) -> Any:
+def _run_zenoh(
+    config: Any, fault_items: list[str], remote: list[str], on_step: Any, **hooks: Any
+) -> Any:
     _runtime_extra()
     from riskmpc.runtime.faults import parse_faults
     from riskmpc.runtime.launch import run_zenoh
 
     faults = parse_faults(fault_items, [a.id for a in config.agents])
-    return run_zenoh(config, faults, on_step=on_step, remote=tuple(remote))
+    return run_zenoh(config, faults, on_step=on_step, remote=tuple(remote), **hooks)
 
 
 @app.command()
@@ -177,24 +181,40 @@ def run(
     )
     if (fault or remote or config.runtime.ros2) and runtime is not RuntimeKind.ZENOH:
         raise _fail(ValueError("--fault, --remote, --ros2: only with --runtime zenoh"))
+    from riskmpc.journal import Journal
+    from riskmpc.record import versions
+    from riskmpc.runner import make_dynamics
+
+    command = shlex.join(["riskmpc", *sys.argv[1:]])
+    journal = Journal(out, config, command, make_dynamics(config.model), versions())
     try:
-        with bar:
+        with bar, _stop_on_signals() as stop:
             task = bar.add_task(config.name, total=config.sim.t_final)
             on_step = lambda k, t: bar.update(task, completed=t)  # noqa: E731
             if runtime is RuntimeKind.ZENOH:
-                result = _run_zenoh(config, fault or [], remote or [], on_step)
+                result = _run_zenoh(
+                    config, fault or [], remote or [], on_step, stop=stop, on_period=journal.period
+                )
             else:
-                result = _run_stoppable(config, on_step)
+                from riskmpc.runner import run_scenario
+
+                result = run_scenario(config, on_step=on_step, stop=stop, on_period=journal.period)
     # ValueError: e.g. a bad --fault or a linear solver IPOPT cannot load on this machine;
     # RuntimeError: the world process ended without a result.
     except (ValueError, ImportError, RuntimeError) as exc:  # also a missing extra
+        journal.flush()
+        if journal.segments:  # the world process died mid-run: its periods are in the journal
+            hint = f"{exc}; the run up to then: riskmpc recover {out}"
+            raise _fail(RuntimeError(hint)) from None
+        journal.discard()
         raise _fail(exc) from None
     summary = summarize(result.rollout)
     summary["wall_time_s"] = result.wall_time_s
     summary["runtime"] = getattr(result, "runtime", {"runtime": "lockstep"})
-    summary["command"] = shlex.join(["riskmpc", *sys.argv[1:]])
+    summary["command"] = command
     save_run(out, config, result.rollout, result.controllers, summary, audit=audit)
     flight = _write_flight(out, config, result)
+    journal.discard()  # the full records are on disk
     figures = plot_run(out)
     if result.rollout.error is not None:
         # The run is saved up to the period that failed (or was stopped); say so in one line,
@@ -213,11 +233,10 @@ def run(
         console.print(f"figure: {files[0]}")
 
 
-def _run_stoppable(config: Any, on_step: Any) -> Any:
-    """A lockstep run that SIGINT (Ctrl-C) or SIGTERM ends after its current period, so that
-    what it recorded is saved; a second signal ends it at once."""
-    from riskmpc.runner import run_scenario
-
+@contextlib.contextmanager
+def _stop_on_signals() -> Iterator[Callable[[], bool]]:
+    """While inside: SIGINT (Ctrl-C) or SIGTERM asks the run to end after its current period,
+    so that what it recorded is saved (yields the question); a second signal ends it at once."""
     stop = threading.Event()
     defaults = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
 
@@ -227,7 +246,7 @@ def _run_stoppable(config: Any, on_step: Any) -> Any:
 
     previous = {s: signal.signal(s, request_stop) for s in defaults}
     try:
-        return run_scenario(config, on_step=on_step, stop=stop.is_set)
+        yield stop.is_set
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -506,6 +525,33 @@ def schema(
     from riskmpc.config import scenario_json_schema
 
     write_text(json.dumps(scenario_json_schema(), indent=2) + "\n", out)
+
+
+@app.command()
+def recover(
+    run_dir: Annotated[Path, typer.Argument(help="The run directory of a killed run.")],
+) -> None:
+    """Write steps.parquet, summary.json and the figures of a run that was killed (SIGKILL, the
+    OOM killer, a power cut), from its journal: the run up to its last segment."""
+    from riskmpc.journal import recover as recover_run
+    from riskmpc.plotting import plot_run
+
+    try:
+        summary = recover_run(run_dir)
+    except (FileNotFoundError, ValueError) as exc:
+        raise _fail(exc) from None
+    figures = plot_run(run_dir)
+    reached = sum(a["time_to_goal_s"] is not None for a in summary["agents"].values())
+    certified = summary["certified_share"]
+    console.print(
+        f"recovered {run_dir}/ up to t = {summary['duration_s']:.2f} s: "
+        f"{reached} of {len(summary['agents'])} goals reached, closest centres "
+        f"{summary['min_center_distance_m']:.3f} m, lowest {summary['min_altitude_m']:.3f} m, "
+        + ("no step recorded" if certified is None else f"{100 * certified:.1f} % certified")
+    )
+    console.print(f"wrote {run_dir}/: summary.json, steps.parquet")
+    for files in figures.values():
+        console.print(f"figure: {files[0]}")
 
 
 @app.command()

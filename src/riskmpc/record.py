@@ -24,6 +24,7 @@ from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
 from riskmpc.constraints.base import effective_arrays
 from riskmpc.control.protocol import Controller
+from riskmpc.journal import step_row
 from riskmpc.sim.loop import Rollout
 from riskmpc.types import FloatArray
 
@@ -197,27 +198,8 @@ def _step_table(rollout: Rollout, controllers: dict[str, Controller]) -> pd.Data
         by_period = {s.plan.step: s for s in steps}
         last = len(rollout.states[agent_id]) - 1
         for k, x in enumerate(rollout.states[agent_id]):
-            s = by_period.get(k)
-            row = {
-                "agent": agent_id,
-                "step": k,
-                "time_s": rollout.times[k],
-                "px": x[0],
-                "py": x[1],
-                "pz": x[2],
-                "yaw": dyn.yaw(x),
-                "status": s.result.status.value if s else ("final" if k == last else "missing"),
-                "certified": s.result.certified if s else False,
-                "solver_status": s.result.solver_status if s else "",
-                "solve_time_s": s.result.solve_time_s if s else np.nan,
-                "iterations": s.result.iterations if s else -1,
-                "max_violation": s.result.max_violation if s else np.nan,
-                "constrained_neighbours": s.constrained_neighbours if s else -1,
-            }
-            row.update({name: v for name, v in zip(dyn.state_names, x, strict=True)})
-            command = s.result.command if s else np.full(dyn.n_u, np.nan)
-            row.update({name: v for name, v in zip(dyn.input_names, command, strict=True)})
-            rows.append(row)
+            step = by_period.get(k)
+            rows.append(step_row(agent_id, k, rollout.times[k], x, step, dyn, final=k == last))
     return pd.DataFrame(rows)
 
 

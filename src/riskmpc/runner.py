@@ -31,7 +31,7 @@ from riskmpc.prediction import (
     RandomNoise,
     SharedPlanPredictor,
 )
-from riskmpc.sim.loop import Rollout, run_closed_loop
+from riskmpc.sim.loop import PeriodHook, Rollout, run_closed_loop
 from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator
 from riskmpc.types import Mode, Setting
@@ -248,8 +248,9 @@ def run_scenario(
     scenario: ScenarioConfig,
     on_step: Callable[[int, float], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    on_period: PeriodHook | None = None,
 ) -> RunResult:
-    """Build everything a scenario describes and run it in closed loop (`stop`:
+    """Build everything a scenario describes and run it in closed loop (`stop`, `on_period`:
     `run_closed_loop`'s)."""
     start = time.perf_counter()
     dynamics = make_dynamics(scenario.model)
@@ -263,6 +264,7 @@ def run_scenario(
         seed=scenario.seed,
         on_step=on_step,
         stop=stop,
+        on_period=on_period,
     )
     describe(rollout, scenario)
     return RunResult(scenario, rollout, agents, time.perf_counter() - start)

@@ -54,6 +54,7 @@ class ExitStatus(StrEnum):
     UNSTABLE = "unstable"  # the physics engine reported a bad state (e.g. MuJoCo's bad qacc)
     ERROR = "error"  # an exception ended the run (a bug); what was recorded up to it is kept
     INTERRUPTED = "interrupted"  # stopped by SIGINT (Ctrl-C) or SIGTERM; kept likewise
+    KILLED = "killed"  # the process was killed (SIGKILL); `riskmpc recover` read its journal
 
     @property
     def is_terminal(self) -> bool:

@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -355,22 +356,97 @@ def test_barrier_mode_with_16_agents_equals_lockstep(tmp_path):
     np.testing.assert_allclose(runs["zenoh"][STATE], runs["lockstep"][STATE], rtol=0, atol=1e-9)
 
 
-def test_the_world_and_the_agents_die_with_a_launcher_killed_alone(tmp_path):
-    """SIGKILL of `riskmpc run --runtime zenoh` only (not its process group), mid-run on the
-    paced clock: the world and agent processes exit within seconds instead of flying on."""
-    import contextlib
-
-    far = far_crossing(tmp_path, 150.0)  # goals 300 m apart: the run lasts until its time limit
+def _far_zenoh_run(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    """`riskmpc run --runtime zenoh` of a crossing that lasts until its time limit (2 min)."""
+    far = far_crossing(tmp_path, 150.0)  # goals 300 m apart
+    out = tmp_path / "run"
     command = [sys.executable, "-m", "riskmpc.cli", "run", str(far)]
-    command += ["--runtime", "zenoh", "--out", str(tmp_path / "run"), "--no-progress"]
+    command += ["--runtime", "zenoh", "--out", str(out), "--no-progress"]
     command += ["--set", "sim.t_final=120", "--set", "model.kind=double_integrator"]
     proc = subprocess.Popen(
-        command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+        command,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
+    return proc, out
+
+
+def _journal_segments(out: Path, count: int, proc: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 90
+    while len(list((out / "journal").glob("steps-*.parquet"))) < count:
+        assert proc.poll() is None, "the run ended before the signal"
+        assert time.monotonic() < deadline, f"no {count} journal segments within 90 s"
+        time.sleep(0.1)
+
+
+def test_the_world_and_the_agents_die_with_a_launcher_killed_alone_and_recover_reads_it(
+    tmp_path,
+):
+    """SIGKILL of `riskmpc run --runtime zenoh` only (not its process group), mid-run on the
+    paced clock: the world and agent processes exit within seconds instead of flying on, and
+    `riskmpc recover` writes the run up to the launcher's last journal segment."""
+    import contextlib
+
+    proc, out = _far_zenoh_run(tmp_path)
     try:
+        _journal_segments(out, 2, proc)
         alive = orphans_after_killing(proc, children=3, cpu_s=1.5)  # the world and both agents
         assert not alive, f"orphans still running: {[c.pid for c in alive]}"
-        assert not (tmp_path / "run" / "summary.json").exists()
+        assert not (out / "summary.json").exists()
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
+    done = CliRunner().invoke(app, ["recover", str(out)])
+    assert done.exit_code == 0, done.output
+    rows = pd.read_parquet(out / "steps.parquet")
+    periods = rows.groupby("agent")["step"].agg(["min", "max", "count"])
+    assert (periods["min"] == 0).all() and periods["max"].nunique() == 1
+    assert (periods["count"] == periods["max"] + 1).all()  # every period up to the last
+    assert rows["status"].isin(["ok", "fallback_shifted", "fallback_brake"]).mean() > 0.9
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["exit_status"] == "killed" and "zenoh" in summary["command"]
+
+
+def test_a_run_whose_world_process_is_killed_says_so_and_keeps_its_journal(tmp_path):
+    """SIGKILL of the world process mid-run: the launcher ends with a one-line error that
+    points to `riskmpc recover`, which writes the run up to then from the journal."""
+    proc, out = _far_zenoh_run(tmp_path)
+    try:
+        _journal_segments(out, 2, proc)
+        spawned = [
+            c for c in psutil.Process(proc.pid).children() if "spawn_main" in " ".join(c.cmdline())
+        ]
+        world = min(spawned, key=lambda c: c.create_time())  # started before the agents
+        world.kill()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    message = " ".join(err.split())
+    assert proc.returncode == 2 and "Traceback" not in err
+    assert "world process ended without a result" in message
+    assert f"riskmpc recover {out}" in message
+    done = CliRunner().invoke(app, ["recover", str(out)])
+    assert done.exit_code == 0, done.output
+    assert pd.read_parquet(out / "steps.parquet")["step"].max() >= 1
+
+
+def test_a_zenoh_run_stopped_by_sigterm_is_saved_up_to_then(tmp_path):
+    """SIGTERM of the launcher: the world ends the run after its current period, and every
+    record is written as after any other end (exit status "interrupted", exit code 130)."""
+    proc, out = _far_zenoh_run(tmp_path)
+    try:
+        _journal_segments(out, 1, proc)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "stopped by SIGINT or SIGTERM" in " ".join(err.split()) and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["exit_status"] == "interrupted" and summary["runtime"]["runtime"] == "zenoh"
+    assert all(a["reports_complete"] for a in summary["runtime"]["agents"].values())
+    rows = pd.read_parquet(out / "steps.parquet")
+    assert rows.groupby("agent")["step"].max().nunique() == 1
+    assert (out / "flight.mcap").is_file() and not (out / "journal").exists()

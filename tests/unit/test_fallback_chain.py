@@ -304,3 +304,4 @@ def test_a_run_stopped_by_a_signal_is_saved_up_to_then(sig, tmp_path):
     assert summary["duration_s"] == pytest.approx(0.1 * periods.iloc[0])
     for name in ("audit_a1.npz", "flight.mcap", "trajectory.png"):
         assert (out / name).is_file()
+    assert not (out / "journal").exists()  # the full records replace it

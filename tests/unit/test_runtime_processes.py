@@ -7,6 +7,7 @@ the brake of a robot without a controller, deadline misses.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -151,7 +152,7 @@ def test_paced_world_holds_the_last_command_then_brakes_and_counts_misses():
     scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 10.0})
     spec = WorldSpec(scenario.model_dump(mode="json"), "r1", "tcp/127.0.0.1:1", Faults())
     session, keys = FakeSession(), Keys("r1")
-    world = _World(spec, session, SimpleNamespace(value=0.0), [1, 1])
+    world = _World(spec, session, SimpleNamespace(value=0.0), [1, 1], threading.Event())
     world.states = world.plant.reset(seed=0)
     for agent, ax in (("a1", 2.0), ("a2", 0.0)):
         session.deliver(keys.of(agent, "cmd"), encode(Command(agent, 0, 0.0, 0, (ax, 0.0, 0.0))))

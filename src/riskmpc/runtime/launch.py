@@ -29,8 +29,9 @@ from riskmpc.runner import build_agents, describe, make_dynamics
 from riskmpc.runtime.faults import Faults, ProcessFault
 from riskmpc.runtime.node import NodeReport, NodeSpec, StepReport, node_main
 from riskmpc.runtime.transport import free_ports
-from riskmpc.runtime.world import WorldReport, WorldSpec, world_main
-from riskmpc.sim.loop import Rollout
+from riskmpc.runtime.world import WorldReport, WorldSpec, WorldTick, world_main
+from riskmpc.sim.loop import PeriodHook, Rollout
+from riskmpc.types import ExitStatus
 
 __all__ = ["ZenohRun", "run_zenoh"]
 
@@ -90,13 +91,14 @@ class _Launcher:
         self.plant_time = self.ctx.Value("d", 0.0)
         self.alive = self.ctx.Array("b", [1] * len(self.ids))
         self.stop = self.ctx.Event()
+        self.interrupt = self.ctx.Event()  # the world ends the run after its period
         self.data = scenario.model_dump(mode="json")
         self.agents: dict[str, list[_Child]] = {a: [] for a in self.ids}
         self.applied: list[dict[str, Any]] = []
 
     def start_world(self) -> _Child:
         spec = WorldSpec(self.data, self.run_id, self.world_endpoint, self.faults)
-        return self._spawn(world_main, spec, self.plant_time, self.alive)
+        return self._spawn(world_main, spec, self.plant_time, self.alive, self.interrupt)
 
     def start_agent(self, agent_id: str) -> None:
         port = free_ports(1, self.host)[0]
@@ -149,6 +151,41 @@ class _Launcher:
                 child.reader.join(5.0)
 
 
+class _Feed:
+    """Hands the periods to `on_period` as the world's ticks come, each with the steps the
+    agents reported for it; a period waits until the world is `_FEED_LAG` periods further on,
+    since an agent's report can come after the world has stepped on its command."""
+
+    def __init__(self, world: _Child, launcher: _Launcher, on_period: PeriodHook) -> None:
+        self.world, self.launcher, self.on_period = world, launcher, on_period
+        self.read = 0  # entries of world.received looked at
+        self.ticks: list[WorldTick] = []
+        self.steps: dict[str, dict[int, Any]] = {a: {} for a in launcher.ids}
+        self.seen: dict[int, int] = {}  # id(child) -> entries of its received looked at
+
+    def __call__(self) -> None:
+        received = self.world.received
+        while self.read < len(received):
+            item = received[self.read]
+            self.read += 1
+            if isinstance(item, WorldTick):
+                self.ticks.append(item)
+        for agent_id, children in self.launcher.agents.items():
+            for child in children:
+                got = child.received
+                for item in got[self.seen.get(id(child), 0) :]:
+                    if isinstance(item, StepReport):
+                        self.steps[agent_id][item.step.plan.step] = item.step
+                self.seen[id(child)] = len(got)
+        while len(self.ticks) > _FEED_LAG:
+            tick = self.ticks.pop(0)
+            steps = {a: self.steps[a].pop(tick.k, None) for a in self.launcher.ids}
+            self.on_period(tick.k, tick.time_s, tick.states, steps)
+
+
+_FEED_LAG = 2
+
+
 def _tied(target: Callable[..., None], launcher: int, *args: Any) -> None:
     """A child's entry: it dies with the launcher (SIGKILLed or not), then runs `target`."""
     die_with_parent(launcher)
@@ -161,6 +198,8 @@ def run_zenoh(
     on_step: Callable[[int, float], None] | None = None,
     on_start: Callable[[str, str], None] | None = None,
     remote: tuple[str, ...] = (),
+    stop: Callable[[], bool] | None = None,
+    on_period: PeriodHook | None = None,
 ) -> ZenohRun:
     """Run a scenario with the world and every agent in its own process, over Zenoh.
 
@@ -172,6 +211,10 @@ def run_zenoh(
             e.g. to attach another Zenoh peer (a recorder, a bridge, a test).
         remote: Agents not started here: their processes (`riskmpc agent`, e.g. on another
             machine) connect to the world's endpoint; their steps stay with them.
+        stop: Asked every 10 ms; once true, the world ends the run after its current period
+            (exit status "interrupted"), and the records are collected as after any other end.
+        on_period: Called with each period as in `run_closed_loop` (a journal), a couple of
+            periods behind the world; a step that did not come is None.
     """
     start = time.perf_counter()
     faults = faults or Faults()
@@ -192,6 +235,7 @@ def run_zenoh(
     world = launcher.start_world()
     pending = list(faults.processes)
     dt, k = scenario.mpc.dt, 0
+    feed = None if on_period is None else _Feed(world, launcher, on_period)
     try:
         for agent_id in launcher.ids:
             if agent_id not in remote:
@@ -206,6 +250,10 @@ def run_zenoh(
             if on_step is not None and round(now / dt) > k:
                 k = round(now / dt)
                 on_step(k, now)
+            if stop is not None and stop():
+                launcher.interrupt.set()
+            if feed is not None:
+                feed()
             time.sleep(0.01)
     finally:
         launcher.shutdown(world)
@@ -229,6 +277,8 @@ def _rollout(report: WorldReport, launcher: _Launcher) -> Rollout:
     """The world's trajectory with each agent's steps (by period; gaps where none came)."""
     rollout = Rollout(times=list(report.times), states=report.states)
     rollout.exit_status = report.exit_status
+    if report.exit_status is ExitStatus.INTERRUPTED:
+        rollout.error = "stopped by SIGINT or SIGTERM"
     rollout.pairs, rollout.goal_times = report.pairs, report.goal_times
     rollout.path_length = report.path_length
     rollout.plant_report = report.plant

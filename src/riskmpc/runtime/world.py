@@ -33,7 +33,7 @@ from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session
 from riskmpc.sim.simulator import PairMetrics
 from riskmpc.types import ExitStatus, FloatArray
 
-__all__ = ["AgentClock", "WorldReport", "WorldSpec", "world_main"]
+__all__ = ["AgentClock", "WorldReport", "WorldSpec", "WorldTick", "world_main"]
 
 _TICK_S = 0.02  # paced mode: plant time between command checks [s] (the plant step costs CPU)
 _REPUBLISH_S = 0.5  # barrier mode: odometry is re-sent while waiting (late joiners, losses)
@@ -69,6 +69,15 @@ class AgentClock:
     barrier_timeouts: int = 0
 
 
+@dataclass(frozen=True)
+class WorldTick:
+    """One period as the world saw it, sent to the launcher as the run goes (its journal)."""
+
+    k: int
+    time_s: float  # t_k [s]
+    states: dict[str, FloatArray]  # every robot's state at t_k
+
+
 @dataclass
 class WorldReport:
     """What the world process hands the launcher at the end of a run."""
@@ -98,7 +107,9 @@ def _ticks_per_period(scenario: ScenarioConfig) -> int:
 
 
 class _World:
-    def __init__(self, spec: WorldSpec, session: Any, plant_time: Any, alive: Any) -> None:
+    def __init__(
+        self, spec: WorldSpec, session: Any, plant_time: Any, alive: Any, interrupt: Any
+    ) -> None:
         self.scenario = scenario = ScenarioConfig.model_validate(spec.scenario)
         self.ids = [a.id for a in scenario.agents]
         self.dt = scenario.mpc.dt
@@ -106,7 +117,7 @@ class _World:
         self.ticks = 1 if self.rtf == 0 else _ticks_per_period(scenario)
         self.plant = make_plant(scenario, make_dynamics(scenario.model), self.dt / self.ticks)
         self.dynamics = self.plant.dynamics
-        self.plant_time, self.alive = plant_time, alive
+        self.plant_time, self.alive, self.interrupt = plant_time, alive, interrupt
         keys, cap = Keys(spec.run), scenario.runtime.max_message_bytes
         self.ros2 = mirror_for(session, scenario, self.dynamics, WORLD_NODE)
         self.out = Outbox(session, keys, None if self.ros2 is None else self.ros2.publish)
@@ -153,7 +164,9 @@ class _World:
 
         return self.beats.wait(ready, self.scenario.runtime.barrier_timeout_s)
 
-    def run(self, report: WorldReport) -> None:
+    def run(self, report: WorldReport, conn: Any) -> None:
+        """Step the plant until the run ends (or the launcher interrupts it, after a period);
+        every period goes to `conn` as a `WorldTick` too."""
         self.states = self.plant.reset(seed=self.scenario.seed)
         report.times.append(self.plant.time)
         for a in self.ids:
@@ -167,11 +180,14 @@ class _World:
                 status = self._barrier_period(k)
             else:
                 status = self._paced_period(k, start, start_ns)
+            conn.send(WorldTick(k, report.times[k], {a: report.states[a][k] for a in self.ids}))
             k += 1
             self.plant_time.value = self.plant.time
             report.times.append(self.plant.time)
             for a in self.ids:
                 report.states[a].append(self.states[a].copy())
+            if not status.is_terminal and self.interrupt.is_set():
+                status = ExitStatus.INTERRUPTED
             if not status.is_terminal:
                 self.publish(k)
         report.exit_status = status
@@ -270,12 +286,13 @@ def _sleep_until(wall: float) -> None:
         time.sleep(remaining)
 
 
-def world_main(spec: WorldSpec, conn: Any, plant_time: Any, alive: Any) -> None:
-    """Process entry: wait for every agent's heartbeat, run the plant, report to `conn`."""
+def world_main(spec: WorldSpec, conn: Any, plant_time: Any, alive: Any, interrupt: Any) -> None:
+    """Process entry: wait for every agent's heartbeat, run the plant, report to `conn`; the
+    run ends after the period in which `interrupt` (an Event) is set."""
     scenario = ScenarioConfig.model_validate(spec.scenario)
     config = session_config(spec.listen, [], scenario.runtime.max_message_bytes)
     with open_session(config) as session:
-        world = _World(spec, session, plant_time, alive)
+        world = _World(spec, session, plant_time, alive, interrupt)
         report = WorldReport(
             pid=os.getpid(),
             times=[],
@@ -288,7 +305,7 @@ def world_main(spec: WorldSpec, conn: Any, plant_time: Any, alive: Any) -> None:
         )
         report.started = world.wait_for_agents()
         if report.started:
-            world.run(report)
+            world.run(report, conn)
         plant = world.plant
         report.pairs, report.goal_times = dict(plant.pairs), dict(plant.goal_times)
         report.path_length = dict(plant.path_length)

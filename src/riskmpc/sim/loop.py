@@ -15,7 +15,10 @@ from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import PairMetrics
 from riskmpc.types import ExitStatus, FloatArray, Setting
 
-__all__ = ["Rollout", "run_closed_loop"]
+__all__ = ["PeriodHook", "Rollout", "run_closed_loop"]
+
+# (k, t_k [s], every agent's state at t_k, the step each took there)
+PeriodHook = Callable[[int, float, Mapping[str, FloatArray], Mapping[str, AgentStep]], None]
 
 
 @dataclass
@@ -92,6 +95,7 @@ def run_closed_loop(
     seed: int = 0,
     on_step: Callable[[int, float], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    on_period: PeriodHook | None = None,
 ) -> Rollout:
     """Run until every agent is at its goal, a collision, the time limit, or an exception.
 
@@ -111,6 +115,8 @@ def run_closed_loop(
         seed: Passed to `sim.reset`.
         on_step: Called with (step, time) after every period (progress bars).
         stop: Asked after every period whether to end the run there (see above).
+        on_period: Called after every period with (k, t_k, the states at t_k, the steps taken
+            there), e.g. `riskmpc.journal.Journal.period`.
     """
     noise = {a: (observation_noise or {}).get(a, NoNoise()) for a in agents}
     states = sim.reset(seed=seed)
@@ -124,6 +130,8 @@ def run_closed_loop(
                 a: agent.step(_observe(k, a, states, sim, plans, setting, noise[a]))
                 for a, agent in agents.items()
             }
+            if on_period is not None:
+                on_period(k, rollout.times[k], states, outputs)
             states, status, info = sim.step({a: out.result.command for a, out in outputs.items()})
             plans = {a: out.plan for a, out in outputs.items()}
             for a, out in outputs.items():
