@@ -143,6 +143,8 @@ def run(
             help="zenoh only: also publish as ROS 2 topics over rmw_zenoh (runtime.ros2).",
         ),
     ] = False,
+    tls_dir: _TlsDirOption = None,
+    insecure: _InsecureOption = False,
 ) -> None:
     """Run one closed-loop scenario and write its figures, summary and audit record."""
     from riskmpc.plotting import plot_run
@@ -160,6 +162,8 @@ def run(
         "noise.prediction_std": noise,
         "seed": seed,
         "runtime.ros2": True if ros2 else None,
+        "runtime.tls_dir": str(tls_dir.resolve()) if tls_dir is not None else None,
+        "runtime.insecure": True if insecure else None,
     }
     try:
         overrides = {k: v for k, v in flags.items() if v is not None}
@@ -179,8 +183,13 @@ def run(
         disable=not progress or not err_console.is_terminal,
         transient=True,
     )
-    if (fault or remote or config.runtime.ros2) and runtime is not RuntimeKind.ZENOH:
-        raise _fail(ValueError("--fault, --remote, --ros2: only with --runtime zenoh"))
+    zenoh_only = fault or remote or config.runtime.ros2 or tls_dir or insecure
+    if zenoh_only and runtime is not RuntimeKind.ZENOH:
+        raise _fail(
+            ValueError(
+                "only with --runtime zenoh: --fault, --remote, --ros2, --tls-dir, --insecure"
+            )
+        )
     from riskmpc.journal import Journal
     from riskmpc.record import versions
     from riskmpc.runner import make_dynamics
@@ -304,10 +313,31 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
 
 
 # `--set` of the commands that join a zenoh run (`agent`, `ros1-bridge`).
+_TlsDirOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--tls-dir",
+        help="zenoh: a folder of `riskmpc certs`; mutual TLS and an access-control list "
+        "between every process (runtime.tls_dir).",
+    ),
+]
+_InsecureOption = Annotated[
+    bool,
+    typer.Option(
+        "--insecure",
+        help="zenoh: allow listening off loopback without TLS (runtime.insecure).",
+    ),
+]
 _SetOption = Annotated[
     list[str] | None,
     typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
 ]
+
+
+def _security_settings(tls_dir: Path | None, insecure: bool) -> list[str]:
+    """--tls-dir and --insecure as --set items."""
+    items = [f"runtime.tls_dir={tls_dir.resolve()}"] if tls_dir is not None else []
+    return items + (["runtime.insecure=true"] if insecure else [])
 
 
 def _named_run(scenario: Path, run_name: str, set_: list[str]) -> Any:
@@ -333,11 +363,17 @@ def agent(
     connect: Annotated[str, typer.Option(help="The world's endpoint, e.g. tcp/10.0.0.1:7447.")],
     run_name: Annotated[str, typer.Option("--run", help="The run's runtime.run_name.")],
     listen: Annotated[
-        str, typer.Option(help="Endpoint this agent listens on (peers connect to it).")
-    ] = "tcp/127.0.0.1:0",
+        str | None,
+        typer.Option(
+            help="Endpoint this agent listens on (peers connect to it); default "
+            "tcp/127.0.0.1:0, tls/127.0.0.1:0 with --tls-dir."
+        ),
+    ] = None,
     ros2: Annotated[
         bool, typer.Option("--ros2", help="Also publish as ROS 2 topics (runtime.ros2).")
     ] = False,
+    tls_dir: _TlsDirOption = None,
+    insecure: _InsecureOption = False,
     odom_from_ros2: Annotated[
         bool,
         typer.Option(
@@ -355,7 +391,9 @@ def agent(
         from riskmpc.runtime.node import NodeSpec, run_standalone
 
         extra = ["runtime.ros2=true"] if ros2 or odom_from_ros2 else []
+        extra += _security_settings(tls_dir, insecure)
         config = _named_run(scenario, run_name, [*(set_ or []), *extra])
+        scheme = "tls" if config.runtime.tls_dir else "tcp"
         ids = [a.id for a in config.agents]
         if agent_id not in ids:
             raise ValueError(f"--id: unknown agent '{agent_id}' (agents: {ids})")
@@ -367,7 +405,7 @@ def agent(
             config.model_dump(mode="json"),
             agent_id,
             config.runtime.run_name,
-            listen,
+            listen or f"{scheme}/127.0.0.1:0",
             (connect,),
             Faults(),
             odom_from_ros2=odom_from_ros2,
@@ -525,6 +563,29 @@ def schema(
     from riskmpc.config import scenario_json_schema
 
     write_text(json.dumps(scenario_json_schema(), indent=2) + "\n", out)
+
+
+@app.command()
+def certs(
+    scenario: Annotated[Path, typer.Argument(help="The run's scenario: its agents get one each.")],
+    out: Annotated[Path, typer.Option("--out", help="Folder to write (runtime.tls_dir).")],
+    days: Annotated[int, typer.Option(help="Validity [days].", min=1, max=3650)] = 365,
+    set_: _SetOption = None,
+) -> None:
+    """Write a CA and a certificate and key for the world and every agent of a scenario, for
+    mutually authenticated zenoh runs (--tls-dir); the CA's key is not kept."""
+    try:
+        from riskmpc.runtime.security import WORLD, make_certificates
+
+        config = load_scenario(scenario, _parse_set(set_ or []))
+        names = [WORLD, *(a.id for a in config.agents)]
+        written = make_certificates(out, names, days)
+    except ScenarioError as exc:
+        raise _fail(exc) from None
+    except (FileExistsError, ImportError) as exc:
+        raise _fail(exc) from None
+    console.print(f"wrote {len(written)} files to {out}/: ca.pem and {len(names)} key pairs")
+    console.print(f"use: riskmpc run {scenario} --runtime zenoh --tls-dir {out}")
 
 
 @app.command()

@@ -379,6 +379,18 @@ class RuntimeConfig(_Settings):
     world_port: int = Field(
         0, ge=0, le=65535, description="TCP port of the world's endpoint; 0 = a free one."
     )
+    tls_dir: str = Field(
+        "",
+        max_length=4096,
+        description="Folder of `riskmpc certs` (ca.pem, <name>.pem, <name>.key): every process "
+        "links over mutually authenticated TLS and an access-control list lets each publish "
+        "only its own keys; empty = plain TCP (loopback only, unless insecure).",
+    )
+    insecure: bool = Field(
+        False,
+        description="Allow listening off loopback without TLS (anyone who reaches the port "
+        "can publish odometry and commands).",
+    )
     run_name: str = Field(
         "",
         pattern=r"^[A-Za-z0-9_\-]{0,32}$",

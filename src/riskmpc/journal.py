@@ -95,13 +95,13 @@ class Journal:
         self.dynamics, self.flush_s = dynamics, flush_s
         if self.folder.exists():
             shutil.rmtree(self.folder)  # an earlier run's, never to be mixed with this one's
-        head = {
+        # Written with the first segment: a run refused before its first period leaves nothing.
+        self._head = {
             "scenario": scenario.model_dump(mode="json"),
             "command": command,
             "versions": dict(versions),
             "started_at": datetime.now(UTC).isoformat(timespec="seconds"),
         }
-        atomic_write(self.folder / _RUN_FILE, lambda p: p.write_text(json.dumps(head, indent=2)))
         self.segments = 0  # written so far
         self._rows: list[dict[str, Any]] = []
         self._first: int | None = None
@@ -128,6 +128,9 @@ class Journal:
         self._flushed_at = time.monotonic()
         if not self._rows or self._first is None:
             return
+        if not self.segments:
+            text = json.dumps(self._head, indent=2)
+            atomic_write(self.folder / _RUN_FILE, lambda p: p.write_text(text))
         table = pd.DataFrame(self._rows)
         path = self.folder / _SEGMENT.format(self._first, self._last)
         atomic_write(path, lambda p: table.to_parquet(p, index=False))
@@ -147,8 +150,8 @@ def recover(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
     `recovered` says so. The journal is deleted once both files are written.
 
     Raises:
-        FileNotFoundError: `run_dir` has no journal (a run saved whole has none).
-        ValueError: The journal holds no period (killed before its first segment).
+        FileNotFoundError: `run_dir` has no journal: a run saved whole has none, and one
+            killed before its first segment (a couple of seconds in) has none yet.
     """
     folder = Path(run_dir) / JOURNAL_DIR
     head_file = folder / _RUN_FILE
@@ -162,11 +165,6 @@ def recover(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
         raise FileNotFoundError(f"{run_dir} has no journal ({JOURNAL_DIR}/{_RUN_FILE}){why}")
     head = json.loads(head_file.read_text())
     segments = sorted(folder.glob("steps-*.parquet"))
-    if not segments:
-        raise ValueError(
-            f"{folder} holds no period: the run was killed before its first segment "
-            "(segments are written every couple of seconds)"
-        )
     scenario = ScenarioConfig.model_validate(head["scenario"])
     table = pd.concat([pd.read_parquet(p) for p in segments], ignore_index=True)
     # steps.parquet's order: agent by agent as the scenario lists them, period by period.

@@ -51,6 +51,9 @@ _PACKAGES = (
     "clarabel",
     "matplotlib",
     "pandas",
+    "pyarrow",
+    "eclipse-zenoh",
+    "cryptography",
 )
 
 

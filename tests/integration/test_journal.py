@@ -71,15 +71,16 @@ def test_the_journal_holds_the_rows_of_steps_parquet_and_recover_rebuilds_them(t
         assert a["certified"] == certified
 
 
-def test_recover_refuses_a_run_without_a_journal_or_without_a_period(tmp_path):
-    runner = CliRunner()
-    done = runner.invoke(app, ["recover", str(tmp_path)])
-    assert done.exit_code == 2 and "no journal" in " ".join(done.output.split())
+def test_a_journal_starts_with_its_first_segment_and_recover_needs_one(tmp_path):
+    """Nothing is written before a run's first segment (a run refused at its start leaves no
+    folder behind), and `recover` says that there is nothing to recover."""
     scenario = load_scenario(CROSSING, DETERMINISTIC)
-    Journal(tmp_path, scenario, "test", make_dynamics(scenario.model), versions())
-    with pytest.raises(ValueError, match="killed before its first segment"):
-        recover(tmp_path)
-    assert (tmp_path / JOURNAL_DIR / "run.json").is_file()  # nothing lost by refusing
+    out = tmp_path / "run"
+    journal = Journal(out, scenario, "test", make_dynamics(scenario.model), versions())
+    journal.flush()
+    assert not out.exists()
+    done = CliRunner().invoke(app, ["recover", str(out)])
+    assert done.exit_code == 2 and "no journal" in " ".join(done.output.split())
 
 
 def _wait_for_segments(folder: Path, count: int, proc: subprocess.Popen) -> None:

@@ -40,6 +40,7 @@ from riskmpc.ros1.convert import (
 )
 from riskmpc.runner import make_dynamics
 from riskmpc.runtime.messages import BadMessage, Command, Message, Odometry, Plan, now_ns
+from riskmpc.runtime.security import check_endpoints
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
 
 __all__ = ["BridgeReport", "BridgeSpec", "MasterUnreachable", "run_bridge", "run_standalone"]
@@ -303,6 +304,12 @@ def run_bridge(spec: BridgeSpec, stop: threading.Event) -> BridgeReport:
     unknown = [a for a in spec.odom_from_ros if a not in [s.id for s in scenario.agents]]
     if unknown:
         raise ValueError(f"--odom-from-ros: unknown agents {unknown}")
+    if scenario.runtime.tls_dir:
+        raise ValueError(
+            "ros1-bridge: runtime.tls_dir is not supported by the bridge yet (the run's ACL "
+            "has no identity for it); run the bridge in a run without TLS"
+        )
+    check_endpoints(spec.listen, spec.connect, scenario.runtime)
     _wait_for_master(spec.master_uri, stop)
     config = session_config(spec.listen, list(spec.connect), scenario.runtime.max_message_bytes)
     with open_session(config) as session:

@@ -28,6 +28,7 @@ from riskmpc.ros2.mirror import check_ros2, ros2_record
 from riskmpc.runner import build_agents, describe, make_dynamics
 from riskmpc.runtime.faults import Faults, ProcessFault
 from riskmpc.runtime.node import NodeReport, NodeSpec, StepReport, node_main
+from riskmpc.runtime.security import WORLD, check_security
 from riskmpc.runtime.transport import free_ports
 from riskmpc.runtime.world import WorldReport, WorldSpec, WorldTick, world_main
 from riskmpc.sim.loop import PeriodHook, Rollout
@@ -87,7 +88,8 @@ class _Launcher:
         self.host = settings.listen_host
         self.run_id = settings.run_name or secrets.token_hex(4)
         port = settings.world_port or free_ports(1, self.host)[0]
-        self.world_endpoint = f"tcp/{self.host}:{port}"
+        self.scheme = "tls" if settings.tls_dir else "tcp"
+        self.world_endpoint = f"{self.scheme}/{self.host}:{port}"
         self.plant_time = self.ctx.Value("d", 0.0)
         self.alive = self.ctx.Array("b", [1] * len(self.ids))
         self.stop = self.ctx.Event()
@@ -106,7 +108,7 @@ class _Launcher:
             self.data,
             agent_id,
             self.run_id,
-            f"tcp/{self.host}:{port}",
+            f"{self.scheme}/{self.host}:{port}",
             (self.world_endpoint,),
             self.faults,
             incarnation=len(self.agents[agent_id]),
@@ -231,6 +233,8 @@ def run_zenoh(
         raise ValueError("--fault kill/restart: only for agents started here, not --remote ones")
     if scenario.runtime.ros2:
         check_ros2(scenario)
+    local = [WORLD, *(a for a in ids if a not in remote)]
+    check_security(scenario, local)
     launcher = _Launcher(scenario, faults, tuple(remote))
     world = launcher.start_world()
     pending = list(faults.processes)
@@ -369,6 +373,8 @@ def _runtime_record(
         "clock": "barrier" if scenario.sim.real_time_factor == 0 else "paced",
         "key_prefix": f"riskmpc/{launcher.run_id}",
         "world_endpoint": launcher.world_endpoint,
+        # Mutual TLS and the access-control list (runtime.security), or plain TCP.
+        "security": "mtls+acl" if scenario.runtime.tls_dir else "tcp",
         "world_max_lag_s": report.max_lag_s,
         "processes": {
             "launcher": os.getpid(),

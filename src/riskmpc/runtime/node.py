@@ -27,7 +27,8 @@ from riskmpc.runner import build_agent, make_dynamics
 from riskmpc.runtime.deadtime import DeadTime
 from riskmpc.runtime.faults import Faults
 from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, Plan, now_ns
-from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
+from riskmpc.runtime.security import run_session_config
+from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session
 from riskmpc.types import Setting, SolveStatus
 
 __all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main", "run_standalone"]
@@ -342,7 +343,7 @@ def run_standalone(spec: NodeSpec) -> NodeReport:
 def node_main(spec: NodeSpec, conn: Any, stop: Any) -> None:
     """Process entry: run one agent until `stop` is set; reports go to `conn`."""
     scenario = ScenarioConfig.model_validate(spec.scenario)
-    config = session_config(spec.listen, list(spec.connect), scenario.runtime.max_message_bytes)
+    config = run_session_config(spec.listen, spec.connect, scenario, spec.agent_id, spec.run)
     with open_session(config) as session:
         node = _Node(spec, session)
         last = -1

@@ -29,7 +29,8 @@ from riskmpc.runner import make_dynamics, make_plant
 from riskmpc.runtime.deadtime import played_input
 from riskmpc.runtime.faults import Faults
 from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, now_ns
-from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
+from riskmpc.runtime.security import WORLD, run_session_config
+from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session
 from riskmpc.sim.simulator import PairMetrics
 from riskmpc.types import ExitStatus, FloatArray
 
@@ -290,7 +291,7 @@ def world_main(spec: WorldSpec, conn: Any, plant_time: Any, alive: Any, interrup
     """Process entry: wait for every agent's heartbeat, run the plant, report to `conn`; the
     run ends after the period in which `interrupt` (an Event) is set."""
     scenario = ScenarioConfig.model_validate(spec.scenario)
-    config = session_config(spec.listen, [], scenario.runtime.max_message_bytes)
+    config = run_session_config(spec.listen, [], scenario, WORLD, spec.run)
     with open_session(config) as session:
         world = _World(spec, session, plant_time, alive, interrupt)
         report = WorldReport(
