@@ -450,9 +450,14 @@ class ScenarioConfig(_Settings):
             raise ValueError(
                 f"sim.plant_dt ({self.sim.plant_dt}) must divide mpc.dt ({self.mpc.dt}) exactly"
             )
-        exact = self.risk.mode is Mode.DETERMINISTIC or (
+        exact = self.risk.mode in (Mode.DETERMINISTIC, Mode.CHANCE) or (
             self.risk.support is None and self.risk.lambda_sharing is LambdaSharing.SHARED
         )
+        if self.risk.mode is Mode.CHANCE and solver_path(self) != "halfspace":
+            raise ValueError(
+                "risk.mode: chance runs on the halfspace path only (solver.nlp_solver: "
+                f"halfspace or auto, got {self.solver.nlp_solver})"
+            )
         if self.risk.calibration != "off" and (
             self.risk.mode is not Mode.DRCVAR or solver_path(self) != "halfspace"
         ):
@@ -510,7 +515,7 @@ def solver_path(scenario: ScenarioConfig) -> str:
     if chosen != "auto":
         return chosen
     risk = scenario.risk
-    exact = risk.mode is Mode.DETERMINISTIC or (
+    exact = risk.mode in (Mode.DETERMINISTIC, Mode.CHANCE) or (
         risk.support is None and risk.lambda_sharing is LambdaSharing.SHARED
     )
     return "halfspace" if exact else "ipopt"

@@ -145,7 +145,7 @@ def make_agent_controller(
             mpc,
             scenario.solver,
             len(scenario.agents) - 1,
-            robust=scenario.risk.mode is Mode.DRCVAR,
+            mode=scenario.risk.mode,
             floor_z=world.floor_z + world.floor_clearance,
             obstacles=tuple(
                 obstacle_forecast(o, mpc.horizon, scenario.risk.n_samples) for o in world.obstacles

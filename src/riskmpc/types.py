@@ -15,6 +15,9 @@ class Mode(StrEnum):
 
     DRCVAR = "drcvar"
     DETERMINISTIC = "deterministic"
+    # The chance-constrained baseline: Gaussian errors (mean and covariance of the same error
+    # samples), P(collision) <= alpha (Zhu & Alonso-Mora 2019); halfspace path only.
+    CHANCE = "chance"
 
 
 class Setting(StrEnum):

@@ -9,6 +9,7 @@ from riskmpc.calibrated import CalibratedRadius
 from riskmpc.config import load_scenario
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.certificate import InflatedForecasts
+from riskmpc.types import Mode
 
 SIZE = np.ones(3)  # the neighbour's 1 m cube
 
@@ -80,7 +81,7 @@ def test_a_per_step_theta_is_the_margin_of_each_step():
         np.zeros((T, 3)), SIZE, 0.0, np.zeros((T, 2, 3)), np.array([[0.5, 0.5], [0, 0], [1, 0]])
     )
     inflated = InflatedForecasts.from_forecasts(
-        [f], np.array([0.01, 0.02, 0.04]), 0.1, 0.3, True, T
+        [f], np.array([0.01, 0.02, 0.04]), 0.1, 0.3, Mode.DRCVAR, T
     )
     np.testing.assert_allclose(inflated.margin[0], [0.3 + 0.1, 0.3, 0.3 + 0.4])
 

@@ -12,7 +12,7 @@ from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor
 from riskmpc.geometry import box, point_distance
 from riskmpc.geometry.inflated import project_inflated
-from riskmpc.types import SolveStatus
+from riskmpc.types import Mode, SolveStatus
 
 T, NS = 10, 4
 ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
@@ -21,7 +21,11 @@ ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
 def _controller(dynamics=None, robust=True, **mpc) -> HalfspaceController:
     dynamics = dynamics or DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
     return HalfspaceController(
-        dynamics, MPCConfig(horizon=T, **mpc), SolverConfig(), n_neighbours=1, robust=robust
+        dynamics,
+        MPCConfig(horizon=T, **mpc),
+        SolverConfig(),
+        n_neighbours=1,
+        mode=Mode.DRCVAR if robust else Mode.DETERMINISTIC,
     )
 
 
@@ -97,7 +101,7 @@ def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
     assert r.solver_status == "fallback:brake"  # the braking QP, half-spaces softened
     assert r.max_violation > 10.0  # how far the braking plan is from being certified [m]
     # It gets out of the shape faster than the model's braking input (which only slows down).
-    inflated = InflatedForecasts.from_forecasts([trapped], THETA, ALPHA, DMIN, True, T)
+    inflated = InflatedForecasts.from_forecasts([trapped], THETA, ALPHA, DMIN, Mode.DRCVAR, T)
     braking = c.brake_rollout(x0)
     assert (
         certify(r.states[1:, :3], inflated).slack.sum()

@@ -23,6 +23,7 @@ from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.geometry import Polytope, box, box_point_distance, point_distance
 from riskmpc.geometry.inflated import box_frame, project_inflated
 from riskmpc.risk import empirical_cvar, tail_mean, worst_case_cvar
+from riskmpc.types import Mode
 
 
 def _random_case(rng, n_samples=None):
@@ -241,7 +242,7 @@ def test_certificate_accepts_the_exact_margin_and_rejects_just_inside_it():
     weights = np.full(10, 0.1)
     alpha, theta, d_min = 0.1, 1e-3, 0.3
     forecast = _forecast(np.zeros(3), samples, weights)
-    inflated = InflatedForecasts.from_forecasts([forecast], theta, alpha, d_min, True, 1)
+    inflated = InflatedForecasts.from_forecasts([forecast], theta, alpha, d_min, Mode.DRCVAR, 1)
     shape = box((2.0, 2.0, 2.0))
     margin = d_min + theta / alpha
     for direction in ([1.0, 1.0, 1.0], [1.0, 0.0, 0.0], [-1.0, 0.5, 0.0]):
@@ -257,7 +258,7 @@ def test_certificate_accepts_the_exact_margin_and_rejects_just_inside_it():
 
 def test_certificate_warm_up_without_samples_is_the_deterministic_distance():
     forecast = _forecast(np.zeros(3), np.full((4, 3), 5.0), np.zeros(4))  # no samples yet
-    inflated = InflatedForecasts.from_forecasts([forecast], 0.2, 0.1, 0.3, True, 1)
+    inflated = InflatedForecasts.from_forecasts([forecast], 0.2, 0.1, 0.3, Mode.DRCVAR, 1)
     # theta and the (unused) sample slots play no part: the margin is d_min from the box.
     assert certify(np.array([[1.0 + 0.3 + 1e-4, 0.0, 0.0]]), inflated).certified
     assert not certify(np.array([[1.0 + 0.3 - 1e-3, 0.0, 0.0]]), inflated).certified
@@ -273,7 +274,9 @@ def test_certificate_agrees_with_the_exact_distance_on_random_plans(robust):
         shape = box(rng.uniform(0.5, 2.0, 3), yaw=rng.uniform(-3, 3))
         forecast = NeighbourForecast(rng.normal(size=(T, 3)), shape.A, shape.b, samples, weights)
         alpha, theta, d_min = 0.2, 0.01, 0.3
-        inflated = InflatedForecasts.from_forecasts([forecast], theta, alpha, d_min, robust, T)
+        inflated = InflatedForecasts.from_forecasts(
+            [forecast], theta, alpha, d_min, Mode.DRCVAR if robust else Mode.DETERMINISTIC, T
+        )
         positions = rng.normal(scale=2.5, size=(T, 3))
         certificate = certify(positions, inflated, tolerance=1e-7)
         for l in range(T):

@@ -18,6 +18,7 @@ from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, rest
 from riskmpc.geometry import Polytope, box, box_point_distance, point_distance
 from riskmpc.geometry.inflated import box_frame, inflated_distance
 from riskmpc.geometry.polytope import yaw_matrix
+from riskmpc.types import Mode
 
 
 def test_yaw_matrix_is_scipys_rotation_about_z():
@@ -150,7 +151,7 @@ def test_the_ball_bound_of_a_far_neighbour_is_below_the_exact_distance():
         forecast = _forecast(rng, rng.normal(scale=3.0, size=3), warm=rng.random() < 0.2)
         reference = rng.normal(scale=3.0, size=(4, 3))
         split = split_neighbours(
-            [forecast], reference, reference[0], np.zeros(4), theta, alpha, d_min, True, 0
+            [forecast], reference, reference[0], np.zeros(4), theta, alpha, d_min, Mode.DRCVAR, 0
         )
         far = split.far  # max_near = 0: it is checked by its ball
         slack = far.slack(reference)
@@ -168,7 +169,7 @@ def test_a_neighbour_left_out_cannot_be_reached_and_the_nearest_are_kept():
     nearer = _forecast(rng, [1.0, 0, 0])
     reference = np.tile(origin, (4, 1))
     split = split_neighbours(
-        [near_one, far_one, nearer], reference, origin, reach, 1e-3, 0.1, 0.3, True, 1
+        [near_one, far_one, nearer], reference, origin, reach, 1e-3, 0.1, 0.3, Mode.DRCVAR, 1
     )
     assert split.near == [2]  # the nearest, within the cap of one
     np.testing.assert_array_equal(split.far.index, [0, 1])

@@ -1,10 +1,12 @@
-"""The one certificate every applied plan passes: the exact DR-CVaR (or deterministic) constraint.
+"""The one certificate every applied plan passes: the exact collision constraint of its mode.
 
 Per neighbour j and step l the paper's constraint (eq. drcvar_final, support R^3, shared dual)
 is dist(z_i - z_j, K) >= margin with K = O_j ⊕ S_alpha and margin = d_min + theta / alpha
 (`riskmpc.geometry.inflated`); the deterministic baseline is the same with K = O_j and
-margin = d_min. For any unit n, n^T (z_i - z_j) - h_K(n) <= dist(z_i - z_j, K), with equality
-at the normal through the closest point. So a plan is certified step by step by half-spaces
+margin = d_min, and the chance-constrained baseline with K = O_j ⊕ E, E the Gaussian confidence
+ellipsoid of the errors, and margin = d_min (`riskmpc.geometry.gaussian`). For any unit n,
+n^T (z_i - z_j) - h_K(n) <= dist(z_i - z_j, K), with equality at the normal through the closest
+point. So a plan is certified step by step by half-spaces
 (cheap, vectorised over neighbours and steps), and where those fall just short, by the exact
 projection; a step whose best half-space misses by more than `_EXACT_BAND` is rejected without
 it (the projection could only help by second-order terms), which is conservative, never unsafe.
@@ -24,9 +26,10 @@ import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.geometry import box_point_distance
+from riskmpc.geometry.gaussian import ellipsoid_root, gaussian_distance, gaussian_moments
 from riskmpc.geometry.inflated import BoxFrame, box_normals, inflated_distance
 from riskmpc.risk import tail_mean
-from riskmpc.types import FloatArray
+from riskmpc.types import FloatArray, Mode
 
 __all__ = ["Certificate", "InflatedForecasts", "certify"]
 
@@ -35,7 +38,8 @@ _EXACT_BAND = 0.05  # [m]
 
 @dataclass(frozen=True)
 class InflatedForecasts:
-    """The neighbours' inflated shapes K_jl = O_j ⊕ S_alpha,jl over the horizon, as arrays.
+    """The neighbours' inflated shapes K_jl over the horizon, as arrays: O_j ⊕ S_alpha,jl
+    (DR-CVaR), O_j (deterministic) or O_j ⊕ E_jl (chance).
 
     Attributes:
         centers: Predicted positions z_j(k+l|k) [m], (J, T, 3).
@@ -44,8 +48,11 @@ class InflatedForecasts:
         samples: Error samples after the warm-up rule [m], (J, T, N_s, 3).
         weights: Their weights pi_n, (J, T, N_s); rows sum to 1.
         alpha: CVaR level alpha.
-        margin: d_min + theta_jl / alpha [m], (J, T).
-        robust: False for the deterministic constraint (K = O_j, samples unused).
+        margin: d_min + theta_jl / alpha [m], (J, T) (d_min but for DR-CVaR).
+        mode: Which constraint (deterministic: samples unused).
+        mean: Chance mode: the errors' weighted mean mu_jl [m], (J, T, 3) (zeros otherwise).
+        root: Chance mode: `ellipsoid_root` of their covariance [m], (J, T, 3, 3) (zeros
+            otherwise).
     """
 
     centers: FloatArray
@@ -55,7 +62,9 @@ class InflatedForecasts:
     weights: FloatArray
     alpha: float
     margin: FloatArray
-    robust: bool
+    mode: Mode
+    mean: FloatArray
+    root: FloatArray
 
     @classmethod
     def from_forecasts(
@@ -64,7 +73,7 @@ class InflatedForecasts:
         theta: float,
         alpha: float,
         d_min: float,
-        robust: bool,
+        mode: Mode,
         horizon: int,
     ) -> InflatedForecasts:
         """Stack forecasts, applying the warm-up rule (no samples yet: one zero, theta = 0).
@@ -85,7 +94,11 @@ class InflatedForecasts:
         weights = np.where(has[..., None], weights, 0.0)
         weights[..., 0] = np.where(has, weights[..., 0], 1.0)
         samples = np.where(has[..., None, None], samples, 0.0)
-        theta_l = np.where(has, theta, 0.0) if robust else np.zeros(has.shape)
+        theta_l = np.where(has, theta, 0.0) if mode is Mode.DRCVAR else np.zeros(has.shape)
+        mean, root = np.zeros((J, horizon, 3)), np.zeros((J, horizon, 3, 3))
+        if mode is Mode.CHANCE:
+            mean, cov = gaussian_moments(samples, weights)
+            root = ellipsoid_root(cov, alpha)
         return cls(
             np.array([f.centers for f in forecasts]).reshape(J, horizon, 3),
             np.array([frame.rotation for frame in frames]).reshape(J, 3, 3),
@@ -94,7 +107,9 @@ class InflatedForecasts:
             weights,
             float(alpha),
             d_min + theta_l / alpha,
-            robust,
+            mode,
+            mean,
+            root,
         )
 
     def __len__(self) -> int:
@@ -104,8 +119,11 @@ class InflatedForecasts:
         """h_K(n_jl) for unit normals (J, T, 3) -> (J, T) [m]."""
         local = np.einsum("jtk,jkm->jtm", normals, self.rotations)
         h = np.einsum("jtm,jm->jt", np.abs(local), self.half)
-        if not self.robust:
+        if self.mode is Mode.DETERMINISTIC:
             return h
+        if self.mode is Mode.CHANCE:
+            spread = np.linalg.norm(np.einsum("jtkm,jtm->jtk", self.root, normals), axis=-1)
+            return h + np.einsum("jtk,jtk->jt", self.mean, normals) + spread
         projections = np.einsum("jtnk,jtk->jtn", self.samples, normals)
         return h + tail_mean(projections, self.weights, self.alpha)
 
@@ -120,16 +138,22 @@ class InflatedForecasts:
         Exact for K when the samples coincide, a close guess otherwise; any unit normal gives
         a valid (if conservative) half-space.
         """
-        shift = np.einsum("jtn,jtnk->jtk", self.weights, self.samples) if self.robust else 0.0
+        shift = self._shift()
         relative = points[None] - self.centers - shift
         local = np.einsum("jtk,jkm->jtm", relative, self.rotations)
         direction = box_normals(local, self.half[:, None, :])
         return np.einsum("jtm,jkm->jtk", direction, self.rotations)
 
+    def _shift(self) -> FloatArray:
+        """The weighted mean error per (j, l) [m], (J, T, 3) (zeros when deterministic)."""
+        if self.mode is Mode.DETERMINISTIC:
+            return np.zeros(self.centers.shape)
+        return np.einsum("jtn,jtnk->jtk", self.weights, self.samples)
+
     def _direction(self, point: FloatArray, j: int, l: int) -> FloatArray:
         """`directions` for one point, neighbour j and step l, (3,)."""
-        shift = self.weights[j, l] @ self.samples[j, l] if self.robust else 0.0
         R = self.rotations[j]
+        shift = 0.0 if self.mode is Mode.DETERMINISTIC else self.weights[j, l] @ self.samples[j, l]
         return R @ box_normals((point - self.centers[j, l] - shift) @ R, self.half[j])
 
     def exact_slack(self, point: FloatArray, j: int, l: int) -> tuple[float, bool]:
@@ -137,7 +161,11 @@ class InflatedForecasts:
         projection solved; a lower bound of it when it did not (see the module docstring)."""
         relative = np.asarray(point, float) - self.centers[j, l]
         frame = BoxFrame(self.rotations[j], self.half[j])
-        if self.robust:
+        if self.mode is Mode.CHANCE:
+            guess = self._direction(np.asarray(point, float), j, l)
+            found = gaussian_distance(relative, frame, self.mean[j, l], self.root[j, l], guess)
+            distance, solved = found.lower, found.solved
+        elif self.mode is Mode.DRCVAR:
             guess = self._direction(np.asarray(point, float), j, l)
             found = inflated_distance(
                 relative, frame, self.samples[j, l], self.weights[j, l], self.alpha, guess

@@ -77,7 +77,7 @@ from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, rest
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.geometry.polytope import yaw_matrix
-from riskmpc.types import FloatArray, SolveStatus
+from riskmpc.types import FloatArray, Mode, SolveStatus
 
 __all__ = ["HalfspaceController", "Policy", "RECIPROCAL_BASES"]
 
@@ -248,7 +248,8 @@ class HalfspaceController:
         solver: QP solver, tightening, guidance and neighbour cap; its `feasibility_tol` [m]
             is the certificate's tolerance.
         n_neighbours: How many neighbours every period is given (checked), or None: any.
-        robust: DR-CVaR (True) or the deterministic baseline (False).
+        mode: The collision constraint: DR-CVaR, the deterministic baseline, or the
+            chance-constrained baseline (Gaussian errors).
         floor_z: Lowest allowed height z_floor + clearance [m] (a hard bound on z); None: none.
         obstacles: Static boxes, avoided like neighbours with the deterministic constraint
             (their forecasts have no samples: the warm-up rule makes the margin d_min).
@@ -263,7 +264,7 @@ class HalfspaceController:
         mpc: MPCConfig,
         solver: SolverConfig,
         n_neighbours: int | None = None,
-        robust: bool = True,
+        mode: Mode = Mode.DRCVAR,
         floor_z: float | None = None,
         obstacles: tuple[NeighbourForecast, ...] = (),
         own_size: FloatArray | None = None,
@@ -279,7 +280,7 @@ class HalfspaceController:
         self.config = mpc
         self.solver_config = solver
         self.n_neighbours = n_neighbours
-        self.robust = robust
+        self.mode = mode
         self.reciprocal = reciprocal
         self.own_size = None if own_size is None else np.asarray(own_size, float)
         # The algebra here is small and dense: BLAS threads only contend with the plant and the
@@ -343,7 +344,7 @@ class HalfspaceController:
     @property
     def constraint(self):
         """What the audit record names the collision constraint."""
-        return _ConstraintName("drcvar" if self.robust else "deterministic")
+        return _ConstraintName(self.mode.value)
 
     def _tracking_rollout(self) -> ca.Function:
         """(x0, u_ff, x_plan, K) over T steps -> (states x_1..T, applied inputs), one CasADi call.
@@ -490,7 +491,7 @@ class HalfspaceController:
             theta,
             alpha,
             d_min,
-            self.robust,
+            self.mode,
             self.solver_config.max_neighbours,
         )
         near = tuple(given[j] for j in split.near)
@@ -684,7 +685,7 @@ class HalfspaceController:
         """The inflated shapes and the reciprocal rows of a period (relaxed to the reference)."""
         T, pos = self.config.horizon, self.dynamics.position_index
         inflated = InflatedForecasts.from_forecasts(
-            list(problem.neighbours), problem.theta, problem.alpha, problem.d_min, self.robust, T
+            list(problem.neighbours), problem.theta, problem.alpha, problem.d_min, self.mode, T
         )
         normals, offsets = np.zeros((0, T, 3)), np.zeros((0, T))
         if problem.own_plan is not None and len(problem.pair_index):

@@ -16,7 +16,7 @@ from riskmpc.constraints.base import CollisionConstraint, NeighbourForecast, Nei
 from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.nlp import ProblemBuilder
-from riskmpc.types import FloatArray, SolveStatus
+from riskmpc.types import FloatArray, Mode, SolveStatus
 
 __all__ = ["ControlResult", "MPCController", "SolveRecord", "ipopt_options", "stage_weights"]
 
@@ -568,9 +568,9 @@ class MPCController:
         """
         if not neighbours:
             return True
-        robust = self.constraint.name != "deterministic"
+        mode = Mode.DETERMINISTIC if self.constraint.name == "deterministic" else Mode.DRCVAR
         inflated = InflatedForecasts.from_forecasts(
-            neighbours, theta, alpha, d_min, robust, self.config.horizon
+            neighbours, theta, alpha, d_min, mode, self.config.horizon
         )
         positions = states[:, self.dynamics.position_index]
         return certify(positions, inflated, tolerance=self.solver_config.feasibility_tol).certified

@@ -16,7 +16,8 @@ import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.problem import FarNeighbours
-from riskmpc.types import FloatArray
+from riskmpc.geometry.gaussian import ellipsoid_root, gaussian_moments
+from riskmpc.types import FloatArray, Mode
 
 __all__ = ["Neighbourhood", "split_neighbours"]
 
@@ -37,7 +38,7 @@ def split_neighbours(
     theta: float,
     alpha: float,
     d_min: float,
-    robust: bool,
+    mode: Mode,
     max_near: int,
 ) -> Neighbourhood:
     """Sort the neighbours into near and far (see the module docstring).
@@ -48,7 +49,7 @@ def split_neighbours(
         origin: The robot's present position [m], (3,).
         reach: How far the robot can be from `origin` at step l [m], (T,).
         theta, alpha, d_min: The risk parameters [m, -, m].
-        robust: DR-CVaR (True) or the deterministic constraint (False: K = O).
+        mode: The collision constraint (its K: O ⊕ S_alpha, O, or O ⊕ E for chance).
         max_near: Most neighbours worked on in full.
 
     Raises:
@@ -67,14 +68,19 @@ def split_neighbours(
     weights = np.array([f.weights for f in forecasts])
     has = weights.sum(axis=2) > 0  # (J, T): samples exist (else the warm-up rule)
     shape_radius = np.array([np.linalg.norm(frame.half) for frame in frames])
-    if robust:
-        samples = np.array([f.samples for f in forecasts])
+    samples = np.array([f.samples for f in forecasts])
+    if mode is Mode.DRCVAR:
         norms = np.where(weights > 0, np.linalg.norm(samples, axis=-1), 0.0)
         spread = norms.max(axis=-1, initial=0.0)
+    elif mode is Mode.CHANCE:
+        # h_E(n) <= |mu| + ||L||_2 for every unit n: the ellipsoid's bounding ball.
+        mean, cov = gaussian_moments(samples, np.where(has[..., None], weights, 0.0))
+        root = ellipsoid_root(cov, alpha)
+        spread = np.linalg.norm(mean, axis=-1) + np.linalg.norm(root, ord=2, axis=(-2, -1))
     else:
         spread = np.zeros(has.shape)
     radius = shape_radius[:, None] + spread
-    theta_l = np.where(has, theta, 0.0) if robust else np.zeros(has.shape)
+    theta_l = np.where(has, theta, 0.0) if mode is Mode.DRCVAR else np.zeros(has.shape)
     margin = d_min + theta_l / alpha
     clear_of_reach = np.linalg.norm(origin - centers, axis=-1) - reach - radius - margin
     far = np.all(clear_of_reach > 0, axis=1)
