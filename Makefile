@@ -13,7 +13,7 @@ export MPLBACKEND := Agg
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test,paper-stack,ray,mujoco,runtime,ros2,docs]"
+	$(BIN)/python -m pip install --quiet -e ".[test,paper-stack,ray,mujoco,runtime,ros2,docs,baselines]"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -964,6 +964,7 @@ class ExperimentName(StrEnum):
     SCALING = "scaling"
     CALIBRATION = "calibration"
     REALTIME = "realtime"
+    BASELINES = "baselines"
 
 
 def _experiment_command(
@@ -1013,8 +1014,9 @@ def experiment(
         ExperimentName,
         typer.Argument(
             help="One of the paper's experiments, or scaling (swarms), calibration (does "
-            "alpha mean what it says) or realtime (formation6 over Zenoh on the real clock, "
-            "repeated), which are not the paper's."
+            "alpha mean what it says), realtime (formation6 over Zenoh on the real clock, "
+            "repeated) or baselines (against chance-constrained MPC and ORCA), which are not "
+            "the paper's."
         ),
     ],
     quick: Annotated[
@@ -1036,25 +1038,31 @@ def experiment(
         typer.Option(
             min=1,
             help="Seeds per point for alpha-theta and noise (default 50, --quick 2), "
-            "scaling (default 5, --quick 1) and calibration (default 20, --quick 1), runs per "
+            "scaling (default 5, --quick 1), calibration and baselines (default 20, --quick 1), "
+            "runs per "
             "rtf for realtime (default 10, --quick 2); a smaller count is a prefix of the "
             "full sweep.",
         ),
     ] = None,
     sizes: Annotated[
         str | None,
-        typer.Option(help="scaling only: circle sizes N, e.g. 8,16,32 (default 2..64)."),
+        typer.Option(
+            help="scaling and baselines: circle sizes N, e.g. 8,16,32 (default 2..64, "
+            "baselines 8,16,32)."
+        ),
     ] = None,
     pillars: Annotated[
         str | None,
         typer.Option(
-            help="scaling only: pillar counts of the 16-robot forests, e.g. 40 (default "
-            "20,40,60; none for no forest)."
+            help="scaling and baselines: pillar counts of the 16-robot forests, e.g. 40 "
+            "(default 20,40,60, baselines 40; none for no forest)."
         ),
     ] = None,
     sigmas: Annotated[
         str | None,
-        typer.Option(help="noise only: the noise stds [m], e.g. 0,0.1,0.3 (default 0..0.3)."),
+        typer.Option(
+            help="noise and baselines: the noise stds [m], e.g. 0,0.1,0.3 (default 0..0.3)."
+        ),
     ] = None,
     alphas: Annotated[
         str | None,
@@ -1097,6 +1105,7 @@ def experiment(
     Re-running a sweep experiment (alpha-theta, noise) into the same folder resumes it.
     """
     from riskmpc.experiments import LocalBackend, RayBackend
+    from riskmpc.experiments.baselines import baselines
     from riskmpc.experiments.paper import EXPERIMENTS
     from riskmpc.experiments.realtime import realtime
     from riskmpc.experiments.risk_calibration import calibration
@@ -1129,17 +1138,19 @@ def experiment(
         ExperimentName.SCALING,
         ExperimentName.CALIBRATION,
         ExperimentName.REALTIME,
+        ExperimentName.BASELINES,
     )
     try:
         if seeds is not None and name not in sweeps:
             raise ValueError(
-                "--seeds: only for the sweeps, alpha-theta, noise, scaling, calibration and "
-                "realtime"
+                "--seeds: only for the sweeps, alpha-theta, noise, scaling, calibration, "
+                "baselines and realtime"
             )
-        if (sizes is not None or pillars is not None) and name is not ExperimentName.SCALING:
-            raise ValueError("--sizes, --pillars: only for scaling")
-        if sigmas is not None and name is not ExperimentName.NOISE:
-            raise ValueError("--sigmas: only for noise")
+        swarms = (ExperimentName.SCALING, ExperimentName.BASELINES)
+        if (sizes is not None or pillars is not None) and name not in swarms:
+            raise ValueError("--sizes, --pillars: only for scaling and baselines")
+        if sigmas is not None and name not in (ExperimentName.NOISE, ExperimentName.BASELINES):
+            raise ValueError("--sigmas: only for noise and baselines")
         calibrating = name is ExperimentName.CALIBRATION
         if not calibrating and any(v is not None for v in (alphas, thetas, noises, chain)):
             raise ValueError("--alphas, --thetas, --noises, --chain: only for calibration")
@@ -1177,7 +1188,12 @@ def experiment(
         if backend is SweepBackend.RAY and workers is not None:
             raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
         runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
-        others = {"scaling": scaling, "calibration": calibration, "realtime": realtime}
+        others = {
+            "scaling": scaling,
+            "calibration": calibration,
+            "realtime": realtime,
+            "baselines": baselines,
+        }
         meta = {**EXPERIMENTS, **others}[name.value](
             out,
             quick,

@@ -510,7 +510,10 @@ class ScenarioConfig(_Settings):
 
 
 def solver_path(scenario: ScenarioConfig) -> str:
-    """The solver path a scenario runs: halfspace, ipopt or fatrop (`auto` resolved)."""
+    """The solver path a scenario runs: halfspace, ipopt or fatrop (`auto` resolved), or orca
+    (risk.mode orca, whatever the solver)."""
+    if scenario.risk.mode is Mode.ORCA:
+        return "orca"
     chosen = scenario.solver.nlp_solver
     if chosen != "auto":
         return chosen

@@ -48,6 +48,11 @@ def replay_step(run_dir: str | os.PathLike[str], agent_id: str, step: int) -> Re
     if not 0 <= step < n_steps:
         raise ValueError(f"step must be in [0, {n_steps - 1}] for agent '{agent_id}', got {step}")
     dynamics = make_dynamics(scenario.model)
+    if str(audit["solver_path"]) == "orca":
+        raise ValueError(
+            "replay: an ORCA run has no solve to repeat (its record holds the state and the "
+            "velocity set-point of each period)"
+        )
     if str(audit["solver_path"]) == "halfspace":
         # The record holds the period's data and the reference it continued: plan again.
         controller = make_agent_controller(scenario, dynamics)

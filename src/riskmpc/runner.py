@@ -21,6 +21,8 @@ from riskmpc.constraints import (
 )
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.mpc import MPCController
+from riskmpc.control.orca import OrcaController
+from riskmpc.control.protocol import Controller
 from riskmpc.control.pruning import PrunedController
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
 from riskmpc.geometry import box
@@ -126,7 +128,7 @@ def make_controller(
 
 def make_agent_controller(
     scenario: ScenarioConfig, dynamics: Dynamics, agent_id: str | None = None
-) -> HalfspaceController | PrunedController:
+) -> Controller:
     """The controller agent `agent_id` (default: the first) runs on the scenario's solver path.
 
     The halfspace path works on the nearest neighbours in full and certifies the others by
@@ -136,9 +138,19 @@ def make_agent_controller(
     the reach is how far the agent can fly within the horizon at its speed bound per axis.
     """
     mpc = scenario.mpc
+    spec = next((a for a in scenario.agents if a.id == agent_id), scenario.agents[0])
+    world = scenario.world
+    if solver_path(scenario) == "orca":
+        return OrcaController(
+            dynamics,
+            mpc,
+            spec.shape_size,
+            scenario.risk.d_min,
+            world.floor_z + world.floor_clearance,
+            world.obstacles,
+            max_speed=scenario.model.max_speed,
+        )
     if solver_path(scenario) == "halfspace":
-        world = scenario.world
-        spec = next((a for a in scenario.agents if a.id == agent_id), scenario.agents[0])
         basis = "plans" if scenario.prediction.setting is Setting.DISTRIBUTED else "positions"
         return HalfspaceController(
             dynamics,
@@ -240,7 +252,7 @@ class RunResult:
     wall_time_s: float
 
     @property
-    def controllers(self) -> dict[str, PrunedController]:
+    def controllers(self) -> dict[str, Controller]:
         return {a: agent.controller for a, agent in self.agents.items()}
 
 

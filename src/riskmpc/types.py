@@ -18,6 +18,9 @@ class Mode(StrEnum):
     # The chance-constrained baseline: Gaussian errors (mean and covariance of the same error
     # samples), P(collision) <= alpha (Zhu & Alonso-Mora 2019); halfspace path only.
     CHANCE = "chance"
+    # ORCA (RVO2 through pyrvo): 2-D reciprocal velocities flown by the velocity loop; the
+    # baseline extra.
+    ORCA = "orca"
 
 
 class Setting(StrEnum):

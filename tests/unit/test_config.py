@@ -49,7 +49,7 @@ def test_crossing_matches_the_papers_experiment_one():
         ({"risk.theta": -0.1}, "risk.theta", "greater than or equal to 0"),
         ({"risk.n_samples": 0}, "risk.n_samples", "greater than or equal to 1"),
         ({"mpc.horizon": 0}, "mpc.horizon", "greater than or equal to 1"),
-        ({"risk.mode": "robust"}, "risk.mode", "'drcvar', 'deterministic' or 'chance'"),
+        ({"risk.mode": "robust"}, "risk.mode", "'drcvar', 'deterministic', 'chance' or 'orca'"),
         (
             {"prediction.setting": "central"},
             "prediction.setting",

@@ -99,13 +99,31 @@ class Dynamics(ABC):
     def brake_climb_accel(self) -> float:
         """The upward acceleration [m/s^2] the braking law commands near the floor (> 0)."""
 
+    @property
     @abstractmethod
+    def velocity_loop_accel(self) -> float:
+        """The largest horizontal acceleration the velocity loop commands [m/s^2]."""
+
+    @abstractmethod
+    def velocity_input(
+        self,
+        x: npt.ArrayLike,
+        velocity: npt.ArrayLike,
+        floor_z: float | None = None,
+        gain: float | None = None,
+    ) -> FloatArray:
+        """The velocity loop: an input within the bounds towards world velocity (3,) [m/s],
+        shape (n_u,); with `floor_z` [m] it never descends through that height (`floor_guard`).
+        `gain` [1/s] sets the horizontal loop gain (None: the braking law's)."""
+
     def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
-        """Safe fallback input within the bounds that brings the robot to rest, shape (n_u,).
+        """Safe fallback input within the bounds that brings the robot to rest, shape (n_u,):
+        the velocity loop towards zero.
 
         Used when the MPC has no checked plan left. With `floor_z` [m] (the floor plus its
         clearance) it never lets the robot descend through that height (`floor_guard`).
         """
+        return self.velocity_input(x, np.zeros(3), floor_z)
 
     def validate_state(self, x: npt.ArrayLike) -> FloatArray:
         """Return `x` as a finite float array of shape (n_x,), or raise ValueError."""

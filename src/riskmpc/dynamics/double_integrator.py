@@ -77,11 +77,25 @@ class DoubleIntegrator(Dynamics):
         """The acceleration bound [m/s^2]: the braking law climbs at full thrust."""
         return self.max_accel
 
-    def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
-        """Velocity damping a = -v / tau clipped to the acceleration bounds, shape (3,); with
-        `floor_z`, never a descent through it (`floor_guard`, at the full upward bound)."""
+    @property
+    def velocity_loop_accel(self) -> float:
+        """The acceleration bound [m/s^2]."""
+        return self.max_accel
+
+    def velocity_input(
+        self,
+        x: npt.ArrayLike,
+        velocity: npt.ArrayLike,
+        floor_z: float | None = None,
+        gain: float | None = None,
+    ) -> FloatArray:
+        """a = -(v - v*) / tau (or -gain (v - v*)) clipped to the acceleration bounds, shape
+        (3,); with `floor_z`, never a descent through it (`floor_guard`, at the full upward
+        bound). Towards v* = 0 it is the braking law (velocity damping)."""
         x = self.validate_state(x)
-        a = np.clip(-x[self.velocity_index] / self.brake_time_s, self.u_lb, self.u_ub)
+        error = x[self.velocity_index] - np.asarray(velocity, float)
+        rate = -error / self.brake_time_s if gain is None else -gain * error
+        a = np.clip(rate, self.u_lb, self.u_ub)
         if self.dim == 3:
             a[2] = floor_guard(x[2], x[5], a[2], floor_z, self.brake_climb_accel)
         return a

@@ -86,10 +86,23 @@ class Quadrotor(Dynamics):
         """g/2: the braking law's vertical acceleration limit [m/s^2]."""
         return _BRAKE_MAX_CLIMB_ACCEL * self.params.gravity
 
-    def brake_input(self, x: npt.ArrayLike, floor_z: float | None = None) -> FloatArray:
-        """Cascaded PD that stops translation, levels the airframe and holds the heading.
+    @property
+    def velocity_loop_accel(self) -> float:
+        """g tan(max_tilt / 2): the tilt cap of the velocity loop's horizontal acceleration."""
+        return float(self.params.gravity * np.tan(_BRAKE_TILT_FRACTION * self.params.max_tilt_rad))
 
-        Outer loop: desired acceleration a = -K_v v, with the horizontal part capped so the
+    def velocity_input(
+        self,
+        x: npt.ArrayLike,
+        velocity: npt.ArrayLike,
+        floor_z: float | None = None,
+        gain: float | None = None,
+    ) -> FloatArray:
+        """Cascaded PD towards a world velocity v* that levels the airframe and holds the
+        heading (towards rest: the braking law).
+
+        Outer loop: desired acceleration a = -K_v (v - v*) (K_v horizontal: `gain`, default
+        1/s), with the horizontal part capped so the
         commanded tilt stays within half of max_tilt and the vertical part within +-g/2; with
         `floor_z`, the vertical part climbs at g/2 wherever a descent could not otherwise be
         stopped above that height (`floor_guard`).
@@ -101,6 +114,9 @@ class Quadrotor(Dynamics):
 
         Args:
             x: Current state, shape (12,).
+            velocity: v* [m/s], shape (3,).
+            floor_z: The height never to descend through [m], or None.
+            gain: K_v of the horizontal loop [1/s]; None: the braking law's.
 
         Returns:
             Input within [u_lb, u_ub], shape (4,).
@@ -108,8 +124,10 @@ class Quadrotor(Dynamics):
         x = self.validate_state(x)
         p = self.params
         g = p.gravity
-        accel = np.array([-_K_VEL_XY * x[3], -_K_VEL_XY * x[4], -_K_VEL_Z * x[5]])
-        max_horizontal = g * np.tan(_BRAKE_TILT_FRACTION * p.max_tilt_rad)
+        k_xy = _K_VEL_XY if gain is None else gain
+        error = x[3:6] - np.asarray(velocity, float)
+        accel = np.array([-k_xy * error[0], -k_xy * error[1], -_K_VEL_Z * error[2]])
+        max_horizontal = self.velocity_loop_accel
         horizontal = np.hypot(accel[0], accel[1])
         if horizontal > max_horizontal:
             accel[:2] *= max_horizontal / horizontal

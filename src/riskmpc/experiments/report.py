@@ -277,6 +277,19 @@ def _observe_timing(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> li
     return out
 
 
+def _observe_baselines(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> list[str]:
+    t = tables["baselines"]
+    out = []
+    for method, rows in t.groupby("method", sort=False):
+        out.append(
+            f"{method}: {int(rows['collisions'].sum())} of {int(rows['runs'].sum())} runs with a "
+            f"collision, {int(rows['success'].sum())} reached every goal safely; closest "
+            f"approach {_fmt(rows['min_point_to_shape_m'].min())} m; certified "
+            f"{_fmt(rows['certified_pct'].mean())} % of agent-periods on average."
+        )
+    return out
+
+
 def _observe_scaling(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> list[str]:
     t = tables["scaling"]
     runs, done = int(t["runs"].sum()), int(t["success"].sum())
@@ -341,6 +354,7 @@ _OBSERVERS = {
     "scaling": _observe_scaling,
     "calibration": _observe_calibration,
     "realtime": _observe_realtime,
+    "baselines": _observe_baselines,
 }
 
 

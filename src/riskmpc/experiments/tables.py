@@ -121,6 +121,42 @@ def timing_table(grid: Mapping[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def baselines_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per (case, method, sigma) of the baselines experiment's runs.
+
+    Args:
+        frame: Sweep rows with the column `case` added to those of
+            `riskmpc.experiments.execute`.
+
+    Returns:
+        The columns of `aggregate_runs` by case, method (risk.mode) and sigma, and: success
+        (runs with every goal reached, no collision, no error), min_point_to_shape_m (the
+        closest approach over the runs), time_to_all_goals_s (median over the runs where every
+        robot arrived), path_ratio (mean), solve_p50_ms (median of the runs' medians),
+        certified_pct (mean; for ORCA a measurement: its plans checked against DR-CVaR with
+        theta = 0) and braking_pct (mean).
+    """
+    by = {"case": "case", "risk.mode": "method", "noise.observation_std": "sigma"}
+    table = aggregate_runs(frame, by)
+    extra = []
+    for _, group in frame.groupby(list(by), sort=True, dropna=False):
+        done = group[group["error"].isna()]
+        arrived = done["goals_reached"] == done["agents"]
+        collided = done["collision"].fillna(False).astype(bool)
+        extra.append(
+            {
+                "success": int((arrived & ~collided).sum()),
+                "min_point_to_shape_m": done["min_point_to_shape_m"].min(),
+                "time_to_all_goals_s": done.loc[arrived, "time_to_goal_s"].median(),
+                "path_ratio": done["path_ratio_mean"].mean(),
+                "solve_p50_ms": done["solve_time_median_ms"].median(),
+                "certified_pct": 100.0 * done["certified_share"].mean(),
+                "braking_pct": 100.0 * done["braking_share"].mean(),
+            }
+        )
+    return pd.concat([table, pd.DataFrame(extra)], axis=1)
+
+
 def scaling_table(frame: pd.DataFrame) -> pd.DataFrame:
     """One row per (kind, agents, pillars, setting) of the scaling experiment's runs.
 

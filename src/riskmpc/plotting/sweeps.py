@@ -215,6 +215,49 @@ def timing_figure(table: pd.DataFrame, step_ms: float | None = 100.0, title: str
     return fig
 
 
+def frontier_figure(table: pd.DataFrame) -> Figure:
+    """Safety against efficiency, one panel per case: the collision share (top, with its 95 %
+    interval) and the closest approach (bottom) against the time until every robot arrived,
+    a point per method and noise level (the marker's size grows with sigma).
+
+    Args:
+        table: `riskmpc.experiments.tables.baselines_table` rows.
+    """
+    need = ["case", "method", "sigma", "collision_pct", "collision_ci_low_pct"]
+    _require(table, [*need, "collision_ci_high_pct", "time_to_all_goals_s"], "table")
+    cases = list(dict.fromkeys(table["case"]))
+    fig = Figure(figsize=(3.2 * len(cases) + 1.0, 6.0), layout="constrained")
+    axes = np.array(fig.subplots(2, len(cases), squeeze=False))
+    sigmas = sorted(table["sigma"].unique())
+    sizes = {s: 25 + 60 * k for k, s in enumerate(sigmas)}
+    colours = {m: f"C{k}" for k, m in enumerate(dict.fromkeys(table["method"]))}
+    for c, case in enumerate(cases):
+        rows = table[table["case"] == case]
+        top, bottom = axes[0, c], axes[1, c]
+        for _, r in rows.iterrows():
+            x = r["time_to_all_goals_s"]
+            x = x if np.isfinite(x) else np.nan
+            label = f"{r['method']}, σ = {r['sigma']:g} m"
+            low = r["collision_pct"] - r["collision_ci_low_pct"]
+            high = r["collision_ci_high_pct"] - r["collision_pct"]
+            top.errorbar(
+                x, r["collision_pct"], yerr=[[low], [high]], fmt="none",
+                ecolor=colours[r["method"]], alpha=0.5, lw=0.8,
+            )  # fmt: skip
+            top.scatter(x, r["collision_pct"], s=sizes[r["sigma"]], c=colours[r["method"]],
+                        label=label)  # fmt: skip
+            bottom.scatter(x, r["min_point_to_shape_m"], s=sizes[r["sigma"]],
+                           c=colours[r["method"]])  # fmt: skip
+        top.set_title(case)
+        top.set_ylabel("runs with a collision [%]")
+        bottom.set_ylabel("closest approach [m]")
+        bottom.set_xlabel("time to all goals, median [s]")
+        for ax in (top, bottom):
+            ax.grid(True, alpha=0.3)
+    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    return fig
+
+
 def scaling_solve_figure(table: pd.DataFrame, period_ms: float | None = 100.0) -> Figure:
     """Per-agent solve time against the number of robots on the circle, a line per setting.
 
