@@ -64,6 +64,46 @@ def scaling() -> str:
     return _rows([h for _, h, _ in columns], rows)
 
 
+def baselines() -> str:
+    """results.md: every (case, method, sigma) of the baselines experiment, over its seeds."""
+    df = pd.read_csv(DATA / "baselines" / "baselines.csv")
+    order = {"drcvar": 0, "chance": 1, "deterministic": 2, "orca": 3}
+    first = ["crossing", "formation6", "circle8", "circle16", "circle32"]
+    cases = {c: k for k, c in enumerate(dict.fromkeys([*first, *sorted(df["case"])]))}
+    df = df.sort_values(
+        ["case", "sigma", "method"],
+        key=lambda c: (
+            c.map(cases) if c.name == "case" else c.map(order) if c.name == "method" else c
+        ),
+    )
+
+    def collisions(r: pd.Series) -> str:
+        low, high = r["collision_ci_low_pct"], r["collision_ci_high_pct"]
+        return f"{int(r['collisions'])} / {int(r['runs'])} ({low:.0f}–{high:.0f} %)"
+
+    header = [
+        "case", "σ [m]", "method", "collisions (95 % CI)", "every goal, safe", "closest [m]",
+        "time to all goals [s]", "path ratio", "certified [%]", "braking [%]", "solve p50 [ms]",
+    ]  # fmt: skip
+    rows = [
+        [
+            r["case"],
+            number(r["sigma"]),
+            r["method"],
+            collisions(r),
+            str(int(r["success"])),
+            number(r["min_point_to_shape_m"]),
+            number(r["time_to_all_goals_s"]),
+            number(r["path_ratio"]),
+            number(r["certified_pct"]),
+            number(r["braking_pct"]),
+            number(r["solve_p50_ms"]),
+        ]  # fmt: skip
+        for _, r in df.iterrows()
+    ]
+    return _rows(header, rows)
+
+
 def scaling_readme() -> str:
     """README.md: the circle, by N, the two settings."""
     df = pd.read_csv(DATA / "scaling" / "scaling.csv")
@@ -388,6 +428,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "calibration-rates": ("docs/results.md", calibration_rates),
     "calibration-theta": ("docs/results.md", calibration_theta),
     "scaling": ("docs/results.md", scaling),
+    "baselines": ("docs/results.md", baselines),
     "scaling-readme": ("README.md", scaling_readme),
     "performance-readme": ("README.md", performance_readme),
     "table-ii": ("docs/performance.md", table_ii),
