@@ -311,8 +311,8 @@ def test_unknown_experiment_exits_2_and_lists_the_names():
     assert result.exit_code == 2
     for name in EXPERIMENTS:
         assert name in result.output
-    # The swarm, calibration and real-time experiments, not the paper's.
-    others = {"scaling", "calibration", "realtime"}
+    # The swarm, calibration, real-time and baselines experiments, not the paper's.
+    others = {"scaling", "calibration", "realtime", "baselines"}
     assert all(name in result.output for name in others)
     assert {e.value for e in ExperimentName} == set(EXPERIMENTS) | others
 

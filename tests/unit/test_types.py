@@ -44,16 +44,20 @@ def test_the_annotated_modules_type_check():
 # (members, and `step`'s signature), reading the controllers' modules without judging them.
 _CONFORMANCE = """
 from riskmpc.control import Controller, HalfspaceController, MPCController, PrunedController
+from riskmpc.control.orca import OrcaController
 
 
 def wants(controller: Controller) -> str:
     return controller.solver_path
 
 
-def each(h: HalfspaceController, m: MPCController, p: PrunedController) -> None:
+def each(
+    h: HalfspaceController, m: MPCController, p: PrunedController, o: OrcaController
+) -> None:
     wants(h)
     wants(m)
     wants(p)
+    wants(o)
 """
 
 
