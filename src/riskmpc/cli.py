@@ -312,7 +312,7 @@ def _print_summary(name: str, summary: dict[str, Any]) -> None:
         console.print(f"[red]physics unstable: {plant['instability']}[/red]")
 
 
-# `--set` of the commands that join a zenoh run (`agent`, `ros1-bridge`).
+# Security of a zenoh run (`run`, `agent`): runtime.tls_dir and runtime.insecure.
 _TlsDirOption = Annotated[
     Path | None,
     typer.Option(
@@ -328,6 +328,7 @@ _InsecureOption = Annotated[
         help="zenoh: allow listening off loopback without TLS (runtime.insecure).",
     ),
 ]
+# `--set` of the commands that join a zenoh run (`agent`, `ros1-bridge`).
 _SetOption = Annotated[
     list[str] | None,
     typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
