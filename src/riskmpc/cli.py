@@ -82,17 +82,6 @@ def _runtime_extra() -> None:
         ) from None
 
 
-def _run_zenoh(
-    config: Any, fault_items: list[str], remote: list[str], on_step: Any, **hooks: Any
-) -> Any:
-    _runtime_extra()
-    from riskmpc.runtime.faults import parse_faults
-    from riskmpc.runtime.launch import run_zenoh
-
-    faults = parse_faults(fault_items, [a.id for a in config.agents])
-    return run_zenoh(config, faults, on_step=on_step, remote=tuple(remote), **hooks)
-
-
 @app.command()
 def run(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
@@ -147,9 +136,8 @@ def run(
     insecure: _InsecureOption = False,
 ) -> None:
     """Run one closed-loop scenario and write its figures, summary and audit record."""
+    from riskmpc import pipeline
     from riskmpc.plotting import plot_run
-    from riskmpc.record import save_run
-    from riskmpc.sim.metrics import summarize
 
     flags = {
         "risk.mode": mode.value if mode else None,
@@ -197,17 +185,23 @@ def run(
     command = shlex.join(["riskmpc", *sys.argv[1:]])
     journal = Journal(out, config, command, make_dynamics(config.model), versions())
     try:
+        faults = None
+        if runtime is RuntimeKind.ZENOH:
+            _runtime_extra()
+            from riskmpc.runtime.faults import parse_faults
+
+            faults = parse_faults(fault or [], [a.id for a in config.agents])
         with bar, _stop_on_signals() as stop:
             task = bar.add_task(config.name, total=config.sim.t_final)
-            on_step = lambda k, t: bar.update(task, completed=t)  # noqa: E731
-            if runtime is RuntimeKind.ZENOH:
-                result = _run_zenoh(
-                    config, fault or [], remote or [], on_step, stop=stop, on_period=journal.period
-                )
-            else:
-                from riskmpc.runner import run_scenario
-
-                result = run_scenario(config, on_step=on_step, stop=stop, on_period=journal.period)
+            result = pipeline.run(
+                config,
+                runtime.value,
+                faults=faults,
+                remote=remote or [],
+                on_step=lambda k, t: bar.update(task, completed=t),
+                stop=stop,
+                on_period=journal.period,
+            )
     # ValueError: e.g. a bad --fault or a linear solver IPOPT cannot load on this machine;
     # RuntimeError: the world process ended without a result.
     except (ValueError, ImportError, RuntimeError) as exc:  # also a missing extra
@@ -217,13 +211,13 @@ def run(
             raise _fail(RuntimeError(hint)) from None
         journal.discard()
         raise _fail(exc) from None
-    summary = summarize(result.rollout)
-    summary["wall_time_s"] = result.wall_time_s
-    summary["runtime"] = getattr(result, "runtime", {"runtime": "lockstep"})
-    summary["command"] = command
-    save_run(out, config, result.rollout, result.controllers, summary, audit=audit)
-    flight = _write_flight(out, config, result)
+    summary, paths = pipeline.record(out, config, result, command, audit=audit)
     journal.discard()  # the full records are on disk
+    flight = (
+        ", flight.mcap"
+        if "flight" in paths
+        else " (no flight.mcap: pip install 'riskmpc[runtime]')"
+    )
     figures = plot_run(out)
     if result.rollout.error is not None:
         # The run is saved up to the period that failed (or was stopped); say so in one line,
@@ -259,20 +253,6 @@ def _stop_on_signals() -> Iterator[Callable[[], bool]]:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
-
-
-def _write_flight(out: Path, config: Any, result: Any) -> str:
-    """flight.mcap when the runtime extra is installed; the note to print either way."""
-    try:
-        import mcap  # noqa: F401
-        import msgspec  # noqa: F401
-    except ImportError:
-        return " (no flight.mcap: pip install 'riskmpc[runtime]')"
-    from riskmpc.flight import write_flight
-
-    dynamics = next(iter(result.controllers.values())).dynamics
-    write_flight(out / "flight.mcap", config, result.rollout, dynamics)
-    return ", flight.mcap"
 
 
 def _print_summary(name: str, summary: dict[str, Any]) -> None:

@@ -198,7 +198,8 @@ def _fake_summary(arrivals):
 
 @pytest.mark.parametrize(("arrivals", "expected"), [((4.0, 6.5), 6.5), ((4.0, None), math.nan)])
 def test_row_metrics_are_taken_from_the_summary(monkeypatch, arrivals, expected):
-    monkeypatch.setattr(sweep_module, "run_scenario", lambda s: SimpleNamespace(rollout=None))
+    fake = lambda s, runtime: SimpleNamespace(rollout=None)  # noqa: E731
+    monkeypatch.setattr(sweep_module.pipeline, "run", fake)
     monkeypatch.setattr(sweep_module, "summarize", lambda rollout: _fake_summary(arrivals))
     row = execute(RunSpec.create(CROSSING, {**FAST, "risk.alpha": 0.2}, 5))
     expected_row = {
@@ -225,10 +226,10 @@ def test_row_metrics_are_taken_from_the_summary(monkeypatch, arrivals, expected)
 
 
 def test_an_exception_in_a_run_becomes_its_error(monkeypatch):
-    def boom(scenario):
+    def boom(scenario, runtime):
         raise RuntimeError("solver exploded")
 
-    monkeypatch.setattr(sweep_module, "run_scenario", boom)
+    monkeypatch.setattr(sweep_module.pipeline, "run", boom)
     row = execute(RunSpec.create(CROSSING, FAST, 0))
     assert row["error"] == "RuntimeError: solver exploded"
     assert row["collision"] is None and math.isnan(row["min_center_distance_m"])

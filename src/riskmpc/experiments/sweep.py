@@ -29,11 +29,12 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from riskmpc import pipeline
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioError, load_scenario
 from riskmpc.experiments.calibration import near_active_of_run
 from riskmpc.experiments.store import finished_ids, write_consolidated, write_row
-from riskmpc.runner import run_scenario
+from riskmpc.pipeline import RUNTIMES
 from riskmpc.sim.metrics import summarize
 
 if TYPE_CHECKING:
@@ -71,7 +72,6 @@ METRIC_COLUMNS = (
     "wall_time_s",
     "error",
 )
-RUNTIMES = ("lockstep", "zenoh")
 # Columns a zenoh run's row adds (`_runtime_metrics`).
 RUNTIME_COLUMNS = (
     "deadline_misses",
@@ -203,12 +203,7 @@ def execute(spec: RunSpec) -> dict[str, Any]:
         row["runtime"] = spec.runtime
     try:
         scenario = load_scenario(spec.scenario_path, {**spec.overrides, "seed": spec.seed})
-        if spec.runtime == "zenoh":
-            from riskmpc.runtime.launch import run_zenoh
-
-            result = run_zenoh(scenario)
-        else:
-            result = run_scenario(scenario)
+        result = pipeline.run(scenario, spec.runtime)
         summary = summarize(result.rollout)
         metrics, error = _flat_metrics(summary), summary.get("error")
         if spec.runtime == "zenoh":

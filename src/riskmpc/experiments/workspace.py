@@ -16,13 +16,12 @@ import pandas as pd
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from riskmpc import pipeline
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
 from riskmpc.experiments.backends import Backend, LocalBackend
 from riskmpc.experiments.sweep import RunSpec, run_sweep
-from riskmpc.record import save_run, versions
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.record import versions
 
 __all__ = ["Workspace", "find_scenarios_dir", "run_metrics", "seed_count", "sweep_results"]
 
@@ -102,12 +101,9 @@ class Workspace:
         )
         with bar:
             task = bar.add_task(self.name, total=scenario.sim.t_final)
-            result = run_scenario(scenario, on_step=lambda k, t: bar.update(task, completed=t))
-        summary = summarize(result.rollout)
-        summary["wall_time_s"] = result.wall_time_s
-        summary["command"] = self.command
+            result = pipeline.run(scenario, on_step=lambda k, t: bar.update(task, completed=t))
         run_dir = self.folder / "run"
-        save_run(run_dir, scenario, result.rollout, result.controllers, summary)
+        summary, _ = pipeline.record(run_dir, scenario, result, self.command, flight=False)
         return run_dir, summary
 
     def sweep(self, specs: list[RunSpec], backend: Backend | None) -> pd.DataFrame:
