@@ -196,7 +196,9 @@ def run_session_config(
     return config
 
 
-def make_certificates(folder: str | os.PathLike[str], names: Sequence[str], days: int = 365):
+def make_certificates(
+    folder: str | os.PathLike[str], names: Sequence[str], days: int = 365
+) -> list[Path]:
     """Write a CA (`ca.pem`; its key is not kept) and a certificate and key per process name
     (`<name>.pem`, `<name>.key`, common name `riskmpc-<name>`), EC P-256, valid `days` days.
 
