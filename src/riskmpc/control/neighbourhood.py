@@ -68,17 +68,18 @@ def split_neighbours(
     weights = np.array([f.weights for f in forecasts])
     has = weights.sum(axis=2) > 0  # (J, T): samples exist (else the warm-up rule)
     shape_radius = np.array([np.linalg.norm(frame.half) for frame in frames])
-    samples = np.array([f.samples for f in forecasts])
-    if mode is Mode.DRCVAR:
+    if mode is Mode.DETERMINISTIC:
+        spread = np.zeros(has.shape)  # K = O: the samples are not read
+    elif mode is Mode.DRCVAR:
+        samples = np.array([f.samples for f in forecasts])
         norms = np.where(weights > 0, np.linalg.norm(samples, axis=-1), 0.0)
         spread = norms.max(axis=-1, initial=0.0)
-    elif mode is Mode.CHANCE:
-        # h_E(n) <= |mu| + ||L||_2 for every unit n: the ellipsoid's bounding ball.
-        mean, cov = gaussian_moments(samples, np.where(has[..., None], weights, 0.0))
+    else:
+        # Chance: h_E(n) <= |mu| + ||L||_2 for every unit n, the ellipsoid's bounding ball
+        # (no samples yet: weights 0, so mu = 0 and L = 0).
+        mean, cov = gaussian_moments(np.array([f.samples for f in forecasts]), weights)
         root = ellipsoid_root(cov, alpha)
         spread = np.linalg.norm(mean, axis=-1) + np.linalg.norm(root, ord=2, axis=(-2, -1))
-    else:
-        spread = np.zeros(has.shape)
     radius = shape_radius[:, None] + spread
     theta_l = np.where(has, theta, 0.0) if mode is Mode.DRCVAR else np.zeros(has.shape)
     margin = d_min + theta_l / alpha
