@@ -97,6 +97,50 @@ def test_the_braking_law_never_descends_through_the_floor():
     assert _fly(free, x0, _pressing_down, 25)[0] < FLOOR - 0.1
 
 
+def _gap_to_box(points, center, size):
+    """Distance from each point to an axis-aligned box [m] (by hand: the clipped offsets)."""
+    outside = np.maximum(np.abs(np.asarray(points) - center) - np.asarray(size) / 2, 0.0)
+    return np.linalg.norm(outside, axis=1)
+
+
+@pytest.mark.parametrize(
+    ("speed_y", "branch"),
+    [(1.0, "fallback:brake"), (0.0, "fallback:brake-soft")],
+)
+def test_a_braking_plan_never_trades_a_static_obstacle_for_a_neighbour(speed_y, branch):
+    """A robot inside a paired neighbour's shape, whose nearest way out (+y) ends in a static
+    obstacle's margin: it may stay inside the neighbour's shape (the neighbour keeps to its
+    reciprocal side), never enter the obstacle's. Before, both braking QPs softened the
+    obstacle's rows like the neighbour's and came within 0.16 m and 0.20 m of it."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    wall_center, wall_size = np.array([0.0, 1.2, 0.0]), (1.0, 1.0, 1.0)
+    wall = NeighbourForecast(  # an obstacle: no samples (the margin is d_min), no plan
+        np.tile(wall_center, (T, 1)),
+        box(wall_size).A,
+        box(wall_size).b,
+        np.zeros((T, NS, 3)),
+        np.zeros((T, NS)),
+    )
+    slab = _forecast([[0.0, -0.8, 0.0]], size=(20.0, 2.0, 20.0))  # faces at y = -1.8, 0.2
+    slab = NeighbourForecast(slab.centers, slab.A, slab.b, slab.samples, slab.weights, slab.centers)
+    c = HalfspaceController(
+        dyn,
+        MPCConfig(horizon=T),
+        SolverConfig(),
+        obstacles=(wall,),
+        own_size=np.zeros(3),
+        reciprocal="positions",
+    )
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[4] = speed_y
+    r = c.step(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN)
+    assert r.solver_status == branch and not r.certified
+    gaps = _gap_to_box(r.states[1:, :3], wall_center, wall_size)
+    assert gaps.min() >= DMIN - 1e-6
+    # ... and it still gets as far out of the neighbour's shape as the obstacle lets it.
+    assert r.states[1:, 1].max() == pytest.approx(0.4 - SolverConfig().tightening_m, abs=0.02)
+
+
 def _hovering_plan():
     """A robot hovering at 1 m with a goal 3 m ahead, one far neighbour, and the plan it
     committed: (dynamics, x0, goal, neighbour, committed policy, shared plan)."""

@@ -157,7 +157,7 @@ def test_the_committed_plan_continued_past_its_horizon_holds_its_end_at_rest():
 
 def test_a_qp_solution_with_a_nan_is_refused():
     class NaNSolver:
-        def solve(self, H, g, A, lba, uba, lbx, ubx, soft=None, time_limit_s=None):
+        def solve(self, H, g, A, lba, uba, lbx, ubx, priority=None, time_limit_s=None):
             return np.full(len(g), np.nan)
 
     c = _controller()

@@ -40,14 +40,15 @@ Without an accepted candidate the fallback chain applies, in this order, the fir
 its checks (every branch is checked; none is applied blindly):
 
 - `fallback:shifted`: the committed policy continued, if it is still accepted as a whole;
-- `fallback:brake`: a braking QP that stops the robot with the paper's half-spaces softened and
-  the reciprocal half-spaces, the floor and the state bounds hard; it is committed and shared,
-  so the others plan around it;
+- `fallback:brake`: a braking QP that stops the robot with the paper's half-spaces of the other
+  robots softened, and the reciprocal half-spaces, the static obstacles' half-spaces, the floor
+  and the state bounds hard; it is committed and shared, so the others plan around it;
 - `fallback:committed`: the committed policy continued, if it keeps the floor, the bounds, the
   reciprocal half-spaces and the paper's constraint against every neighbour without one (the
   plan every paired neighbour has planned around), certified or not;
-- `fallback:brake-soft`: the braking QP with the reciprocal rows soft too (DAQP's soft rows),
-  which stays feasible where the robot can still keep the floor, the bounds and the terminal set;
+- `fallback:brake-soft`: the braking QP with the reciprocal and the obstacles' rows soft too
+  (DAQP's soft rows, dearer in that order), which stays feasible where the robot can still keep
+  the floor, the bounds and the terminal set;
 - `fallback:brake-input`: the model's braking law, which never descends through the floor bound.
 
 A numerical failure (a QP, a linearisation or rollout that diverges, a projection) makes that
@@ -92,9 +93,14 @@ _AT_GOAL_M = 1.5
 _SWITCH_MARGIN = 0.05
 # A half-space enters the QP where the reference is less than this far outside it [m].
 _ROW_BAND_M = 1.0
-# The last braking plan's reciprocal rows are soft too, weighted so that a violation of one
-# costs ten times one of the paper's (DAQP's soft rows; `DaqpQP.solve`).
-_RECIPROCAL_WEIGHT = float(np.sqrt(10.0))
+# The priority levels of the braking plans' rows (0: hard; then kept in order, each as well as
+# it can be before the next: `DaqpQP.solve`). The braking plan softens only the paper's rows of
+# the robots, which move too (and keep to their reciprocal sides), never a static obstacle's.
+# The last braking plan softens every family, the obstacles' kept first: the robots may still
+# move off, an obstacle never will.
+_BRAKE_LEVELS = {"reciprocal": 0, "obstacles": 0, "robots": 1}
+_LAST_BRAKE_LEVELS = {"obstacles": 1, "reciprocal": 2, "robots": 3}
+_HARD_LEVELS = {"reciprocal": 0, "obstacles": 0, "robots": 0}
 # An applied plan keeps the floor bound at every control instant, to the millimetre (a robot
 # already below it may not sink further): between the instants the plant may dip a little
 # further, which the 1 cm the requirement allows must cover. The QP keeps its plans
@@ -147,6 +153,7 @@ class _Checks:
     unpaired_slack: float  # the smallest slack (certificate or ball) over the neighbours with
     # no reciprocal half-space (static obstacles, robots without a plan) [m] (inf: none)
     unpaired_far_slack: float  # the same over the far ones only [m]
+    obstacle_slack: float  # the same over the static obstacles only, near and far [m]
     bounds: bool  # floor and state bounds kept
     tolerance: float  # [m] of the certificate (solver round-off)
     reciprocal_tolerance: float  # [m] of the reciprocal rows: the QP's tightening, which a
@@ -167,11 +174,13 @@ class _Checks:
 
     @property
     def braking(self) -> bool:
-        """What a braking plan must keep: the floor, the bounds, the reciprocal half-spaces and
-        the far balls of the unpaired neighbours (it may stay inside a near neighbour's
-        inflated shape while it stops, as little as it can)."""
+        """What a braking plan must keep: the floor, the bounds, the reciprocal half-spaces, the
+        far balls of the unpaired neighbours and every static obstacle's margin. It may stay
+        inside a near robot's inflated shape while it stops, as little as it can (that robot
+        moves, and keeps to its reciprocal side); an obstacle's never moves off."""
         rows = self.reciprocal_slack >= -self.reciprocal_tolerance
-        return self.bounds and rows and self.unpaired_far_slack >= -self.tolerance
+        clear = min(self.unpaired_far_slack, self.obstacle_slack) >= -self.tolerance
+        return self.bounds and rows and clear
 
     @property
     def accepted(self) -> bool:
@@ -235,6 +244,8 @@ class _Period:
     reciprocal_offsets: FloatArray  # (R, T)
     paired: FloatArray  # (J,) bool: which near neighbours have reciprocal rows
     far_paired: FloatArray  # (F,) bool: which far ones have
+    static: FloatArray  # (J,) bool: which near neighbours are static obstacles
+    far_static: FloatArray  # (F,) bool: which far ones are
     failures: Counter
     deadline: float
 
@@ -667,8 +678,7 @@ class HalfspaceController:
                 gains,
                 normals,
                 None,
-                soft=True,
-                soft_reciprocal=soft_rows,
+                levels=_LAST_BRAKE_LEVELS if soft_rows else _BRAKE_LEVELS,
             )
             qps += 1
             if stop is None:
@@ -703,8 +713,20 @@ class HalfspaceController:
             offsets = np.minimum(offsets, reached) + restored(T)[None] * shortfall
         paired = np.isin(problem.near_index, problem.pair_index)
         far_paired = np.isin(problem.far.index, problem.pair_index)
+        # The obstacles are the last of the neighbours given (`_problem`), near or far.
+        first_static = len(problem.near_index) + len(problem.far.index) - len(self.obstacles)
         return _Period(
-            problem, reference, inflated, normals, offsets, paired, far_paired, Counter(), deadline
+            problem,
+            reference,
+            inflated,
+            normals,
+            offsets,
+            paired,
+            far_paired,
+            np.asarray(problem.near_index) >= first_static,
+            np.asarray(problem.far.index) >= first_static,
+            Counter(),
+            deadline,
         )
 
     def _model_along(self, reference: Policy, failures: Counter):
@@ -733,7 +755,7 @@ class HalfspaceController:
         if not np.all(np.isfinite(policy.states)):
             period.failures["rollout"] += 1
             empty = Certificate(np.full((1, 1), -np.inf), 0, tol)
-            return _Checks(empty, -np.inf, -np.inf, -np.inf, -np.inf, False, tol, tol)
+            return _Checks(empty, -np.inf, -np.inf, -np.inf, -np.inf, -np.inf, False, tol, tol)
         certificate = certify(positions, period.inflated, normals, tol, period.deadline)
         if certificate.exact_failed:
             period.failures["exact_unsolved"] += certificate.exact_failed
@@ -749,8 +771,10 @@ class HalfspaceController:
             reciprocal = float((margins - period.reciprocal_offsets).min())
         else:
             reciprocal = np.inf
-        unpaired = certificate.slack[~period.paired]
-        unpaired_slack = min(float(unpaired.min()) if unpaired.size else np.inf, unpaired_far)
+        unpaired_slack = min(_lowest(certificate.slack[~period.paired]), unpaired_far)
+        obstacle_slack = min(
+            _lowest(certificate.slack[period.static]), _lowest(balls[period.far_static])
+        )
         broken = self._bound_broken(policy.states, period.problem.x0)
         checks = _Checks(
             certificate,
@@ -758,6 +782,7 @@ class HalfspaceController:
             reciprocal,
             unpaired_slack,
             unpaired_far,
+            obstacle_slack,
             broken is None,
             tol,
             max(tol, self.solver_config.tightening_m),
@@ -886,8 +911,7 @@ class HalfspaceController:
         normals,
         pull,
         force=None,
-        soft=False,
-        soft_reciprocal=False,
+        levels=_HARD_LEVELS,
     ) -> _Candidate | None:
         """Condense, solve the QP, roll its solution out with feedback and check it.
 
@@ -897,11 +921,9 @@ class HalfspaceController:
         out can only cost a QP, never safety.
 
         `pull` (T, 3), when given, adds position_weight * ||z_l - pull_l||^2 to the QP's cost
-        (a side candidate's way round); candidates are compared without it. With `soft`, every
-        row of the paper's half-spaces is soft (DAQP's quadratic penalty on its violation), so
-        that the QP is feasible whenever the reciprocal rows, the floor and the bounds are (the
-        braking plan: as little inside the half-spaces as it can be); with `soft_reciprocal`
-        the reciprocal rows are soft too, weighted ten times dearer.
+        (a side candidate's way round); candidates are compared without it. `levels` gives the
+        priority level of each family of half-spaces (0: hard): the braking plans' soft rows
+        (`_BRAKE_LEVELS`: as little inside the other robots' shapes as it can be).
         """
         dyn, cfg, sc = self.dynamics, self.config, self.solver_config
         T, nu = cfg.horizon, dyn.n_u
@@ -958,23 +980,26 @@ class HalfspaceController:
         bound_hi = np.concatenate([high for _, _, high in parts])
         Gz = G[:, pos]
         # Half-space rows n^T dz_l >= need (dz = the QP's change of the positions): the
-        # reciprocal ones (hard unless `soft_reciprocal`), then the paper's (soft in the
-        # braking plan). A soft family's rows are DAQP's soft rows, weighted.
-        families: list[tuple[FloatArray, FloatArray, FloatArray | None, float | None]] = []
-        # (normals, need, forced rows, the weight of its rows when soft; None: hard)
+        # reciprocal ones, then the paper's, at their priority levels (`_BRAKE_LEVELS`).
+        families: list[tuple[FloatArray, FloatArray, FloatArray | None, int]] = []
+        # (normals, need, forced rows, the priority level of its rows; 0: hard)
         if len(period.reciprocal_offsets):
             gap = np.einsum("rtk,tk->rt", period.reciprocal_normals, ref_x[1:, pos])
             need = period.reciprocal_offsets + sc.tightening_m - gap
             # Not relaxed: a reference at its side's limit moves the tightening off it, so that
             # the rollout (checked to within the tightening) never eats into the neighbour's.
-            weight = _RECIPROCAL_WEIGHT if soft_reciprocal else None
-            families.append((period.reciprocal_normals, need, None, weight))
+            families.append((period.reciprocal_normals, need, None, levels["reciprocal"]))
         if len(inflated):
             gap = np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
-            need = inflated.halfspace_offsets(normals) + sc.tightening_m - gap
-            families.append(
-                (normals, _relaxed(need, sc.tightening_m), force, 1.0 if soft else None)
-            )
+            need = _relaxed(inflated.halfspace_offsets(normals) + sc.tightening_m - gap,
+                            sc.tightening_m)  # fmt: skip
+            if levels["robots"] == levels["obstacles"]:
+                families.append((normals, need, force, levels["robots"]))
+            else:
+                for keep, kind in ((~period.static, "robots"), (period.static, "obstacles")):
+                    if np.any(keep):
+                        forced = None if force is None else force[keep]
+                        families.append((normals[keep], need[keep], forced, levels[kind]))
         # A row enters where the reference comes near it (or `force` says so), and then
         # wherever the QP's own prediction breaks it: rows are added until it breaks none.
         masks = [
@@ -994,18 +1019,13 @@ class HalfspaceController:
             ]
             highs = [bound_hi] + [np.full(j.size, np.inf) for j, _ in picked]
             A, lba, uba = np.vstack(rows), np.concatenate(lows), np.concatenate(highs)
-            # The soft rows, weighted: a row scaled by w costs w^2 more per m of violation.
-            weights = np.concatenate(
-                [np.zeros(bound_rows.shape[0])]
+            priority = np.concatenate(
+                [np.zeros(bound_rows.shape[0], int)]
                 + [
-                    np.full(j.size, 0.0 if w is None else w)
-                    for (*_, w), (j, _) in zip(families, picked, strict=True)
+                    np.full(j.size, level)
+                    for (*_, level), (j, _) in zip(families, picked, strict=True)
                 ]
             )
-            soft_rows = weights > 0
-            if np.any(soft_rows):
-                scale = np.where(soft_rows, weights, 1.0)
-                A, lba = A * scale[:, None], lba * scale
             # The QP may not run past the deadline by more than a millisecond.
             left = period.deadline - time.perf_counter()
             solution = self._qp.solve(
@@ -1016,7 +1036,7 @@ class HalfspaceController:
                 uba,
                 lbx,
                 ubx,
-                soft_rows if np.any(soft_rows) else None,
+                priority if np.any(priority) else None,
                 max(left, 1e-3) if np.isfinite(left) else None,
             )
             if solution is None or not np.all(np.isfinite(solution)):
@@ -1025,8 +1045,8 @@ class HalfspaceController:
             du = solution[: T * nu]
             moved = Gz @ du  # (T, 3)
             added = False
-            for k, (n, need, _, weight) in enumerate(families):
-                if weight is not None:
+            for k, (n, need, _, level) in enumerate(families):
+                if level > 0:
                     continue  # soft rows: a violation is the plan's choice, not a missing row
                 broken = ~masks[k] & (np.einsum("jtk,tk->jt", n, moved) < need - sc.feasibility_tol)
                 if np.any(broken):
@@ -1121,6 +1141,11 @@ class HalfspaceController:
 
 # `_plan`'s "commit nothing new": the committed policy stays, one period older.
 _KEEP = object()
+
+
+def _lowest(values: FloatArray) -> float:
+    """The smallest of the values, inf of none."""
+    return float(values.min()) if values.size else np.inf
 
 
 def _relaxed(need: FloatArray, tightening: float) -> FloatArray:

@@ -38,7 +38,7 @@ class DaqpQP:
         uba: FloatArray,
         lbx: FloatArray,
         ubx: FloatArray,
-        soft: FloatArray | None = None,
+        priority: np.ndarray | None = None,
         time_limit_s: float | None = None,
     ) -> FloatArray | None:
         """The minimiser, or None unless DAQP reports an optimal solution.
@@ -47,19 +47,32 @@ class DaqpQP:
             H: Positive definite Hessian, (n, n).
             g: Linear cost, (n,).
             A: Rows, (m, n); lba <= A x <= uba, with +-inf for no bound.
-            lbx, ubx: Variable bounds, (n,).
-            soft: Which rows may be violated, (m,) bool, or None: none. DAQP softens them
-                itself (its `rho_soft`: a violation costs 1 / rho_soft per m^2), so a QP with
-                hundreds of soft rows stays as small and as fast as a hard one; a solution
-                that uses them is "soft optimal" (exit flag 2), accepted here.
+            lbx, ubx: Variable bounds, (n,) (always hard).
+            priority: Each row's level, (m,) int, or None: every row hard. Level 0 is hard;
+                the rows of level 1, 2, ... may be violated, the earlier level first kept as
+                well as it can be (least squares), then the next. With level 1 only, DAQP's
+                soft rows (its `rho_soft`: a violation costs 1 / rho_soft per m^2); with
+                more, its hierarchical QP (lexicographic: no violation of a level is traded
+                for a later level, whatever the sizes). DAQP normalises every row, so scaling
+                a row cannot weight it. A solution that uses them is "soft optimal" (exit
+                flag 2), accepted here.
             time_limit_s: Wall time DAQP may take [s] (it stops, and this returns None); None:
                 no limit.
         """
+        levels = np.zeros(A.shape[0], int) if priority is None else np.asarray(priority, int)
+        top = int(levels.max()) if levels.size else 0
+        options = {}
+        if top > 1:  # DAQP's levels are contiguous: sort the rows by level
+            order = np.argsort(levels, kind="stable")
+            A, lba, uba, levels = A[order], lba[order], uba[order], levels[order]
+            # The end of every level, counting the variable bounds (hard, with level 0).
+            ends = lbx.size + np.searchsorted(levels, np.unique([0, *levels]), side="right")
+            options["break_points"] = np.ascontiguousarray(ends, dtype=c_int)
         upper = np.minimum(np.concatenate([ubx, uba]), _INF)
         lower = np.maximum(np.concatenate([lbx, lba]), -_INF)
         sense = np.zeros(upper.size, dtype=c_int)
-        if soft is not None:
-            sense[lbx.size :][np.asarray(soft, bool)] = _SOFT
+        if top == 1:
+            sense[lbx.size :][levels == 1] = _SOFT
         x, _, flag, _ = daqp.solve(
             np.ascontiguousarray(H),
             np.ascontiguousarray(g),
@@ -69,6 +82,7 @@ class DaqpQP:
             sense,
             rho_soft=_RHO_SOFT,
             time_limit=0.0 if time_limit_s is None else max(float(time_limit_s), 1e-4),
+            **options,
         )
-        accepted = (_OPTIMAL,) if soft is None else (_OPTIMAL, _SOFT_OPTIMAL)
+        accepted = (_OPTIMAL,) if top == 0 else (_OPTIMAL, _SOFT_OPTIMAL)
         return np.asarray(x, float) if flag in accepted else None

@@ -1,0 +1,57 @@
+"""The dense QP of the halfspace path: hard rows, soft rows and priority levels, against
+solutions worked out by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from riskmpc.control.qp import DaqpQP
+
+# min 1/2 ||x - (5, 5)||^2 over -10 <= x <= 10, with two rows on x_1 that cannot both hold:
+# x_1 <= 0 ("down") and 10 x_1 >= 10 ("up", a row ten times longer: x_1 >= 1).
+H, G = np.eye(2), -np.array([5.0, 5.0])
+A = np.array([[1.0, 0.0], [10.0, 0.0]])
+LBA, UBA = np.array([-np.inf, 10.0]), np.array([0.0, np.inf])
+LBX, UBX = np.full(2, -10.0), np.full(2, 10.0)
+
+
+def _solve(priority, A=A, lba=LBA, uba=UBA):
+    return DaqpQP().solve(
+        H, G, A, lba, uba, LBX, UBX, None if priority is None else np.array(priority)
+    )
+
+
+@pytest.mark.parametrize(
+    ("priority", "x_1"),
+    [
+        ([1, 2], 0.0),  # "down" first: kept exactly, "up" as well as it can be after it
+        ([2, 1], 1.0),  # "up" first
+        ([0, 3], 0.0),  # "down" hard, "up" soft (levels need not be contiguous)
+        ([3, 0], 1.0),
+        ([2, 2], 0.5),  # one level: least squares of the violations, whatever the row norms
+        ([1, 1], 0.5),  # DAQP's soft rows: the same, the violation far dearer than the cost
+    ],
+)
+def test_rows_of_an_earlier_level_are_kept_first_and_the_cost_decides_the_rest(priority, x_1):
+    x = _solve(priority)
+    assert x is not None
+    assert x[0] == pytest.approx(x_1, abs=1e-4)
+    assert x[1] == pytest.approx(5.0, abs=1e-6)  # the free coordinate follows the cost
+
+
+def test_rows_that_cannot_all_hold_hard_have_no_solution():
+    assert _solve(None) is None
+    assert _solve([0, 0]) is None
+
+
+def test_a_feasible_problem_is_the_same_with_or_without_levels():
+    """Only "down": the cost's x_1 = 5 is cut to 0 by it, hard or at any level."""
+    one = (A[:1], LBA[:1], UBA[:1])
+    for priority in (None, [0], [1], [2]):
+        x = _solve(priority, *one)
+        # (DAQP's soft rows give way by the cost's pull times rho_soft: 5e-6 here)
+        np.testing.assert_allclose(x, [0.0, 5.0], atol=1e-5)
+    # The variable bounds stay hard whatever the levels: "x_1 >= 20" can be met only up to 10.
+    x = _solve([2], np.array([[1.0, 0.0]]), np.array([20.0]), np.array([np.inf]))
+    np.testing.assert_allclose(x, [10.0, 5.0], atol=1e-6)
