@@ -25,6 +25,7 @@ CHECKED = [
     "src/riskmpc/control/qp.py",
     "src/riskmpc/ros2",
     "src/riskmpc/control/protocol.py",
+    "src/riskmpc/cli",
 ]
 
 

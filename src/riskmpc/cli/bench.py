@@ -1,0 +1,122 @@
+"""`riskmpc bench`: the paper's Table II grid, neighbour scaling, whole runs and the exact
+check's projections, timed; JSON out."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from riskmpc.cli.common import console, fail, ints
+from riskmpc.cli.printers import print_grid, print_projections, print_scaling
+from riskmpc.config import ScenarioError, load_scenario
+
+
+def bench(
+    scenario: Annotated[Path, typer.Option(help="Two-agent scenario.")] = Path(
+        "scenarios/crossing.yaml"
+    ),
+    horizons: Annotated[
+        str, typer.Option(help="Horizons T, comma-separated ('' to skip the grid).")
+    ] = "5,10,20",
+    samples: Annotated[str, typer.Option(help="Sample sizes N_s, comma-separated.")] = "10,20,30",
+    vs_paper_stack: Annotated[
+        bool, typer.Option("--vs-paper-stack", help="Also solve with do-mpc as the paper did.")
+    ] = False,
+    vs_ipopt: Annotated[
+        bool, typer.Option("--vs-ipopt", help="Also solve with our IPOPT (NLP) path.")
+    ] = False,
+    fatrop: Annotated[bool, typer.Option("--fatrop", help="Also solve with FATROP.")] = False,
+    neighbours: Annotated[
+        str, typer.Option(help="Neighbour counts for the scaling run ('' to skip).")
+    ] = "1,3,7,15",
+    run: Annotated[
+        list[Path] | None,
+        typer.Option("--run", help="Also run this scenario once and time it (repeatable)."),
+    ] = None,
+    projections: Annotated[
+        int,
+        typer.Option(
+            min=0,
+            help="Also bench the exact check's projections on a corpus of this many cases "
+            "(0: no); it is written beside --out as .npz.",
+        ),
+    ] = 0,
+    projection_run: Annotated[
+        list[Path] | None,
+        typer.Option(help="Record the corpus's first cases from this scenario's run (repeatable)."),
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="JSON file to write.")] = Path(
+        "runs/bench.json"
+    ),
+) -> None:
+    """Time the paper's Table II grid, neighbour scaling, whole runs and the exact check's
+    projections; JSON to --out."""
+    from riskmpc.bench import bench_grid, bench_neighbours, bench_projections, bench_scenario
+    from riskmpc.record import versions
+
+    try:
+        config = load_scenario(scenario)
+        grid_h = ints(horizons, "--horizons") if horizons.strip() else []
+        grid_s = ints(samples, "--samples")
+        recorded_from = [load_scenario(path) for path in projection_run or []]
+        counts = ints(neighbours, "--neighbours") if neighbours.strip() else []
+        runs = [load_scenario(path) for path in run or []]
+    except ScenarioError as exc:
+        raise fail(exc) from None
+    paths = (
+        (["paper-stack"] if vs_paper_stack else [])
+        + (["ipopt"] if vs_ipopt else [])
+        + (["fatrop"] if fatrop else [])
+    )
+    if vs_paper_stack and importlib.util.find_spec("do_mpc") is None:
+        raise fail(
+            ImportError("--vs-paper-stack needs do-mpc: pip install 'riskmpc[paper-stack]'")
+        ) from None
+    result: dict[str, Any] = {"versions": versions()}
+    if grid_h:
+        console.print(
+            f"Table II grid on {scenario} (closed loop, both agents), "
+            f"also handed to: {', '.join(paths) or 'none'}"
+        )
+        grid = bench_grid(
+            config,
+            grid_h,
+            grid_s,
+            paths,
+            on_cell=lambda c: console.print(
+                f"  T={c['horizon']:>2} N_s={c['n_samples']:>2}: riskmpc median "
+                f"{c['paths']['riskmpc']['median_ms']:.1f} ms, {c['exit_status']} "
+                f"({c['wall_time_s']:.0f} s)"
+            ),
+        )
+        print_grid(grid, ["riskmpc", *paths])
+        result["grid"] = grid
+    if counts:
+        scaling = bench_neighbours(config, counts, nlp=vs_ipopt)
+        print_scaling(scaling)
+        result["neighbour_scaling"] = scaling
+    if runs:
+        result["runs"] = [bench_scenario(sc) for sc in runs]
+        for r in result["runs"]:
+            st = r["solve_time"]
+            console.print(
+                f"{r['scenario']}: {r['exit_status']}, median {st['median_ms']:.1f} ms, "
+                f"p95 {st['p95_ms']:.1f}, max {st['max_ms']:.1f}, {r['over_period']} of "
+                f"{r['n_solves']} solves over the period, certified {r['certified_share']:.1%}"
+            )
+    if projections:
+        corpus = out.with_name(f"{out.stem}_projections.npz")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            found = bench_projections(projections, recorded_from, corpus_out=corpus)
+        except ValueError as exc:
+            raise fail(exc) from None
+        print_projections(found)
+        result["projections"] = found
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    console.print(f"wrote {out}  (CPU: {result['versions']['cpu']})")

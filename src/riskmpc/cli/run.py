@@ -1,0 +1,206 @@
+"""`riskmpc run`: one closed-loop run, in-process or over Zenoh, saved whatever its end."""
+
+from __future__ import annotations
+
+import contextlib
+import shlex
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from riskmpc.cli.common import console, err_console, fail, parse_set
+from riskmpc.cli.printers import print_summary
+from riskmpc.cli.zenoh import InsecureOption, TlsDirOption, runtime_extra
+from riskmpc.config import ScenarioError, load_scenario
+from riskmpc.memory import check_fits
+from riskmpc.types import ExitStatus, Mode, Setting
+
+
+class RuntimeKind(StrEnum):
+    """Who carries observations and commands in `riskmpc run`."""
+
+    LOCKSTEP = "lockstep"
+    ZENOH = "zenoh"
+
+
+def run(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    out: Annotated[Path, typer.Option("--out", help="Run directory to write.")] = Path("runs/run"),
+    mode: Annotated[Mode | None, typer.Option(help="Collision constraint.")] = None,
+    setting: Annotated[Setting | None, typer.Option(help="Prediction setting.")] = None,
+    alpha: Annotated[float | None, typer.Option(help="CVaR level alpha in (0, 1).")] = None,
+    theta: Annotated[float | None, typer.Option(help="Wasserstein radius theta >= 0 [m].")] = None,
+    samples: Annotated[int | None, typer.Option(help="Error samples N_s >= 1.")] = None,
+    horizon: Annotated[int | None, typer.Option(help="Horizon T >= 1 [steps].")] = None,
+    noise: Annotated[
+        float | None, typer.Option(help="Std of perception and prediction noise [m].")
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of every random stream.")] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
+    ] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    runtime: Annotated[
+        RuntimeKind, typer.Option(help="lockstep (in-process) or zenoh (a process per agent).")
+    ] = RuntimeKind.LOCKSTEP,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--fault",
+            help="zenoh only, repeatable: drop:0.3, delay:80ms, kill:a2@3.0, restart:a2@4.0.",
+        ),
+    ] = None,
+    remote: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--remote",
+            help="zenoh only, repeatable: an agent started elsewhere with `riskmpc agent`.",
+        ),
+    ] = None,
+    audit: Annotated[
+        bool,
+        typer.Option(
+            help="Write the audit record (audit_<agent>.npz, for replay and the prediction "
+            "error figure); about 25 MB per robot-minute at 64 robots."
+        ),
+    ] = True,
+    ros2: Annotated[
+        bool,
+        typer.Option(
+            "--ros2",
+            help="zenoh only: also publish as ROS 2 topics over rmw_zenoh (runtime.ros2).",
+        ),
+    ] = False,
+    tls_dir: TlsDirOption = None,
+    insecure: InsecureOption = False,
+) -> None:
+    """Run one closed-loop scenario and write its figures, summary and audit record."""
+    from riskmpc import pipeline
+    from riskmpc.plotting import plot_run
+
+    flags = {
+        "risk.mode": mode.value if mode else None,
+        "prediction.setting": setting.value if setting else None,
+        "risk.alpha": alpha,
+        "risk.theta": theta,
+        "risk.n_samples": samples,
+        "mpc.horizon": horizon,
+        "noise.observation_std": noise,
+        "noise.prediction_std": noise,
+        "seed": seed,
+        "runtime.ros2": True if ros2 else None,
+        "runtime.tls_dir": str(tls_dir.resolve()) if tls_dir is not None else None,
+        "runtime.insecure": True if insecure else None,
+    }
+    try:
+        overrides = {k: v for k, v in flags.items() if v is not None}
+        overrides.update(parse_set(set_ or []))
+        config = load_scenario(scenario, overrides)
+        zenoh = runtime is RuntimeKind.ZENOH
+        check_fits(config, audit, len(config.agents) + 1 if zenoh else 1)
+    except ScenarioError as exc:
+        raise fail(exc) from None
+
+    bar = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("t = {task.completed:.1f} / {task.total:.0f} s simulated"),
+        TimeElapsedColumn(),
+        console=err_console,
+        disable=not progress or not err_console.is_terminal,
+        transient=True,
+    )
+    zenoh_only = fault or remote or config.runtime.ros2 or tls_dir or insecure
+    if zenoh_only and runtime is not RuntimeKind.ZENOH:
+        raise fail(
+            ValueError(
+                "only with --runtime zenoh: --fault, --remote, --ros2, --tls-dir, --insecure"
+            )
+        )
+    from riskmpc.journal import Journal
+    from riskmpc.record import versions
+    from riskmpc.runner import make_dynamics
+
+    command = shlex.join(["riskmpc", *sys.argv[1:]])
+    journal = Journal(out, config, command, make_dynamics(config.model), versions())
+    try:
+        faults = None
+        if runtime is RuntimeKind.ZENOH:
+            runtime_extra()
+            from riskmpc.runtime.faults import parse_faults
+
+            faults = parse_faults(fault or [], [a.id for a in config.agents])
+        with bar, _stop_on_signals() as stop:
+            task = bar.add_task(config.name, total=config.sim.t_final)
+            result = pipeline.run(
+                config,
+                runtime.value,
+                faults=faults,
+                remote=remote or [],
+                on_step=lambda k, t: bar.update(task, completed=t),
+                stop=stop,
+                on_period=journal.period,
+            )
+    # ValueError: e.g. a bad --fault or a linear solver IPOPT cannot load on this machine;
+    # RuntimeError: the world process ended without a result.
+    except (ValueError, ImportError, RuntimeError) as exc:  # also a missing extra
+        journal.flush()
+        if journal.segments:  # the world process died mid-run: its periods are in the journal
+            hint = f"{exc}; the run up to then: riskmpc recover {out}"
+            raise fail(RuntimeError(hint)) from None
+        journal.discard()
+        raise fail(exc) from None
+    summary, paths = pipeline.record(out, config, result, command, audit=audit)
+    journal.discard()  # the full records are on disk
+    flight = (
+        ", flight.mcap"
+        if "flight" in paths
+        else " (no flight.mcap: pip install 'riskmpc[runtime]')"
+    )
+    figures = plot_run(out)
+    if result.rollout.error is not None:
+        # The run is saved up to the period that failed (or was stopped); say so in one line,
+        # and fail (130 for a signal, as shells do).
+        stopped = result.rollout.exit_status is ExitStatus.INTERRUPTED
+        err_console.print(
+            f"[bold red]{'interrupted' if stopped else 'error'}:[/] the run ended at "
+            f"t = {summary['duration_s']:.1f} s: {escape(result.rollout.error)} (recorded up "
+            f"to then in {out}/)"
+        )
+        raise typer.Exit(code=130 if stopped else 1)
+    print_summary(config.name, summary)
+    audits = ", audit_<agent>.npz" if audit else ""
+    console.print(f"wrote {out}/: summary.json, steps.parquet{audits}{flight}")
+    for files in figures.values():
+        console.print(f"figure: {files[0]}")
+
+
+@contextlib.contextmanager
+def _stop_on_signals() -> Iterator[Callable[[], bool]]:
+    """While inside: SIGINT (Ctrl-C) or SIGTERM asks the run to end after its current period,
+    so that what it recorded is saved (yields the question); a second signal ends it at once."""
+    stop = threading.Event()
+    defaults: dict[signal.Signals, Callable[[int, Any], Any] | signal.Handlers] = {
+        signal.SIGINT: signal.default_int_handler,
+        signal.SIGTERM: signal.SIG_DFL,
+    }
+
+    def request_stop(signum: int, frame: Any) -> None:
+        stop.set()
+        signal.signal(signum, defaults[signal.Signals(signum)])
+
+    previous = {s: signal.signal(s, request_stop) for s in defaults}
+    try:
+        yield stop.is_set
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -1,1 +1,0 @@
-"""Sub-command groups of the `riskmpc` command line (each a typer app that cli.py mounts)."""
