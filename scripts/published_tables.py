@@ -81,9 +81,16 @@ def baselines() -> str:
         low, high = r["collision_ci_low_pct"], r["collision_ci_high_pct"]
         return f"{int(r['collisions'])} / {int(r['runs'])} ({low:.0f}–{high:.0f} %)"
 
+    def violations(r: pd.Series) -> str:
+        if pd.isna(r.get("violation_pct")) or not r["near_active"]:
+            return "–"
+        low, high = r["violation_low_pct"], r["violation_high_pct"]
+        return f"{r['violation_pct']:.1f} ({low:.1f}–{high:.1f}) of {int(r['near_active'])}"
+
     header = [
         "case", "σ [m]", "method", "collisions (95 % CI)", "every goal, safe", "closest [m]",
         "time to all goals [s]", "path ratio", "certified [%]", "braking [%]", "solve p50 [ms]",
+        "P(F > 0) near-active [%] (95 % CI)",
     ]  # fmt: skip
     rows = [
         [
@@ -98,6 +105,7 @@ def baselines() -> str:
             number(r["certified_pct"]),
             number(r["braking_pct"]),
             number(r["solve_p50_ms"]),
+            violations(r),
         ]  # fmt: skip
         for _, r in df.iterrows()
     ]

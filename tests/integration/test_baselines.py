@@ -62,6 +62,32 @@ def test_quick_baselines_fly_without_collision_and_the_table_is_its_rows(quick):
             assert row["time_to_all_goals_s"] == pytest.approx(run["time_to_goal_s"])
 
 
+def test_every_run_keeps_its_near_active_instances_and_the_table_counts_their_violations(quick):
+    """The calibration of each method, recounted from the instances each run wrote."""
+    rows = pd.read_parquet(quick / "results.parquet")
+    table = pd.read_csv(quick / "baselines.csv").set_index(["case", "method", "sigma"])
+    counted = {}
+    for _, run in rows.iterrows():
+        near = pd.read_parquet(quick / "instances" / f"{run['run_id']}.parquet")
+        assert (near["slack_nominal"] < 0.5).all()  # near-active: within 0.5 m of binding
+        assert run["near_active"] == len(near)
+        assert run["violations"] == int((near["F_plan"] > 0).sum())
+        case = "crossing" if run["scenario"] == "crossing" else "circle4"
+        counted[case, run["risk.mode"], run["noise.observation_std"]] = near
+    measured = set()
+    for key, near in counted.items():
+        row = table.loc[key]
+        assert row["near_active"] == len(near)
+        if len(near):
+            measured.add(key[1])
+            rate = 100.0 * (near["F_plan"] > 0).mean()
+            assert row["violation_pct"] == pytest.approx(rate)
+            assert row["violation_low_pct"] <= rate <= row["violation_high_pct"]
+        else:
+            assert np.isnan(row["violation_pct"])
+    assert measured == set(METHODS)  # every method's plans came near enough to be measured
+
+
 def test_baselines_table_takes_the_median_time_over_complete_runs_and_the_extremes():
     base = {
         "case": "c",

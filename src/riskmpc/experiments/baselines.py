@@ -4,7 +4,8 @@ On the same scenarios and the same noise, every method flies with the shipped de
 DR-CVaR (the paper's), the deterministic constraint (the paper's baseline), chance-constrained
 MPC with Gaussian errors (`risk.mode: chance`, Zhu & Alonso-Mora) and ORCA (`risk.mode: orca`,
 RVO2 through pyrvo, flown by the model's velocity loop). It writes into `out_dir/baselines/`
-the generated scenarios, `results.parquet` (one row per run, resumable), `baselines.csv`
+the generated scenarios, `results.parquet` (one row per run, resumable), `instances/` (each
+run's near-active constraint instances, `riskmpc.experiments.sweep.keep_instances`), `baselines.csv`
 (`riskmpc.experiments.tables.baselines_table`), the figure `frontier` and experiment.json.
 
 Runs keep the real-time budget (`mpc.time_budget_s`), as the other swarm runs do; the quick
@@ -13,6 +14,7 @@ version lifts it so that CI does not depend on the load.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -149,7 +151,12 @@ def baselines(
                 if mode == "deterministic":
                     # One sample slot per step: the deterministic constraint reads none.
                     base["risk.n_samples"] = 1
-                specs.extend(expand_grid(path, {}, case_seeds, base))
+                # Each run keeps its near-active constraint instances: the calibration of
+                # every method, measured as `riskmpc experiment calibration` does.
+                specs.extend(
+                    dataclasses.replace(spec, instances_dir=str(ws.folder / "instances"))
+                    for spec in expand_grid(path, {}, case_seeds, base)
+                )
     frame = ws.sweep(specs, backend)
     frame["case"] = [cases.get(stem, stem) for stem in frame["scenario"]]
     table = baselines_table(frame)

@@ -134,7 +134,12 @@ def baselines_table(frame: pd.DataFrame) -> pd.DataFrame:
         closest approach over the runs), time_to_all_goals_s (median over the runs where every
         robot arrived), path_ratio (mean), solve_p50_ms (median of the runs' medians),
         certified_pct (mean; for ORCA a measurement: its plans checked against DR-CVaR with
-        theta = 0) and braking_pct (mean).
+        theta = 0), braking_pct (mean), and the out-of-sample calibration of the certified
+        plans (`riskmpc.experiments.calibration`) where the runs measured it: near_active
+        (constraint instances within 0.5 m of binding at planning time, summed over the runs),
+        violation_pct (the share of them whose planned position came closer than d_min to
+        where the neighbour really was; alpha = 10 % is the DR-CVaR promise) and its exact
+        95 % interval violation_low_pct / violation_high_pct.
     """
     by = {"case": "case", "risk.mode": "method", "noise.observation_std": "sigma"}
     table = aggregate_runs(frame, by)
@@ -152,9 +157,25 @@ def baselines_table(frame: pd.DataFrame) -> pd.DataFrame:
                 "solve_p50_ms": done["solve_time_median_ms"].median(),
                 "certified_pct": 100.0 * done["certified_share"].mean(),
                 "braking_pct": 100.0 * done["braking_share"].mean(),
+                **_violations(done),
             }
         )
     return pd.concat([table, pd.DataFrame(extra)], axis=1)
+
+
+def _violations(runs: pd.DataFrame) -> dict[str, float]:
+    """near_active, violation_pct and its interval over runs with `near_active` and
+    `violations` (`riskmpc.experiments.sweep.keep_instances`); NaN where not measured."""
+    if "near_active" not in runs or runs["near_active"].isna().all():
+        return dict.fromkeys(_VIOLATION_COLUMNS, np.nan)
+    n, k = int(runs["near_active"].sum()), int(runs["violations"].sum())
+    low, high = _share_interval(k, n)
+    return dict(
+        zip(_VIOLATION_COLUMNS, (n, 100.0 * k / n if n else np.nan, low, high), strict=True)
+    )
+
+
+_VIOLATION_COLUMNS = ("near_active", "violation_pct", "violation_low_pct", "violation_high_pct")
 
 
 def scaling_table(frame: pd.DataFrame) -> pd.DataFrame:
