@@ -47,6 +47,7 @@ class NeighbourObservation:
         noise: Noise,
         plan: SharedPlan | None = None,
         position: FloatArray | None = None,
+        step: int = 0,
     ) -> NeighbourObservation:
         """What the robot perceives of a neighbour in state x (n_x,): its position (or
         `position`, e.g. extrapolated) and velocity through `noise` (position first: both
@@ -54,8 +55,8 @@ class NeighbourObservation:
         where = x[dynamics.position_index] if position is None else position
         return cls(
             id=neighbour_id,
-            position=noise.perturb(where),
-            velocity=noise.perturb(x[dynamics.velocity_index]),
+            position=noise.perturb(where, step),
+            velocity=noise.perturb(x[dynamics.velocity_index], step),
             yaw=dynamics.yaw(x),
             shape_size=np.asarray(shape_size, float),
             plan=plan,
@@ -159,7 +160,7 @@ class Agent:
         # Both robots build their reciprocal half-space from j's plan as j shared it (no
         # prediction noise), or from j's present position when no plan is at hand.
         plan = predicted[1:].copy() if nbr.plan is not None else np.tile(nbr.position, (T, 1))
-        predicted[1:] = self.prediction_noise.perturb(predicted[1:])
+        predicted[1:] = self.prediction_noise.perturb(predicted[1:], step)
         bank = self._banks[nbr.id]
         learn = nbr.plan is not None or self.learn_without_plan
         bank.update(step, nbr.position, predicted if learn else None)

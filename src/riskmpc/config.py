@@ -246,6 +246,16 @@ class NoiseConfig(_Settings):
         description="Constant offset added to every predicted position [m] (a biased "
         "predictor); (0, 0, 0): none.",
     )
+    shift_at_s: float | None = Field(
+        None,
+        ge=0,
+        allow_inf_nan=False,
+        description="From this time on [s], both stds are multiplied by shift_factor (the "
+        "error distribution shifts during the run, and the learned errors lag it); null: never.",
+    )
+    shift_factor: float = Field(
+        3.0, gt=0, le=100, description="The factor of that shift (3: 0.1 m becomes 0.3 m)."
+    )
 
 
 class ModelConfig(_Settings):

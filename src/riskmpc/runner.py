@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -189,14 +190,21 @@ def build_agent(
     obs_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2 * n,)))
     pred_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2 * n + 1,)))
     noise = scenario.noise
+    shift = (
+        None if noise.shift_at_s is None else math.ceil(noise.shift_at_s / scenario.mpc.dt - 1e-9)
+    )
     observation_noise = (
-        RandomNoise(noise.observation_std, obs_rng, noise.distribution)
+        RandomNoise(
+            noise.observation_std, obs_rng, noise.distribution, None, shift, noise.shift_factor
+        )
         if noise.observation_std > 0
         else NoNoise()
     )
     bias = np.asarray(noise.prediction_bias, float)
     prediction_noise = (
-        RandomNoise(noise.prediction_std, pred_rng, noise.distribution, bias)
+        RandomNoise(
+            noise.prediction_std, pred_rng, noise.distribution, bias, shift, noise.shift_factor
+        )
         if noise.prediction_std > 0 or np.any(bias)
         else NoNoise()
     )

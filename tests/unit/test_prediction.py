@@ -434,3 +434,33 @@ def test_a_scenario_s_noise_shape_and_bias_reach_its_agents() -> None:
     seen = observation.perturb(np.zeros((20_000, 3)))
     np.testing.assert_allclose(seen.mean(axis=0), 0.0, atol=0.01)  # no bias on observations
     assert stats.kstest(seen[:, 1], stats.laplace(scale=0.1 / np.sqrt(2.0)).cdf).pvalue > 1e-3
+
+
+def test_a_shift_steps_both_stds_up_from_its_time_on_and_not_the_bias() -> None:
+    """noise.shift_at_s = 2 s at dt = 0.1 s: the stds are sigma before step 20 and 3 sigma from
+    it on (Kolmogorov-Smirnov against the scaled Gaussian), in both noises of an agent."""
+    from riskmpc.config import load_scenario
+    from riskmpc.runner import build_agent, make_dynamics
+
+    scenario = load_scenario(
+        "scenarios/crossing.yaml",
+        {
+            "noise.prediction_std": 0.1,
+            "noise.observation_std": 0.05,
+            "noise.prediction_bias": [0.2, 0.0, 0.0],
+            "noise.shift_at_s": 2.0,
+            "noise.shift_factor": 3.0,
+        },
+    )
+    assert scenario.mpc.dt == pytest.approx(0.1)
+    agent, observation = build_agent(scenario, make_dynamics(scenario.model), "a1")
+    for noise, sigma, bias in ((agent.prediction_noise, 0.1, 0.2), (observation, 0.05, 0.0)):
+        for step, std in ((0, sigma), (19, sigma), (20, 3 * sigma), (500, 3 * sigma)):
+            drawn = noise.perturb(np.zeros((20_000, 3)), step)
+            assert stats.kstest(drawn[:, 0] - bias, stats.norm(scale=std).cdf).pvalue > 1e-3
+            assert stats.kstest(drawn[:, 1], stats.norm(scale=std).cdf).pvalue > 1e-3
+        # ... and the test tells the two apart
+        later = noise.perturb(np.zeros((20_000, 3)), 20)
+        assert stats.kstest(later[:, 1], stats.norm(scale=sigma).cdf).pvalue < 1e-3
+    with pytest.raises(ValueError, match="shift_factor"):
+        RandomNoise(0.1, np.random.default_rng(0), shift_step=3, shift_factor=0.0)

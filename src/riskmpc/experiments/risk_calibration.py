@@ -53,7 +53,8 @@ __all__ = ["ALPHAS", "NOISES", "THETAS", "calibrated_chain", "calibration"]
 ALPHAS = (0.05, 0.1, 0.2, 0.3, 0.5)
 THETAS = (0.0, 1e-3, 1e-2, 0.1)
 # The error distributions: the prediction and perception noise of `--noise 0.1` (the paper's
-# Gaussian), its heavy-tailed and biased versions, and none (the errors are the robots' own).
+# Gaussian), its heavy-tailed and biased versions, a shift of its std during the run, and none
+# (the errors are the robots' own).
 NOISES: dict[str, dict[str, Any]] = {
     "none": {},
     "gaussian": {"noise.prediction_std": 0.1, "noise.observation_std": 0.1},
@@ -66,6 +67,14 @@ NOISES: dict[str, dict[str, Any]] = {
         "noise.prediction_std": 0.1,
         "noise.observation_std": 0.1,
         "noise.prediction_bias": [0.1, 0.1, 0.0],
+    },
+    # sigma steps from 0.1 to 0.3 m at 2 s: after the error bank has filled (N_s = 10 periods)
+    # and before the robots meet, so that the plans of the encounter use errors learned at 0.1.
+    "shift": {
+        "noise.prediction_std": 0.1,
+        "noise.observation_std": 0.1,
+        "noise.shift_at_s": 2.0,
+        "noise.shift_factor": 3.0,
     },
 }
 _RUNS: dict[str, Any] = {"mpc.time_budget_s": 10.0}

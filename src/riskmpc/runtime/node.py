@@ -248,7 +248,7 @@ class _Node:
             shared = None if plan is None else SharedPlan(plan.seq, np.asarray(plan.positions))
             neighbours.append(
                 NeighbourObservation.perceived(
-                    a.id, x, dyn, a.shape_size, self.noise, shared, position=position
+                    a.id, x, dyn, a.shape_size, self.noise, shared, position, step=k + ahead
                 )
             )
         state = self.dead_time.predict(np.asarray(mine.state, float), k, ahead)

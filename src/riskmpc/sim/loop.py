@@ -82,7 +82,9 @@ def _observe(
             continue
         plan = plans.get(a.id) if setting is Setting.DISTRIBUTED else None
         neighbours.append(
-            NeighbourObservation.perceived(a.id, states[a.id], dyn, a.shape_size, noise, plan)
+            NeighbourObservation.perceived(
+                a.id, states[a.id], dyn, a.shape_size, noise, plan, step=k
+            )
         )
     return Observation(k, states[me].copy(), tuple(neighbours))
 
