@@ -145,7 +145,7 @@ def test_scaling_table_counts_success_only_for_complete_safe_runs_and_takes_the_
 def test_scaling_options_are_checked_and_only_for_scaling(tmp_path):
     runner = CliRunner()
     result = runner.invoke(app, ["experiment", "noise", "--sizes", "4", "--out", str(tmp_path)])
-    assert result.exit_code == 2 and "--sizes, --pillars: only for scaling" in result.output
+    assert result.exit_code == 2 and "--sizes: only for scaling and baselines" in result.output
     result = runner.invoke(app, ["experiment", "scaling", "--sizes", "4,x", "--out", str(tmp_path)])
     assert result.exit_code == 2 and "--sizes" in result.output
     result = runner.invoke(

@@ -79,6 +79,53 @@ class ExperimentName(StrEnum):
     BASELINES = "baselines"
 
 
+_E = ExperimentName
+_SWEEPS = (_E.ALPHA_THETA, _E.NOISE, _E.SCALING, _E.CALIBRATION, _E.REALTIME, _E.BASELINES)
+
+
+def _pillars(text: str, flag: str) -> list[int]:
+    return [] if text.strip() == "none" else ints(text, flag, minimum=0)
+
+
+def _names(text: str, flag: str) -> list[str]:
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
+def _same(value: Any, flag: str) -> Any:
+    return value
+
+
+# The experiment-specific options: which experiments take each, the keyword it becomes, and how
+# its text is read.
+_OPTIONS: dict[str, tuple[tuple[ExperimentName, ...], str, Callable[[Any, str], Any]]] = {
+    "seeds": (_SWEEPS, "seeds", _same),
+    "sizes": ((_E.SCALING, _E.BASELINES), "sizes", ints),
+    "pillars": ((_E.SCALING, _E.BASELINES), "pillars", _pillars),
+    "sigmas": ((_E.NOISE, _E.BASELINES), "sigmas", floats),
+    "alphas": ((_E.CALIBRATION,), "alphas", floats),
+    "thetas": ((_E.CALIBRATION,), "thetas", floats),
+    "noises": ((_E.CALIBRATION,), "noises", _names),
+    "chain": ((_E.CALIBRATION,), "chain", _same),
+    "rtfs": ((_E.REALTIME,), "factors", floats),
+}
+
+
+def _experiment_arguments(name: ExperimentName, given: dict[str, Any]) -> dict[str, Any]:
+    """The experiment's keyword arguments from its options (None: not given), each checked."""
+    extra = {}
+    for flag, value in given.items():
+        if value is None:
+            continue
+        takers, keyword, read = _OPTIONS[flag]
+        if name not in takers:
+            which = " and ".join(t.value for t in takers)
+            if len(takers) > 2:
+                which = f"the sweeps ({', '.join(t.value for t in takers)})"
+            raise ValueError(f"--{flag}: only for {which}")
+        extra[keyword] = read(value, f"--{flag}")
+    return extra
+
+
 def _experiment_command(
     name: str,
     quick: bool,
@@ -87,35 +134,20 @@ def _experiment_command(
     address: str | None,
     workers: int | None,
     scenarios: Path | None,
-    seeds: int | None = None,
-    set_: list[str] | None = None,
-    sigmas: str | None = None,
-    sizes: str | None = None,
-    pillars: str | None = None,
-    grid: dict[str, str | None] | None = None,
+    given: dict[str, Any],
+    set_: list[str],
 ) -> str:
     """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
     args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
     if backend is not SweepBackend.LOCAL:
         args += ["--backend", backend.value]
-    if address is not None:
-        args += ["--address", address]
-    if workers is not None:
-        args += ["--workers", str(workers)]
-    if scenarios is not None:
-        args += ["--scenarios", str(scenarios)]
-    if seeds is not None:
-        args += ["--seeds", str(seeds)]
-    if sigmas is not None:
-        args += ["--sigmas", sigmas]
-    if sizes is not None:
-        args += ["--sizes", sizes]
-    if pillars is not None:
-        args += ["--pillars", pillars]
-    for flag, value in (grid or {}).items():
+    for flag, value in {"address": address, "workers": workers, "scenarios": scenarios}.items():
         if value is not None:
-            args += [f"--{flag}", value]
-    for item in set_ or []:
+            args += [f"--{flag}", str(value)]
+    for flag, value in given.items():
+        if value is not None:
+            args += [f"--{flag}", str(value)]
+    for item in set_:
         args += ["--set", item]
     return shlex.join(args)
 
@@ -187,7 +219,7 @@ def experiment(
         str | None,
         typer.Option(
             help="calibration only: error distributions from none, gaussian, student_t, "
-            "biased (default all)."
+            "biased, shift (default all)."
         ),
     ] = None,
     chain: Annotated[
@@ -222,76 +254,26 @@ def experiment(
     from riskmpc.experiments.risk_calibration import calibration
     from riskmpc.experiments.scaling import scaling
 
+    given = {
+        "seeds": seeds,
+        "sizes": sizes,
+        "pillars": pillars,
+        "sigmas": sigmas,
+        "alphas": alphas,
+        "thetas": thetas,
+        "noises": noises,
+        "chain": chain,
+        "rtfs": rtfs,
+    }
     command = _experiment_command(
-        name.value,
-        quick,
-        out,
-        backend,
-        address,
-        workers,
-        scenarios,
-        seeds,
-        set_,
-        sigmas,
-        sizes,
-        pillars,
-        {
-            "alphas": alphas,
-            "thetas": thetas,
-            "noises": noises,
-            "chain": None if chain is None else str(chain),
-            "rtfs": rtfs,
-        },
-    )
-    sweeps = (
-        ExperimentName.ALPHA_THETA,
-        ExperimentName.NOISE,
-        ExperimentName.SCALING,
-        ExperimentName.CALIBRATION,
-        ExperimentName.REALTIME,
-        ExperimentName.BASELINES,
+        name.value, quick, out, backend, address, workers, scenarios, given, set_ or []
     )
     try:
-        if seeds is not None and name not in sweeps:
-            raise ValueError(
-                "--seeds: only for the sweeps, alpha-theta, noise, scaling, calibration, "
-                "baselines and realtime"
-            )
-        swarms = (ExperimentName.SCALING, ExperimentName.BASELINES)
-        if (sizes is not None or pillars is not None) and name not in swarms:
-            raise ValueError("--sizes, --pillars: only for scaling and baselines")
-        if sigmas is not None and name not in (ExperimentName.NOISE, ExperimentName.BASELINES):
-            raise ValueError("--sigmas: only for noise and baselines")
-        calibrating = name is ExperimentName.CALIBRATION
-        if not calibrating and any(v is not None for v in (alphas, thetas, noises, chain)):
-            raise ValueError("--alphas, --thetas, --noises, --chain: only for calibration")
-        if rtfs is not None and name is not ExperimentName.REALTIME:
-            raise ValueError("--rtfs: only for realtime")
+        extra = _experiment_arguments(name, given)
         if name is ExperimentName.REALTIME and (workers or 1) > 1:
             raise ValueError("--workers: realtime runs one run at a time (each uses every core)")
         if set_ and name is ExperimentName.TIMING:
             raise ValueError("--set: not for timing (use riskmpc bench)")
-        extra: dict[str, Any] = {}
-        if seeds is not None:
-            extra["seeds"] = seeds
-        if sigmas is not None:
-            extra["sigmas"] = floats(sigmas, "--sigmas")
-        if sizes is not None:
-            extra["sizes"] = ints(sizes, "--sizes")
-        if pillars is not None:
-            extra["pillars"] = (
-                [] if pillars.strip() == "none" else ints(pillars, "--pillars", minimum=0)
-            )
-        if alphas is not None:
-            extra["alphas"] = floats(alphas, "--alphas")
-        if thetas is not None:
-            extra["thetas"] = floats(thetas, "--thetas")
-        if noises is not None:
-            extra["noises"] = [n.strip() for n in noises.split(",") if n.strip()]
-        if chain is not None:
-            extra["chain"] = chain
-        if rtfs is not None:
-            extra["factors"] = floats(rtfs, "--rtfs")
         if set_:
             extra["settings"] = parse_set(set_)
         if backend is SweepBackend.LOCAL and address is not None:
