@@ -86,6 +86,18 @@ def test_every_run_keeps_its_near_active_instances_and_the_table_counts_their_vi
         else:
             assert np.isnan(row["violation_pct"])
     assert measured == set(METHODS)  # every method's plans came near enough to be measured
+    # Per horizon step l, pooled over the cases: each (method, sigma) splits its instances.
+    steps = pd.read_csv(quick / "baselines_by_step.csv")
+    for (method, sigma), rows in steps.groupby(["method", "sigma"]):
+        pooled = [near for (_, m, s), near in counted.items() if (m, s) == (method, sigma)]
+        pooled = pd.concat(pooled)
+        assert rows["n"].sum() == len(pooled)
+        for _, r in rows.iterrows():
+            at_l = pooled[pooled["l"] == r["l"]]
+            assert r["n"] == len(at_l)
+            assert r["rate"] == pytest.approx((at_l["F_plan"] > 0).mean())
+    meta = json.loads((quick / "experiment.json").read_text())
+    assert (quick / meta["figures"]["violations_by_step"][0]).stat().st_size > 0
 
 
 def test_baselines_table_takes_the_median_time_over_complete_runs_and_the_extremes():

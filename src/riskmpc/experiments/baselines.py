@@ -6,7 +6,9 @@ MPC with Gaussian errors (`risk.mode: chance`, Zhu & Alonso-Mora) and ORCA (`ris
 RVO2 through pyrvo, flown by the model's velocity loop). It writes into `out_dir/baselines/`
 the generated scenarios, `results.parquet` (one row per run, resumable), `instances/` (each
 run's near-active constraint instances, `riskmpc.experiments.sweep.keep_instances`), `baselines.csv`
-(`riskmpc.experiments.tables.baselines_table`), the figure `frontier` and experiment.json.
+(`riskmpc.experiments.tables.baselines_table`), `baselines_by_step.csv` (each method's
+violation rate per horizon step l), the figures `frontier` and `violations_by_step`, and
+experiment.json.
 
 Runs keep the real-time budget (`mpc.time_budget_s`), as the other swarm runs do; the quick
 version lifts it so that CI does not depend on the load.
@@ -20,15 +22,18 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from riskmpc.atomic import atomic_write
 from riskmpc.experiments.backends import Backend
+from riskmpc.experiments.calibration import calibration_table
 from riskmpc.experiments.paper import QUICK_CROSSING
 from riskmpc.experiments.sweep import RunSpec, expand_grid
 from riskmpc.experiments.tables import baselines_table
 from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.generators import circle_scenario, forest_scenario, scenario_yaml
 from riskmpc.plotting import save_figure
-from riskmpc.plotting.sweeps import frontier_figure
+from riskmpc.plotting.sweeps import frontier_figure, violations_by_step_figure
 
 __all__ = ["METHODS", "baselines"]
 
@@ -160,8 +165,13 @@ def baselines(
     frame = ws.sweep(specs, backend)
     frame["case"] = [cases.get(stem, stem) for stem in frame["scenario"]]
     table = baselines_table(frame)
+    steps = _violations_by_step(ws.folder / "instances", frame)
     figures = {"frontier": save_figure(frontier_figure(table), ws.folder / "frontier")}
     tables = {"baselines": ws.write_csv(table, "baselines.csv")}
+    if len(steps):
+        figure = violations_by_step_figure(steps)
+        figures["violations_by_step"] = save_figure(figure, ws.folder / "violations_by_step")
+        tables["by_step"] = ws.write_csv(steps, "baselines_by_step.csv")
     parameters = {
         "methods": list(METHODS),
         "cases": sorted(set(cases.values())),
@@ -173,3 +183,16 @@ def baselines(
         "overrides": {**(_QUICK if quick else {}), **(settings or {})},
     }
     return ws.finish(parameters, figures, tables, sweep_results(frame))
+
+
+def _violations_by_step(folder: Path, frame: pd.DataFrame) -> pd.DataFrame:
+    """`calibration_table` per (method, sigma) and step l, over the near-active instances every
+    run of the cell kept (pooled over the cases); no rows where none were kept."""
+    parts = []
+    for (method, sigma), runs in frame.groupby(["risk.mode", "noise.observation_std"]):
+        files = [folder / f"{run}.parquet" for run in runs["run_id"]]
+        kept = [pd.read_parquet(f) for f in files if f.exists()]
+        instances = pd.concat(kept, ignore_index=True) if kept else pd.DataFrame()
+        if len(instances):
+            parts.append(calibration_table(instances).assign(method=method, sigma=sigma))
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()

@@ -285,9 +285,23 @@ def _observe_baselines(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) ->
             f"{method}: {int(rows['collisions'].sum())} of {int(rows['runs'].sum())} runs with a "
             f"collision, {int(rows['success'].sum())} reached every goal safely; closest "
             f"approach {_fmt(rows['min_point_to_shape_m'].min())} m; certified "
-            f"{_fmt(rows['certified_pct'].mean())} % of agent-periods on average."
+            f"{_fmt(rows['certified_pct'].mean())} % of agent-periods on average"
+            + _violation_clause(rows)
+            + "."
         )
     return out
+
+
+def _violation_clause(rows: pd.DataFrame) -> str:
+    """ "; its near-active plans ...", pooled over the rows, or "" where not measured."""
+    if "near_active" not in rows or not np.nansum(rows["near_active"]):
+        return ""
+    n = float(np.nansum(rows["near_active"]))
+    k = float(np.nansum(rows["near_active"] * rows["violation_pct"] / 100.0))
+    return (
+        f"; {_fmt(100.0 * k / n)} % of its {int(n)} near-active constraint instances came "
+        "closer than d_min to where the neighbour really was"
+    )
 
 
 def _observe_scaling(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> list[str]:

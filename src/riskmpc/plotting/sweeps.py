@@ -22,6 +22,7 @@ __all__ = [
     "scaling_goals_figure",
     "scaling_solve_figure",
     "timing_figure",
+    "violations_by_step_figure",
 ]
 
 _DISTANCES = (
@@ -415,4 +416,27 @@ def realtime_figure(frame: pd.DataFrame, d_min: float | None = None) -> Figure:
     late.set_ylim(bottom=0.0)
     near.set_ylabel("closest approach of two robots [m]")
     late.set_ylabel("deadline misses per run (all agents)")
+    return fig
+
+
+def violations_by_step_figure(steps: pd.DataFrame) -> Figure:
+    """Each method's out-of-sample violation rate P(F > 0) against the horizon step l, with its
+    exact 95 % interval, a panel per noise level, pooled over the cases; the dashed line is
+    alpha (the DR-CVaR promise).
+
+    Args:
+        steps: `riskmpc.experiments.baselines` rows per (method, sigma, l) (baselines_by_step.csv).
+    """
+    _require(steps, ["method", "sigma", "l", "rate", "rate_low", "rate_high", "alpha"], "steps")
+    table = steps.assign(scenario="all cases", noise=[f"σ = {s:g} m" for s in steps["sigma"]])
+    fig, panels = _panels(table)
+    for (_, noise), ax in panels:
+        rows = table[table["noise"] == noise]
+        _lines(ax, rows, "l", "rate", "method", "{}", ("rate_low", "rate_high"), 0.01)
+        ax.axhline(float(rows["alpha"].iloc[0]), color="0.5", ls="--", lw=0.8, label="α")
+        ax.set_title(f"{noise}, near-active constraints", fontsize=9)
+        ax.set_xlabel("horizon step l")
+        ax.set_ylabel("measured P(F > 0)")
+        ax.grid(True, alpha=0.3)
+    panels[0][1].legend(fontsize=7)
     return fig
