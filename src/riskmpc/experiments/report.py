@@ -293,7 +293,7 @@ def _observe_baselines(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) ->
 
 
 def _violation_clause(rows: pd.DataFrame) -> str:
-    """ "; its near-active plans ...", pooled over the rows, or "" where not measured."""
+    """The clause on the rows' pooled out-of-sample violation rate ("" where not measured)."""
     if "near_active" not in rows or not np.nansum(rows["near_active"]):
         return ""
     n = float(np.nansum(rows["near_active"]))
