@@ -141,6 +141,55 @@ def test_a_braking_plan_never_trades_a_static_obstacle_for_a_neighbour(speed_y, 
     assert r.states[1:, 1].max() == pytest.approx(0.4 - SolverConfig().tightening_m, abs=0.02)
 
 
+def test_with_no_time_for_a_qp_the_braking_law_never_carries_a_robot_into_an_obstacle():
+    """A robot at 1.8 m/s towards a wall 0.9 m ahead, beside a robot without a plan that both
+    its plans come too close to, with no time for a QP. Its committed plan brakes at full
+    deceleration and stops 0.54 m on; the braking law (a = -v / tau, clipped) would carry it
+    0.75 m on within the horizon, into the wall's margin. Before, the law was applied, whatever
+    it hit."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    wall_center, wall_size = np.array([1.4, 0.0, 0.0]), (1.0, 1.0, 1.0)  # its face at x = 0.9
+    wall = NeighbourForecast(
+        np.tile(wall_center, (T, 1)),
+        box(wall_size).A,
+        box(wall_size).b,
+        np.zeros((T, NS, 3)),
+        np.zeros((T, NS)),
+    )
+    beside = _forecast([[0.5, -0.6, 0.0]])  # its face at y = -0.1: closer than d_min
+    c = HalfspaceController(
+        dyn,
+        MPCConfig(horizon=T, time_budget_s=1e-9),
+        SolverConfig(),
+        obstacles=(wall,),
+        own_size=np.zeros(3),
+    )
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[3] = 1.8
+    # The plan committed a period ago, 0.18 m back: on for 0.1 s, then -3 m/s^2 for 0.6 s, then
+    # at rest (dt = 0.1 s, zero gains).
+    inputs = np.zeros((T, 3))
+    inputs[1:7, 0] = -3.0
+    states = [x0 - [0.18, 0, 0, 0, 0, 0]]
+    for u in inputs:
+        x = states[-1]
+        states.append(np.concatenate([x[:3] + 0.1 * x[3:] + 0.005 * u, x[3:] + 0.1 * u]))
+    c.restore((Policy(inputs, np.array(states), np.zeros((T, 3, 6))), 0, None))
+    # The braking law by hand, on the same steps: where it would have taken the robot.
+    x, law = x0.copy(), []
+    for _ in range(T):
+        v = x[3:]
+        a = np.clip(-v / dyn.brake_time_s, -3.0, 3.0)
+        x = np.concatenate([x[:3] + 0.1 * v + 0.005 * a, v + 0.1 * a])
+        law.append(x[:3])
+    assert _gap_to_box(law, wall_center, wall_size).min() < DMIN - 0.1
+
+    r = c.step(x0, dyn.hover_state([5.0, 0.0, 0.0]), [beside], THETA, ALPHA, DMIN)
+    assert r.solver_status == "fallback:committed-last (time budget)" and not r.certified
+    assert _gap_to_box(r.states[1:, :3], wall_center, wall_size).min() >= DMIN - 1e-6
+    np.testing.assert_allclose(r.command, [-3.0, 0.0, 0.0], atol=1e-9)
+
+
 def _hovering_plan():
     """A robot hovering at 1 m with a goal 3 m ahead, one far neighbour, and the plan it
     committed: (dynamics, x0, goal, neighbour, committed policy, shared plan)."""

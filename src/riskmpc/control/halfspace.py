@@ -47,9 +47,13 @@ its checks (every branch is checked; none is applied blindly):
   reciprocal half-spaces and the paper's constraint against every neighbour without one (the
   plan every paired neighbour has planned around), certified or not;
 - `fallback:brake-soft`: the braking QP with the reciprocal and the obstacles' rows soft too
-  (DAQP's soft rows, dearer in that order), which stays feasible where the robot can still keep
-  the floor, the bounds and the terminal set;
-- `fallback:brake-input`: the model's braking law, which never descends through the floor bound.
+  (DAQP's hierarchy: the obstacles' rows kept first, then the reciprocal ones, then the robots'),
+  which stays feasible where the robot can still keep the floor, the bounds and the terminal
+  set; applied here if its rollout keeps every static obstacle's margin;
+- the least bad of what is left, by the bounds first and then every static obstacle's margin,
+  in this order where they tie: `fallback:brake-soft`, `fallback:brake-input` (the model's
+  braking law, which never descends through the floor bound but ignores the obstacles), and
+  `fallback:committed-last` (the committed policy continued, which was certified against them).
 
 A numerical failure (a QP, a linearisation or rollout that diverges, a projection) makes that
 candidate or check fail; it is counted by kind in `ControlResult.failures`, never raised, and
@@ -179,8 +183,13 @@ class _Checks:
         inside a near robot's inflated shape while it stops, as little as it can (that robot
         moves, and keeps to its reciprocal side); an obstacle's never moves off."""
         rows = self.reciprocal_slack >= -self.reciprocal_tolerance
-        clear = min(self.unpaired_far_slack, self.obstacle_slack) >= -self.tolerance
+        clear = self.unpaired_far_slack >= -self.tolerance and self.obstacles_clear
         return self.bounds and rows and clear
+
+    @property
+    def obstacles_clear(self) -> bool:
+        """Every static obstacle's margin is kept, near (the certificate) and far (the balls)."""
+        return self.obstacle_slack >= -self.tolerance
 
     @property
     def accepted(self) -> bool:
@@ -634,29 +643,47 @@ class HalfspaceController:
             return _Fallback(shifted, 0, False)
         hold = dyn.hover_state(x0[dyn.position_index], dyn.yaw(x0))
         qps, cut = 0, False
-        # The braking QP with the reciprocal rows hard, then (last before the braking law)
-        # with them soft too, which stays feasible where the robot can still keep the floor,
+        # The braking QP with the reciprocal rows hard, then (before the last choice) with
+        # them soft too, which stays feasible where the robot can still keep the floor,
         # the bounds and the terminal set: as far inside its neighbours' sides as it must.
+        last: list[tuple] = []
         for soft_rows, text in ((False, "fallback:brake"), (True, "fallback:brake-soft")):
             if soft_rows and committed is not None and continued.safe:
                 return _Fallback(committed, qps, cut)
             stop, n, late = self._braking_plan(period, hold, lin, gains, soft_rows)
             qps, cut = qps + n, cut or late
-            if stop is not None:
-                return _Fallback(
-                    (stop.policy, SolveStatus.FALLBACK_BRAKE, text, stop.checks, stop.policy),
-                    qps,
-                    cut,
-                )
+            if stop is None:
+                continue
+            branch = (stop.policy, SolveStatus.FALLBACK_BRAKE, text, stop.checks, stop.policy)
+            if not soft_rows or stop.checks.obstacles_clear:
+                return _Fallback(branch, qps, cut)
+            last.append(branch)
         law = self.brake_rollout(x0)
-        branch = (
-            law,
-            SolveStatus.FALLBACK_BRAKE,
-            "fallback:brake-input",
-            self._checks(law, period),
-            None,
+        last.append(
+            (
+                law,
+                SolveStatus.FALLBACK_BRAKE,
+                "fallback:brake-input",
+                self._checks(law, period),
+                None,
+            )
         )
-        return _Fallback(branch, qps, cut)
+        if committed is not None:
+            last.append(
+                (
+                    reference,
+                    SolveStatus.FALLBACK_SHIFTED,
+                    "fallback:committed-last",
+                    continued,
+                    _KEEP,
+                )
+            )
+        # The least bad of what is left, in that order: the bounds first, then every static
+        # obstacle's margin (the robots move, and keep to their sides; an obstacle never does).
+        # The braking law ignores the obstacles: a robot it would carry into one's margin keeps
+        # its committed plan, which was certified against them, if that stays clear of them.
+        best = max(last, key=lambda b: (b[3].bounds, b[3].obstacles_clear))
+        return _Fallback(best, qps, cut)
 
     def _braking_plan(self, period: _Period, hold, lin, gains, soft_rows: bool):
         """The braking QP, linearised along its rollout again while that fails its checks (up
