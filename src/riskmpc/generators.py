@@ -103,11 +103,17 @@ def forest_scenario(
     field_m: float | None = None,
     height: float = 1.5,
     max_speed: float = 2.0,
+    goal_stagger_m: float = 0.0,
 ) -> dict[str, Any]:
     """Two orthogonal streams of robots through a field of pillars.
 
     Half the robots (rounded up) fly along +x, the others along +y, each line of starts 2 m
-    outside the field and spread over its width; every goal is 2 m beyond the opposite side.
+    outside the field and spread over its width; every goal is 2 m beyond the opposite side, and
+    every second lane's `goal_stagger_m` farther.
+
+    Neighbouring lanes are 1.94 m apart with 16 robots and 40 pillars: closer than two robots
+    may hold still at σ = 0.3 m of noise (a 1 m cube plus d_min plus the error samples' tail),
+    so without a stagger they cannot all hold their goals at once (docs/results.md).
 
     Args:
         n_agents: Robots, 2..64.
@@ -117,14 +123,18 @@ def forest_scenario(
             for more than 20 pillars (the 8-robot benchmark's density, 7.2 m^2 per pillar).
         height: Flight level z [m].
         max_speed: Speed bound per axis [m/s].
+        goal_stagger_m: How much farther out every second lane's goal lies [m], >= 0; then
+            neighbouring goals are sqrt(lane spacing^2 + stagger^2) apart.
 
     Raises:
-        ValueError: a count is out of range, or the pillars do not fit.
+        ValueError: a count or the stagger is out of range, or the pillars do not fit.
     """
     if not 2 <= n_agents <= 64:
         raise ValueError(f"--agents: must be in 2..64, got {n_agents}")
     if not 0 <= n_pillars <= 60:
         raise ValueError(f"--pillars: must be in 0..60, got {n_pillars}")
+    if not (np.isfinite(goal_stagger_m) and 0.0 <= goal_stagger_m <= 20.0):
+        raise ValueError(f"--goal-stagger: must be in 0..20 m, got {goal_stagger_m}")
     if field_m is None:
         field_m = max(12.0, round(float(np.sqrt(_AREA_PER_PILLAR_M2 * n_pillars)), 1))
     half = field_m / 2
@@ -136,11 +146,14 @@ def forest_scenario(
         # Lanes spread over the field's middle 80 %, offset so the two streams' lanes differ.
         return np.linspace(-0.8 * half, 0.8 * half, count) if count > 1 else np.zeros(1)
 
-    for c in lane(n_x):
-        agents.append({"start": [-half - 2.0, c, height], "goal": [half + 2.0, c, height]})
-    for c in lane(n_y):
+    def beyond(k: int) -> float:
+        return half + 2.0 + (goal_stagger_m if k % 2 else 0.0)
+
+    for k, c in enumerate(lane(n_x)):
+        agents.append({"start": [-half - 2.0, c, height], "goal": [beyond(k), c, height]})
+    for k, c in enumerate(lane(n_y)):
         agents.append(
-            {"start": [c + 0.35, -half - 2.0, height], "goal": [c + 0.35, half + 2.0, height]}
+            {"start": [c + 0.35, -half - 2.0, height], "goal": [c + 0.35, beyond(k), height]}
         )
     for k, a in enumerate(agents):
         a["id"] = f"a{k + 1}"

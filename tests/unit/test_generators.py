@@ -58,6 +58,27 @@ def test_the_forest_keeps_its_pillars_apart_inside_the_field_and_off_the_robots(
         assert sum(along[:, 0] > 0) == 8 and sum(along[:, 1] > 0) == 8
 
 
+def test_a_goal_stagger_moves_every_second_lanes_goal_out_and_nothing_else():
+    plain, staggered = (
+        forest_scenario(16, 40, seed=2),
+        forest_scenario(16, 40, seed=2, goal_stagger_m=2.0),
+    )
+    assert staggered["world"] == plain["world"]
+    np.testing.assert_array_equal(_points(staggered, "start"), _points(plain, "start"))
+    moved = _points(staggered, "goal") - _points(plain, "goal")
+    # Streams of 8 (+x, then +y): lanes 1, 3, 5, 7 of each move 2 m along their own axis.
+    expected = np.zeros((16, 3))
+    expected[1:8:2, 0] = 2.0
+    expected[9:16:2, 1] = 2.0
+    np.testing.assert_allclose(moved, expected, atol=1e-9)
+    goals = _points(staggered, "goal")[:8]
+    lane = np.diff(_points(plain, "goal")[:8, 1]).min()
+    gaps = np.linalg.norm(np.diff(goals, axis=0), axis=1)
+    np.testing.assert_allclose(gaps, np.hypot(lane, 2.0), atol=1e-3)
+    with pytest.raises(ValueError, match="--goal-stagger: must be in 0..20 m, got -1"):
+        forest_scenario(16, 40, goal_stagger_m=-1.0)
+
+
 def test_bad_counts_name_the_option_and_its_range():
     with pytest.raises(ValueError, match=r"--agents: must be in 2\.\.64, got 65"):
         circle_scenario(65)
@@ -82,5 +103,9 @@ def test_the_command_writes_a_scenario_and_refuses_an_out_of_range_count(tmp_pat
     )
     assert result.exit_code == 0, result.output
     assert yaml.safe_load(out.read_text()) == forest_scenario(4, 5)
+    args = ["scenario", "forest", "--agents", "4", "--pillars", "5", "--goal-stagger", "2"]
+    result = runner.invoke(app, [*args, "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert yaml.safe_load(out.read_text()) == forest_scenario(4, 5, goal_stagger_m=2.0)
     result = runner.invoke(app, ["scenario", "circle", "--agents", "1"])
     assert result.exit_code == 2 and "--agents" in result.output

@@ -65,11 +65,22 @@ def forest(
         float | None,
         typer.Option(min=4.0, help="Side of the square field [m]; default by density."),
     ] = None,
+    goal_stagger: Annotated[
+        float,
+        typer.Option(
+            min=0.0,
+            max=20.0,
+            help="Every second lane's goal this much farther out [m]; 2 lets all goals be held "
+            "at once at 0.3 m of noise.",
+        ),
+    ] = 0.0,
     out: _Out = None,
 ) -> None:
     """Two orthogonal streams of robots through a random field of pillars."""
     try:
-        data = forest_scenario(agents, pillars, seed=seed, field_m=field)
+        data = forest_scenario(
+            agents, pillars, seed=seed, field_m=field, goal_stagger_m=goal_stagger
+        )
     except ValueError as exc:
         _err.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(code=2) from None
