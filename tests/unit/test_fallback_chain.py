@@ -141,14 +141,15 @@ def test_a_braking_plan_never_trades_a_static_obstacle_for_a_neighbour(speed_y, 
     assert r.states[1:, 1].max() == pytest.approx(0.4 - SolverConfig().tightening_m, abs=0.02)
 
 
-def test_with_no_time_for_a_qp_the_braking_law_never_carries_a_robot_into_an_obstacle():
-    """A robot at 1.8 m/s towards a wall 0.9 m ahead, beside a robot without a plan that both
-    its plans come too close to, with no time for a QP. Its committed plan brakes at full
-    deceleration and stops 0.54 m on; the braking law (a = -v / tau, clipped) would carry it
-    0.75 m on within the horizon, into the wall's margin. Before, the law was applied, whatever
-    it hit."""
+@pytest.mark.parametrize("face_x", [0.9, 0.8])
+def test_with_no_time_for_a_qp_the_braking_law_never_carries_a_robot_into_an_obstacle(face_x):
+    """A robot at 1.8 m/s towards a wall 0.9 m (0.8 m) ahead, beside a robot without a plan that
+    both its plans come too close to, with no time for a QP. Its committed plan brakes at full
+    deceleration and stops 0.54 m on, clear of the wall's margin (0.04 m inside it); the braking
+    law (a = -v / tau, clipped) would carry it 0.75 m on within the horizon, deeper in. Before,
+    the law was applied, whatever it hit."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
-    wall_center, wall_size = np.array([1.4, 0.0, 0.0]), (1.0, 1.0, 1.0)  # its face at x = 0.9
+    wall_center, wall_size = np.array([face_x + 0.5, 0.0, 0.0]), (1.0, 1.0, 1.0)
     wall = NeighbourForecast(
         np.tile(wall_center, (T, 1)),
         box(wall_size).A,
@@ -182,11 +183,13 @@ def test_with_no_time_for_a_qp_the_braking_law_never_carries_a_robot_into_an_obs
         a = np.clip(-v / dyn.brake_time_s, -3.0, 3.0)
         x = np.concatenate([x[:3] + 0.1 * v + 0.005 * a, v + 0.1 * a])
         law.append(x[:3])
-    assert _gap_to_box(law, wall_center, wall_size).min() < DMIN - 0.1
+    law_gap = _gap_to_box(law, wall_center, wall_size).min()
+    assert law_gap < DMIN - 0.1
 
     r = c.step(x0, dyn.hover_state([5.0, 0.0, 0.0]), [beside], THETA, ALPHA, DMIN)
     assert r.solver_status == "fallback:committed-last (time budget)" and not r.certified
-    assert _gap_to_box(r.states[1:, :3], wall_center, wall_size).min() >= DMIN - 1e-6
+    gap = _gap_to_box(r.states[1:, :3], wall_center, wall_size).min()
+    assert gap == pytest.approx(face_x - 0.54, abs=1e-6) and gap > law_gap + 0.1
     np.testing.assert_allclose(r.command, [-3.0, 0.0, 0.0], atol=1e-9)
 
 

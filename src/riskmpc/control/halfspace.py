@@ -50,10 +50,11 @@ its checks (every branch is checked; none is applied blindly):
   (DAQP's hierarchy: the obstacles' rows kept first, then the reciprocal ones, then the robots'),
   which stays feasible where the robot can still keep the floor, the bounds and the terminal
   set; applied here if its rollout keeps every static obstacle's margin;
-- the least bad of what is left, by the bounds first and then every static obstacle's margin,
-  in this order where they tie: `fallback:brake-soft`, `fallback:brake-input` (the model's
-  braking law, which never descends through the floor bound but ignores the obstacles), and
-  `fallback:committed-last` (the committed policy continued, which was certified against them).
+- the least bad of what is left, by the bounds first and then how far it comes inside a static
+  obstacle's margin (none, or the least), in this order where they tie: `fallback:brake-soft`,
+  `fallback:brake-input` (the model's braking law, which never descends through the floor bound
+  but ignores the obstacles), and `fallback:committed-last` (the committed policy continued,
+  which was certified against them).
 
 A numerical failure (a QP, a linearisation or rollout that diverges, a projection) makes that
 candidate or check fail; it is counted by kind in `ControlResult.failures`, never raised, and
@@ -190,6 +191,11 @@ class _Checks:
     def obstacles_clear(self) -> bool:
         """Every static obstacle's margin is kept, near (the certificate) and far (the balls)."""
         return self.obstacle_slack >= -self.tolerance
+
+    @property
+    def obstacle_shortfall(self) -> float:
+        """How far the plan comes inside a static obstacle's margin [m] (0: clear)."""
+        return max(-self.obstacle_slack - self.tolerance, 0.0)
 
     @property
     def accepted(self) -> bool:
@@ -678,11 +684,12 @@ class HalfspaceController:
                     _KEEP,
                 )
             )
-        # The least bad of what is left, in that order: the bounds first, then every static
-        # obstacle's margin (the robots move, and keep to their sides; an obstacle never does).
-        # The braking law ignores the obstacles: a robot it would carry into one's margin keeps
-        # its committed plan, which was certified against them, if that stays clear of them.
-        best = max(last, key=lambda b: (b[3].bounds, b[3].obstacles_clear))
+        # The least bad of what is left, in that order: the bounds first, then the least far
+        # inside a static obstacle's margin (the robots move, and keep to their sides; an
+        # obstacle never does). The braking law ignores the obstacles: a robot it would carry
+        # into one's margin keeps its committed plan, which was certified against them, if that
+        # comes less far in.
+        best = max(last, key=lambda b: (b[3].bounds, -b[3].obstacle_shortfall))
         return _Fallback(best, qps, cut)
 
     def _braking_plan(self, period: _Period, hold, lin, gains, soft_rows: bool):
