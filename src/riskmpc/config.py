@@ -144,6 +144,13 @@ class MPCConfig(_Settings):
         "period [s]; the best certified plan found by then is applied. A run is deterministic "
         "unless the budget cuts a period short, which its solver status records.",
     )
+    fallback_share: float = Field(
+        0.25,
+        ge=0,
+        lt=1,
+        description="Halfspace path: the share of time_budget_s kept for the fallback chain's "
+        "braking QPs: no candidate QP starts after (1 - fallback_share) * time_budget_s.",
+    )
     reciprocal: bool = Field(
         True,
         description="Halfspace path: each pair of robots also keeps to its own side of a plane "

@@ -290,6 +290,41 @@ def test_nothing_starts_after_the_time_budget():
     assert r.budget_cut and r.solver_status == "fallback:brake-input (time budget)"
 
 
+class _SlowQP(DaqpQP):
+    """DAQP, every solve `delay_s` slower: a loaded machine."""
+
+    def __init__(self, delay_s: float) -> None:
+        super().__init__()
+        self.delay_s, self.calls = delay_s, 0
+
+    def solve(self, *args, **kwargs):
+        self.calls += 1
+        time.sleep(self.delay_s)
+        return super().solve(*args, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("share", "branch"), [(0.25, "fallback:brake"), (0.0, "fallback:brake-input")]
+)
+def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch):
+    """A robot inside a neighbour's shape, whose candidates all fail, on a machine where a QP
+    takes 50 ms, with a 200 ms budget. The candidates may not start a QP in the last quarter,
+    so the braking QP still runs (its plan keeps the robot's way out). Without that reserve the
+    candidates use up the budget and only the braking law is left."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    slab = _forecast([[0.0, -0.8, 0.0]], size=(20.0, 2.0, 20.0))
+    slab = NeighbourForecast(slab.centers, slab.A, slab.b, slab.samples, slab.weights, slab.centers)
+    mpc = MPCConfig(horizon=T, time_budget_s=0.2, fallback_share=share)
+    c = HalfspaceController(dyn, mpc, SolverConfig(), own_size=np.zeros(3), reciprocal="positions")
+    c._qp = slow = _SlowQP(0.05)
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[4] = 1.0
+    r = c.step(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN)
+    assert r.solver_status == f"{branch} (time budget)" and r.budget_cut
+    assert r.failures.get("qp") == (3 if share else 4)  # the candidates' QPs, all failed
+    assert slow.calls == 4  # ... and the braking QP in the reserve, or a fourth candidate QP
+
+
 def test_far_neighbours_get_no_rows_and_the_nearest_are_capped():
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),

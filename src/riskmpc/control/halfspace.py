@@ -26,7 +26,8 @@ Each period (docs/method.md, "The collision constraint as geometry"):
    farther than twice a free flight over the horizon.
 5. The cheapest accepted rollout is committed. The other ways round are only tried when the
    committed way is blocked (a row at its bound while the plan makes little headway) or fails,
-   and nothing that takes time starts after the time budget.
+   and nothing that takes time starts after the time budget; no candidate starts in its last
+   `mpc.fallback_share`, which is kept for the fallback chain's braking QPs.
 
 Terminal set: every plan ends hovering (at rest and level, within 5 cm/s and 0.05 rad or rad/s;
 rows of the QP, and the rollout must end within five times that). Continued past its end, the
@@ -487,7 +488,10 @@ class HalfspaceController:
         problem = self._problem(x0, goal_state, theta, alpha, d_min, list(neighbours), reference)
         data = problem.pack()
         guess = np.concatenate([[float(has_plan)], _pack_policy(reference)])
-        result, commit = self._plan(data, guess, start + self.config.time_budget_s)
+        budget = self.config.time_budget_s
+        result, commit = self._plan(
+            data, guess, start + budget, self.config.fallback_share * budget
+        )
         if commit is not _KEEP:
             self._committed, self._age = commit, 0
         self._shared = result.states[:, self.dynamics.position_index].copy()
@@ -549,7 +553,7 @@ class HalfspaceController:
             np.asarray(split.near, float),
         )
 
-    def _plan(self, data: FloatArray, guess: FloatArray, deadline: float):
+    def _plan(self, data: FloatArray, guess: FloatArray, deadline: float, reserve_s: float = 0.0):
         """The candidates, the choice and the fallback chain of one period, from recorded data.
 
         Args:
@@ -557,6 +561,9 @@ class HalfspaceController:
             guess: 1.0 if the reference continues a committed plan (else it brakes), then
                 `_pack_policy` of the reference.
             deadline: `time.perf_counter()` value after which nothing that takes time starts.
+            reserve_s: The end of the budget kept for the fallback chain [s]: no candidate
+                starts after deadline - reserve_s, so that a period the candidates use up still
+                has time for a braking QP (`mpc.fallback_share`).
 
         Returns:
             The result, and what to commit: a policy, None (the braking law) or `_KEEP`.
@@ -565,7 +572,7 @@ class HalfspaceController:
         problem = PeriodProblem.unpack(data, dyn.n_x, T)
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
-        period = self._period(problem, reference, deadline)
+        period = self._period(problem, reference, deadline - reserve_s)
         failures = period.failures
         lin, gains = self._model_along(reference, failures)
         found: list[_Candidate] = []
@@ -576,7 +583,7 @@ class HalfspaceController:
             settled = [c for c in found if c.accepted and not (c.name == "committed" and c.blocked)]
             if name != "committed" and settled:
                 break
-            if time.perf_counter() >= deadline:
+            if time.perf_counter() >= period.deadline:
                 cut = True
                 break
             candidate, n = self._candidate(name, period, lin, gains)
@@ -594,7 +601,9 @@ class HalfspaceController:
             )
             commit = best.policy
         else:
-            fallback = self._fallback(period, has_plan, lin, gains)
+            # The fallback has the whole budget: the reserve is its time.
+            whole = dataclasses.replace(period, deadline=deadline)
+            fallback = self._fallback(whole, has_plan, lin, gains)
             applied, status, text, checks, commit = fallback.branch
             qps += fallback.qps
             cut |= fallback.cut
