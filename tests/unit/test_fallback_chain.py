@@ -193,6 +193,95 @@ def test_with_no_time_for_a_qp_the_braking_law_never_carries_a_robot_into_an_obs
     np.testing.assert_allclose(r.command, [-3.0, 0.0, 0.0], atol=1e-9)
 
 
+def _di_towards_wall(x_speed: float):
+    """A double integrator at x_speed m/s along +x towards a wall whose face is 0.9 m ahead,
+    with no time for a QP: (controller, x0, wall centre, wall size)."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    center, size = np.array([1.4, 0.0, 0.0]), (1.0, 1.0, 1.0)
+    wall = NeighbourForecast(
+        np.tile(center, (T, 1)), box(size).A, box(size).b, np.zeros((T, NS, 3)), np.zeros((T, NS))
+    )
+    c = HalfspaceController(
+        dyn, MPCConfig(horizon=T, time_budget_s=1e-9), SolverConfig(), obstacles=(wall,)
+    )
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[3] = x_speed
+    return c, x0, center, size
+
+
+def _velocity_loop(x0, target, gain=2.0):
+    """The double integrator's velocity loop a = clip(-gain (v - v*), +-3) by hand (the braking
+    law's gain: 1 / 0.5 s), exact over each 0.1 s step: the positions after each step, (T, 3)."""
+    x, out = np.asarray(x0, float).copy(), []
+    for _ in range(T):
+        v = x[3:]
+        a = np.clip(-gain * (v - target), -3.0, 3.0)
+        x = np.concatenate([x[:3] + 0.1 * v + 0.005 * a, v + 0.1 * a])
+        out.append(x[:3])
+    return np.array(out)
+
+
+def test_where_the_braking_law_enters_an_obstacles_margin_the_robot_backs_off_it():
+    """No plan and no time for a QP, at 1.8 m/s towards a wall 0.9 m ahead: the braking law
+    would carry the robot 0.75 m on, 0.15 m inside the wall's margin. The escape law (the same
+    velocity loop at 4/s, towards 0.5 m/s away from the wall) brakes at full deceleration and
+    backs off, so it never comes within d_min; before, the law was applied."""
+    c, x0, center, size = _di_towards_wall(1.8)
+    law = _velocity_loop(x0, np.zeros(3))
+    escape = _velocity_loop(x0, np.array([-0.5, 0.0, 0.0]), gain=4.0)
+    assert _gap_to_box(law, center, size).min() < DMIN - 0.1
+    r = c.step(x0, c.dynamics.hover_state([0.0, 0.0, 0.0]), [], THETA, ALPHA, DMIN)
+    assert r.solver_status == "fallback:escape-input (time budget)" and r.gains is None
+    np.testing.assert_allclose(r.states[1:, :3], escape, atol=1e-9)
+    assert _gap_to_box(r.states[1:, :3], center, size).min() >= DMIN
+
+
+def test_a_quadrotor_on_the_braking_law_towards_a_pillar_backs_off_instead_of_entering_it():
+    """The Firefly model on the 1 ms plant at 1 m/s towards a 0.5 m pillar 0.5 m ahead, never a
+    QP: on the braking law alone its centre enters the pillar; the chain, which takes the escape
+    law where the law comes inside the pillar's margin, keeps out of it (not yet at d_min: the
+    loop's tilt cap, 2.5 m/s^2, limits how hard it brakes)."""
+    center, size = np.array([0.75, 0.0, 3.0]), (0.5, 0.5, 6.0)
+    pillar = NeighbourForecast(
+        np.tile(center, (T, 1)), box(size).A, box(size).b, np.zeros((T, NS, 3)), np.zeros((T, NS))
+    )
+    c = HalfspaceController(
+        Quadrotor(FIREFLY),
+        MPCConfig(horizon=T, time_budget_s=1e-9),
+        SolverConfig(),
+        floor_z=FLOOR,
+        obstacles=(pillar,),
+    )
+    dyn = c.dynamics
+    x0 = dyn.hover_state([0.0, 0.0, 1.5])
+    x0[3] = 1.0
+    goal = dyn.hover_state([0.0, 0.0, 1.5])
+    closest, texts = {}, set()
+    for chain in (False, True):
+        x, gaps = x0.copy(), []
+        for _ in range(25):
+            if chain:
+                r = c.step(x, goal, [], THETA, ALPHA, DMIN)
+                u = r.command
+                texts.add(r.solver_status)
+            else:
+                u = dyn.brake_input(x, floor_z=FLOOR)
+            trajectory = simulate_zoh(dyn, x, u, 0.1, 1e-3)
+            gaps.append(_gap_to_box(trajectory[:, :3], center, size).min())
+            x = trajectory[-1]
+        closest[chain] = min(gaps)
+    assert closest[False] == 0.0  # the law: its centre inside the pillar
+    assert closest[True] > 0.1 and "fallback:escape-input (time budget)" in texts
+
+
+def test_the_braking_law_stays_the_last_resort_where_it_keeps_clear():
+    """The same, at 1.0 m/s: the law stops about 0.5 m on, clear of the margin, and is applied."""
+    c, x0, center, size = _di_towards_wall(1.0)
+    assert _gap_to_box(_velocity_loop(x0, np.zeros(3)), center, size).min() >= DMIN
+    r = c.step(x0, c.dynamics.hover_state([0.0, 0.0, 0.0]), [], THETA, ALPHA, DMIN)
+    assert r.solver_status == "fallback:brake-input (time budget)"
+
+
 def _hovering_plan():
     """A robot hovering at 1 m with a goal 3 m ahead, one far neighbour, and the plan it
     committed: (dynamics, x0, goal, neighbour, committed policy, shared plan)."""

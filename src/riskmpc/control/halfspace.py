@@ -54,8 +54,10 @@ its checks (every branch is checked; none is applied blindly):
 - the least bad of what is left, by the bounds first and then how far it comes inside a static
   obstacle's margin (none, or the least), in this order where they tie: `fallback:brake-soft`,
   `fallback:brake-input` (the model's braking law, which never descends through the floor bound
-  but ignores the obstacles), and `fallback:committed-last` (the committed policy continued,
-  which was certified against them).
+  but ignores the obstacles), `fallback:committed-last` (the committed policy continued, which
+  was certified against them), and `fallback:escape-input` (where the law comes inside an
+  obstacle's margin: the same velocity loop, at a higher gain, towards a slow speed away from
+  that obstacle).
 
 A numerical failure (a QP, a linearisation or rollout that diverges, a projection) makes that
 candidate or check fail; it is counted by kind in `ControlResult.failures`, never raised, and
@@ -118,6 +120,11 @@ _FLOOR_MARGIN_M = 0.1
 # the bound, the rollout around it may overshoot a little (a flip or a dive far more).
 _BOUND_TOL = 0.25
 _CANDIDATES = ("committed", "right", "left")
+# The escape law: the braking law's velocity loop towards this speed [m/s] away from an
+# obstacle, at this horizontal gain [1/s] (the law's is 1/s, which takes about a metre per m/s
+# to stop a quadrotor; at 2-8/s the loop's own tilt cap limits it, at 2.5 m/s^2 for the Firefly).
+_ESCAPE_MPS = 0.5
+_ESCAPE_GAIN = 4.0
 # The terminal set: every committed plan ends hovering, within these of rest per state (speed
 # [m/s], attitude and body rates [rad, rad/s]); the rollout of a QP plan may end within
 # _REST_SLACK times that (its linearisation error).
@@ -410,13 +417,18 @@ class HalfspaceController:
             states = np.vstack([x0, np.asarray(states).T])
         return Policy(np.asarray(inputs).T, states, policy.gains)
 
-    def brake_rollout(self, x0: FloatArray) -> Policy:
-        """The braking law in closed loop from x0 (no gains: it is its own feedback)."""
+    def brake_rollout(
+        self, x0: FloatArray, velocity: FloatArray | None = None, gain: float | None = None
+    ) -> Policy:
+        """The braking law in closed loop from x0 (no gains: it is its own feedback); with
+        `velocity` [m/s], (3,), and `gain` [1/s], the same velocity loop towards that velocity
+        instead of rest, at that horizontal gain."""
         states, inputs = [np.asarray(x0, float)], []
+        target = np.zeros(3) if velocity is None else np.asarray(velocity, float)
         for _ in range(self.config.horizon):
             x = states[-1]
             inputs.append(
-                self.dynamics.brake_input(x, floor_z=self._floor)
+                self.dynamics.velocity_input(x, target, floor_z=self._floor, gain=gain)
                 if np.all(np.isfinite(x))
                 else self._hover
             )
@@ -674,32 +686,37 @@ class HalfspaceController:
                 return _Fallback(branch, qps, cut)
             last.append(branch)
         law = self.brake_rollout(x0)
-        last.append(
-            (
-                law,
-                SolveStatus.FALLBACK_BRAKE,
-                "fallback:brake-input",
-                self._checks(law, period),
-                None,
-            )
-        )
+        law_checks = self._checks(law, period)
+        last.append((law, SolveStatus.FALLBACK_BRAKE, "fallback:brake-input", law_checks, None))
         if committed is not None:
+            kept = (reference, SolveStatus.FALLBACK_SHIFTED, "fallback:committed-last")
+            last.append((*kept, continued, _KEEP))
+        inside = not law_checks.obstacles_clear and np.all(np.isfinite(law.states))
+        if inside and np.any(period.static):
+            escape = self._escape_rollout(period, law_checks)
+            escape_checks = self._checks(escape, period)
             last.append(
-                (
-                    reference,
-                    SolveStatus.FALLBACK_SHIFTED,
-                    "fallback:committed-last",
-                    continued,
-                    _KEEP,
-                )
+                (escape, SolveStatus.FALLBACK_BRAKE, "fallback:escape-input", escape_checks, None)
             )
         # The least bad of what is left, in that order: the bounds first, then the least far
         # inside a static obstacle's margin (the robots move, and keep to their sides; an
         # obstacle never does). The braking law ignores the obstacles: a robot it would carry
         # into one's margin keeps its committed plan, which was certified against them, if that
-        # comes less far in.
+        # comes less far in, or else backs off the obstacle (the escape law).
         best = max(last, key=lambda b: (b[3].bounds, -b[3].obstacle_shortfall))
         return _Fallback(best, qps, cut)
+
+    def _escape_rollout(self, period: _Period, law: _Checks) -> Policy:
+        """The braking law's velocity loop, at _ESCAPE_GAIN, towards _ESCAPE_MPS away from the
+        static obstacle whose margin the law's plan comes deepest into (along the normal through
+        the closest point of its shape to where the robot is): it brakes harder towards the
+        obstacle than the law, which ignores it, and then backs off."""
+        x0, pos = period.problem.x0, self.dynamics.position_index
+        near = np.flatnonzero(period.static)
+        worst = near[np.argmin(law.certificate.slack[near].min(axis=1))]
+        T = self.config.horizon
+        away = period.inflated.directions(np.tile(x0[pos], (T, 1)))[worst, 0]
+        return self.brake_rollout(x0, _ESCAPE_MPS * away, _ESCAPE_GAIN)
 
     def _braking_plan(self, period: _Period, hold, lin, gains, soft_rows: bool):
         """The braking QP, linearised along its rollout again while that fails its checks (up
