@@ -278,8 +278,9 @@ def test_report_embeds_every_figure_and_every_command_line(quick, tmp_path):
 
 def test_report_puts_table_ii_numbers_beside_ours(tmp_path):
     cells = []
-    for (horizon, n_samples), paper in (((20, 10), {"mean": 41, "std": 12}), ((5, 3), None)):
-        stats = {"median_ms": 60.0, "p95_ms": 90.0, "mean_ms": 65.0, "std_ms": 9.0}
+    cases = (((20, 10), {"mean": 41, "std": 12}, 65.0, 9.0), ((5, 3), None, 2.049, 0.406))
+    for (horizon, n_samples), paper, mean, std in cases:
+        stats = {"median_ms": 60.0, "p95_ms": 90.0, "mean_ms": mean, "std_ms": std}
         stats |= {"median_iterations": 18.0, "success_share": 1.0, "n_solves": 120}
         cell = {"horizon": horizon, "n_samples": n_samples, "paths": {"riskmpc": stats}}
         if paper:
@@ -296,12 +297,14 @@ def test_report_puts_table_ii_numbers_beside_ours(tmp_path):
         "command": "riskmpc experiment timing --out x",
         "figures": {"timing": ["timing.png", "timing.svg"]},
         "tables": {"timing": "timing.csv"},
-        "results": {"cpu": "test"},
+        "results": {"cpu": "test", "solver_path": "halfspace"},
     }
     (folder / "experiment.json").write_text(json.dumps(meta))
     written = build_report([folder], tmp_path / "report")
     page = written["html"].read_text()
     assert "<td>41 ± 12</td>" in page and "<td>65 ± 9</td>" in page
+    assert "<td>2.05 ± 0.41</td>" in page  # milliseconds keep their digits
+    assert "CPU: test; the halfspace solver path." in page
     assert "| 41 ± 12 |" in written["markdown"].read_text()
     assert "Not in these results: prediction-errors, alpha-theta, formation6, noise." in page
 

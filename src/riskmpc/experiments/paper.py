@@ -376,7 +376,8 @@ def timing(
         "samples": samples,
         "overrides": overrides,
     }
-    return ws.finish(parameters, figures, tables, {"cpu": grid["versions"]["cpu"]})
+    results = {"cpu": grid["versions"]["cpu"], "solver_path": grid["cells"][0]["solver_path"]}
+    return ws.finish(parameters, figures, tables, results)
 
 
 # Name -> experiment function, in the paper's order.

@@ -263,7 +263,10 @@ def _observe_noise(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> lis
 def _observe_timing(meta: dict[str, Any], tables: dict[str, pd.DataFrame]) -> list[str]:
     t = tables["timing"]
     paired = t[np.isfinite(t["paper_mean_ms"])]
-    out = [f"CPU: {meta.get('results', {}).get('cpu', 'unknown')}; IPOPT with MUMPS."]
+    results = meta.get("results", {})
+    path = results.get("solver_path")
+    solver = f"the {path} solver path" if path else "solver path not recorded"
+    out = [f"CPU: {results.get('cpu', 'unknown')}; {solver}."]
     below = int((t["median_ms"] < 100.0).sum())
     out.append(f"Median below the 100 ms step in {below} of {len(t)} cells.")
     if paired.empty:
@@ -374,7 +377,8 @@ _OBSERVERS = {
 
 def _timing_display(t: pd.DataFrame) -> pd.DataFrame:
     def pm(mean: float, std: float) -> str:
-        return "–" if not np.isfinite(mean) else f"{mean:.0f} ± {std:.0f}"
+        # Three significant digits: the paper's 19 ± 2 as it printed them, and ours of 2 ms too.
+        return "–" if not np.isfinite(mean) else f"{mean:.3g} ± {std:.2g}"
 
     return pd.DataFrame(
         {
