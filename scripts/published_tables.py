@@ -175,6 +175,35 @@ def table_ii() -> str:
     return _rows(header, rows)
 
 
+def timing() -> str:
+    """results.md: `riskmpc experiment timing` (Table II), mean ± std beside the paper's."""
+    df = pd.read_csv(DATA / "timing" / "timing.csv")
+    rows = [
+        [
+            str(r.horizon),
+            str(r.n_samples),
+            f"{r.mean_ms:.2f} ± {r.std_ms:.2f}",
+            f"{r.median_ms:.2f} / {r.p95_ms:.2f}",
+            f"{100 * r.solved_share:.1f} %",
+            str(r.n_solves),
+            f"{r.paper_mean_ms:.0f} ± {r.paper_std_ms:.0f}",
+            f"{r.paper_mean_ms / r.mean_ms:.0f}×",
+        ]
+        for r in df.itertuples()
+    ]
+    header = [
+        "T",
+        "N_s",
+        "mean ± std [ms]",
+        "median / p95 [ms]",
+        "certified",
+        "solves",
+        "paper's Table II [ms]",
+        "paper's mean ÷ ours",
+    ]
+    return _rows(header, rows)
+
+
 def performance_readme() -> str:
     """README.md: the crossing's Table II grid, riskmpc against the paper stack in one run."""
     cells = json.loads((DATA / "bench_vs_paper_stack.json").read_text())["grid"]["cells"]
@@ -437,6 +466,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "calibration-theta": ("docs/results.md", calibration_theta),
     "scaling": ("docs/results.md", scaling),
     "baselines": ("docs/results.md", baselines),
+    "timing": ("docs/results.md", timing),
     "scaling-readme": ("README.md", scaling_readme),
     "performance-readme": ("README.md", performance_readme),
     "table-ii": ("docs/performance.md", table_ii),
