@@ -55,3 +55,29 @@ def test_a_feasible_problem_is_the_same_with_or_without_levels():
     # The variable bounds stay hard whatever the levels: "x_1 >= 20" can be met only up to 10.
     x = _solve([2], np.array([[1.0, 0.0]]), np.array([20.0]), np.array([np.inf]))
     np.testing.assert_allclose(x, [10.0, 5.0], atol=1e-6)
+
+
+def _hard_soft_qp():
+    """20 variables and 200 soft rows, most of them violated: DAQP takes 201 iterations."""
+    rng = np.random.default_rng(1)
+    M = rng.normal(size=(20, 20))
+    rows = rng.normal(size=(200, 20))
+    return (M @ M.T + 20 * np.eye(20), rng.normal(size=20), rows, rng.normal(size=200) + 3.0)
+
+
+def test_a_time_limit_caps_the_iterations_at_the_time_left_over_their_measured_cost():
+    """DAQP reads its clock only every 32nd iteration, and not on every path: a time limit also
+    caps its iterations (1.2 x the time left over the running cost of one)."""
+    H_, g, rows, low = _hard_soft_qp()
+    args = (H_, g, rows, low, np.full(200, np.inf), np.full(20, -np.inf), np.full(20, np.inf))
+    soft = np.ones(200, int)
+    qp = DaqpQP()
+    assert qp.solve(*args, soft) is not None and 0 < qp.iteration_s < 1.0  # measured
+    qp.iteration_s = 1.0  # as if every iteration took a second: 120 of them in 100 s
+    assert qp.iteration_limit(100.0) == 120
+    assert qp.solve(*args, soft, 100.0) is None  # stopped at 120 of the 201 it needs
+    qp.iteration_s = 1e-9
+    assert qp.iteration_limit(100.0) == 10_000 and qp.iteration_limit(None) == 10_000
+    assert qp.solve(*args, soft, 100.0) is not None
+    qp.iteration_s = 1.0
+    assert qp.iteration_limit(1e-6) == 32  # never fewer than one look at the clock

@@ -24,10 +24,29 @@ _OPTIMAL = 1
 _SOFT_OPTIMAL = 2  # optimal, with soft rows violated
 _SOFT = 8  # DAQP's sense flag of a soft row
 _RHO_SOFT = 1e-6
+_ITER_LIMIT = 10_000  # DAQP's default
+# DAQP looks at its clock only every 32nd iteration, and not on every path through its loop
+# (daqp.c, 0.11.0): a soft QP ran 27 ms against a 10 ms limit. So a time limit also caps the
+# iterations, at the time left over the measured cost of one, with this much headroom.
+_ITER_HEADROOM = 1.2
+_FIRST_ITER_S = 2e-5  # the cost of one iteration [s] until one is measured
+_ITER_MEMORY = 0.8  # weight of the earlier QPs in that cost, per QP
 
 
 class DaqpQP:
     """DAQP on dense data of any size."""
+
+    def __init__(self) -> None:
+        # The cost of one iteration [s]: recent QPs' seconds over their iterations, so that the
+        # long QPs (whose iterations cost more: more rows active) weigh most.
+        self.iteration_s = _FIRST_ITER_S
+        self._seconds, self._iterations = 0.0, 0
+
+    def iteration_limit(self, time_limit_s: float | None) -> int:
+        """The iterations DAQP may take within `time_limit_s` [s] (None: its default)."""
+        if time_limit_s is None:
+            return _ITER_LIMIT
+        return int(np.clip(_ITER_HEADROOM * time_limit_s / self.iteration_s, 32, _ITER_LIMIT))
 
     def solve(
         self,
@@ -57,7 +76,7 @@ class DaqpQP:
                 a row cannot weight it. A solution that uses them is "soft optimal" (exit
                 flag 2), accepted here.
             time_limit_s: Wall time DAQP may take [s] (it stops, and this returns None); None:
-                no limit.
+                no limit. It also caps the iterations (`iteration_limit`).
         """
         levels = np.zeros(A.shape[0], int) if priority is None else np.asarray(priority, int)
         top = int(levels.max()) if levels.size else 0
@@ -73,7 +92,7 @@ class DaqpQP:
         sense = np.zeros(upper.size, dtype=c_int)
         if top == 1:
             sense[lbx.size :][levels == 1] = _SOFT
-        x, _, flag, _ = daqp.solve(
+        x, _, flag, info = daqp.solve(
             np.ascontiguousarray(H),
             np.ascontiguousarray(g),
             np.ascontiguousarray(A),
@@ -82,7 +101,13 @@ class DaqpQP:
             sense,
             rho_soft=_RHO_SOFT,
             time_limit=0.0 if time_limit_s is None else max(float(time_limit_s), 1e-4),
+            iter_limit=self.iteration_limit(time_limit_s),
             **options,
         )
+        iterations, seconds = info.get("iterations", 0), info.get("solve_time", 0.0)
+        if iterations > 0 and seconds > 0:
+            self._seconds = _ITER_MEMORY * self._seconds + seconds
+            self._iterations = _ITER_MEMORY * self._iterations + iterations
+            self.iteration_s = self._seconds / self._iterations
         accepted = (_OPTIMAL,) if top == 0 else (_OPTIMAL, _SOFT_OPTIMAL)
         return np.asarray(x, float) if flag in accepted else None
