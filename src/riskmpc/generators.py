@@ -111,9 +111,9 @@ def forest_scenario(
     outside the field and spread over its width; every goal is 2 m beyond the opposite side, and
     every second lane's `goal_stagger_m` farther.
 
-    Neighbouring lanes are 1.94 m apart with 16 robots and 40 pillars: closer than two robots
-    may hold still at σ = 0.3 m of noise (a 1 m cube plus d_min plus the error samples' tail),
-    so without a stagger they cannot all hold their goals at once (docs/results.md).
+    Neighbouring lanes are 1.94 m apart with 16 robots and 40 pillars. At σ = 0.3 m of noise
+    that is about the margin two robots keep (a 1 m cube plus d_min plus the error samples'
+    tail): without a stagger, they did not all hold their goals at once (docs/results.md).
 
     Args:
         n_agents: Robots, 2..64.

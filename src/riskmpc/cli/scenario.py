@@ -70,8 +70,8 @@ def forest(
         typer.Option(
             min=0.0,
             max=20.0,
-            help="Every second lane's goal this much farther out [m]; 2 lets all goals be held "
-            "at once at 0.3 m of noise.",
+            help="Every second lane's goal this much farther out [m]; with 2 (16 robots, 40 "
+            "pillars) neighbouring goals are 2.8 m apart instead of 1.94 m.",
         ),
     ] = 0.0,
     out: _Out = None,
