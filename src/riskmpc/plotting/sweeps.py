@@ -351,12 +351,17 @@ def calibration_curves_figure(points: pd.DataFrame) -> Figure:
         rows = points[(points["scenario"] == scenario) & (points["noise"] == noise)]
         ax.plot([0, top], [0, top], color="0.5", ls="--", lw=0.8, label="rate = α")
         _lines(ax, rows, "alpha", "rate", "theta", "θ = {:g}", ("rate_low", "rate_high"), 0.01)
-        ax.set_title(f"{scenario}, noise: {noise}", fontsize=9)
-        ax.set_xlabel("nominal α")
-        ax.set_ylabel("measured P(F > 0)")
-        ax.grid(True, alpha=0.3)
+        _rate_panel(ax, f"{scenario}, noise: {noise}", "nominal α")
     panels[0][1].legend(fontsize=7)
     return fig
+
+
+def _rate_panel(ax, title: str, xlabel: str) -> None:
+    """Title, axes and grid of a panel of measured violation rates P(F > 0)."""
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("measured P(F > 0)")
+    ax.grid(True, alpha=0.3)
 
 
 def rate_by_step_figure(steps: pd.DataFrame, theta: float | None = None) -> Figure:
@@ -378,10 +383,7 @@ def rate_by_step_figure(steps: pd.DataFrame, theta: float | None = None) -> Figu
         _lines(ax, rows, "l", "rate", "alpha", "α = {:g}", None)
         for n, alpha in enumerate(sorted(rows["alpha"].unique())):
             ax.axhline(alpha, color=f"C{n}", ls="--", lw=0.7)
-        ax.set_title(f"{scenario}, noise: {noise}, θ = {theta:g}", fontsize=9)
-        ax.set_xlabel("horizon step l")
-        ax.set_ylabel("measured P(F > 0)")
-        ax.grid(True, alpha=0.3)
+        _rate_panel(ax, f"{scenario}, noise: {noise}, θ = {theta:g}", "horizon step l")
     panels[0][1].legend(fontsize=7)
     return fig
 
@@ -434,9 +436,6 @@ def violations_by_step_figure(steps: pd.DataFrame) -> Figure:
         rows = table[table["noise"] == noise]
         _lines(ax, rows, "l", "rate", "method", "{}", ("rate_low", "rate_high"), 0.01)
         ax.axhline(float(rows["alpha"].iloc[0]), color="0.5", ls="--", lw=0.8, label="α")
-        ax.set_title(f"{noise}, near-active constraints", fontsize=9)
-        ax.set_xlabel("horizon step l")
-        ax.set_ylabel("measured P(F > 0)")
-        ax.grid(True, alpha=0.3)
+        _rate_panel(ax, f"{noise}, near-active constraints", "horizon step l")
     panels[0][1].legend(fontsize=7)
     return fig
