@@ -26,7 +26,7 @@ _SOFT = 8  # DAQP's sense flag of a soft row
 _RHO_SOFT = 1e-6
 _ITER_LIMIT = 10_000  # DAQP's default
 # DAQP looks at its clock only every 32nd iteration, and not on every path through its loop
-# (daqp.c, 0.11.0): a soft QP ran 27 ms against a 10 ms limit. So a time limit also caps the
+# (daqp.c, 0.11.0): a soft QP ran 30 ms against a 10 ms limit. So a time limit also caps the
 # iterations, at the time left over the measured cost of one, with this much headroom.
 _ITER_HEADROOM = 1.2
 _FIRST_ITER_S = 2e-5  # the cost of one iteration [s] until one is measured
