@@ -24,6 +24,7 @@ from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
 from riskmpc.constraints.base import effective_arrays
 from riskmpc.control.protocol import Controller
+from riskmpc.dynamics import codegen
 from riskmpc.journal import step_row
 from riskmpc.sim.loop import Rollout
 from riskmpc.types import FloatArray
@@ -67,6 +68,8 @@ def versions() -> dict[str, str]:
             out[name] = "not installed"
     out["cpu"] = _cpu_name()
     out["riskmpc_source"] = source_revision()
+    # Compiled or interpreted model functions (same results; the timings differ).
+    out["model_code"] = codegen.STATUS["model_code"]
     return out
 
 

@@ -85,6 +85,7 @@ from riskmpc.control.qp import DaqpQP
 from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
+from riskmpc.dynamics.codegen import NumpyFunction, compiled
 from riskmpc.geometry.polytope import yaw_matrix
 from riskmpc.types import FloatArray, Mode, SolveStatus
 
@@ -321,14 +322,16 @@ class HalfspaceController:
         # other agents (one agent per core is the design), so this process uses one.
         threadpool_limits(1, user_api="blas")
         T, nx, nu = mpc.horizon, dynamics.n_x, dynamics.n_u
-        self._step = rk4_step(dynamics, mpc.dt)
+        step = rk4_step(dynamics, mpc.dt)
         x, u = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
-        x_next = self._step(x, u)
-        self._linearise = ca.Function(
-            "lin", [x, u], [ca.jacobian(x_next, x), ca.jacobian(x_next, u)]
-        ).map(T)
-        self._track = self._tracking_rollout()
+        x_next = step(x, u)
+        jacobians = [ca.densify(ca.jacobian(x_next, x)), ca.densify(ca.jacobian(x_next, u))]
+        # Compiled once per model and dt (the horizon maps them, in CasADi's C++).
+        self._step = NumpyFunction(compiled(step))
+        self._linearise = NumpyFunction(compiled(ca.Function("lin", [x, u], jacobians)).map(T))
+        self._track = NumpyFunction(self._tracking_step(step).mapaccum("tracking", T))
         self._q, self._r = stage_weights(dynamics, mpc)
+        self._riccati = NumpyFunction(self._riccati_step().mapaccum("riccati", T))
         self._hover = dynamics.hover_input()
         self.obstacles = tuple(obstacles)
         # The floor is a lower bound on z, checked (unlike the soft state bounds) to a millimetre.
@@ -380,8 +383,9 @@ class HalfspaceController:
         """What the audit record names the collision constraint."""
         return _ConstraintName(self.mode.value)
 
-    def _tracking_rollout(self) -> ca.Function:
-        """(x0, u_ff, x_plan, K) over T steps -> (states x_1..T, applied inputs), one CasADi call.
+    def _tracking_step(self, step: ca.Function) -> ca.Function:
+        """(x_l, u_ff,l, x_plan,l, K_l) -> (x_l+1, u_l), compiled: one step of a policy's
+        rollout (`track` maps it over the horizon).
 
         u_l = clip(u_ff,l + K_l (x_l - x_plan,l)) to the input bounds, then one RK4 step.
         """
@@ -392,8 +396,7 @@ class HalfspaceController:
         lo = ca.DM(np.where(np.isfinite(dyn.u_lb), dyn.u_lb, -1e20))
         hi = ca.DM(np.where(np.isfinite(dyn.u_ub), dyn.u_ub, 1e20))
         u = ca.fmin(ca.fmax(uff + K @ (x - xp), lo), hi)
-        one = ca.Function("track", [x, uff, xp, ca.vec(K)], [self._step(x, u), u])
-        return one.mapaccum("tracking", self.config.horizon)
+        return compiled(ca.Function("track", [x, uff, xp, ca.vec(K)], [step(x, u), u]))
 
     # ----------------------------------------------------------------- state
     def reset(self) -> None:
@@ -414,8 +417,8 @@ class HalfspaceController:
         K = policy.gains.transpose(0, 2, 1).reshape(len(policy.gains), -1)  # columns of each K_l
         with np.errstate(over="ignore", invalid="ignore"):
             states, inputs = self._track(x0, policy.inputs.T, policy.states[:-1].T, K.T)
-            states = np.vstack([x0, np.asarray(states).T])
-        return Policy(np.asarray(inputs).T, states, policy.gains)
+            states = np.vstack([x0, states.T])
+        return Policy(inputs.T, states, policy.gains)
 
     def brake_rollout(
         self, x0: FloatArray, velocity: FloatArray | None = None, gain: float | None = None
@@ -433,7 +436,7 @@ class HalfspaceController:
                 else self._hover
             )
             with np.errstate(over="ignore", invalid="ignore"):
-                states.append(np.asarray(self._step(x, inputs[-1])).ravel())
+                states.append(self._step(x, inputs[-1])[0].ravel())
         T, nu, nx = self.config.horizon, self.dynamics.n_u, self.dynamics.n_x
         return Policy(np.array(inputs), np.array(states), np.zeros((T, nu, nx)))
 
@@ -884,26 +887,36 @@ class HalfspaceController:
         """A_l, B_l along a policy's states and inputs, (T, n_x, n_x) and (T, n_x, n_u)."""
         T, nx, nu = self.config.horizon, self.dynamics.n_x, self.dynamics.n_u
         A, B = self._linearise(policy.states[:-1].T, policy.inputs.T)
-        A = np.asarray(A).reshape(nx, T, nx).transpose(1, 0, 2)
-        B = np.asarray(B).reshape(nx, T, nu).transpose(1, 0, 2)
+        A = A.reshape(nx, T, nx).transpose(1, 0, 2)
+        B = B.reshape(nx, T, nu).transpose(1, 0, 2)
         return A, B
 
     def _lqr(self, lin: tuple[FloatArray, FloatArray]) -> FloatArray:
-        """Time-varying LQR gains K_l (T, n_u, n_x) of the stage weights along the linearisation."""
+        """Time-varying LQR gains K_l (T, n_u, n_x) of the stage weights along the linearisation:
+        the Riccati recursion from P_T = Q + w_T (velocity block) back to l = 0, compiled."""
         A, B = lin
-        Q, R = np.diag(self._q), np.diag(self._r)
-        P = Q.copy()
+        T, nx, nu = len(A), self.dynamics.n_x, self.dynamics.n_u
+        P = np.diag(self._q)
         P[self.dynamics.velocity_index, self.dynamics.velocity_index] += (
             self.config.terminal_velocity_weight
         )
-        gains = np.empty((len(A), self.dynamics.n_u, self.dynamics.n_x))
-        for l in range(len(A) - 1, -1, -1):
-            BP = B[l].T @ P
-            gains[l] = -np.linalg.solve(R + BP @ B[l], BP @ A[l])
-            closed = A[l] + B[l] @ gains[l]
-            P = Q + A[l].T @ P @ closed
-            P = 0.5 * (P + P.T)
-        return gains
+        # Backwards in time: step l of the accumulation is time T-1-l.
+        backwards_A = A[::-1].transpose(1, 0, 2).reshape(nx, T * nx)
+        backwards_B = B[::-1].transpose(1, 0, 2).reshape(nx, T * nu)
+        _, K = self._riccati(P, backwards_A, backwards_B)
+        return K.reshape(nu, T, nx).transpose(1, 0, 2)[::-1].copy()
+
+    def _riccati_step(self) -> ca.Function:
+        """(P_l+1, A_l, B_l) -> (P_l, K_l) of the LQR recursion, compiled.
+
+        K_l = -(R + B^T P B)^-1 B^T P A, P_l = Q + A^T P (A + B K_l), symmetrised.
+        """
+        nx, nu = self.dynamics.n_x, self.dynamics.n_u
+        P, A, B = ca.SX.sym("P", nx, nx), ca.SX.sym("A", nx, nx), ca.SX.sym("B", nx, nu)
+        BP = B.T @ P
+        K = -ca.solve(ca.diag(self._r) + BP @ B, BP @ A)
+        before = ca.diag(self._q) + A.T @ P @ (A + B @ K)
+        return compiled(ca.Function("riccati", [P, A, B], [0.5 * (before + before.T), K]))
 
     def _guides(
         self, name: str, states: FloatArray, x0: FloatArray, goal: FloatArray

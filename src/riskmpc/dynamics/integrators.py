@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from riskmpc.dynamics.base import Dynamics
+from riskmpc.dynamics.codegen import NumpyFunction, compiled
 from riskmpc.types import FloatArray
 
 # Relative slack when checking that duration / dt is a whole number of steps.
@@ -72,13 +73,10 @@ class Plant:
         self.n_steps = _step_count(duration, dt)
         self.dt = float(dt)
         self.duration = self.n_steps * self.dt
-        step = rk4_step(dynamics, dt)
-        x0 = ca.MX.sym("x0", dynamics.n_x)
-        u = ca.MX.sym("u", dynamics.n_u)
-        states = step.mapaccum("rollout", self.n_steps)(x0, ca.repmat(u, 1, self.n_steps))
-        rollout = ca.Function("plant", [x0, u], [ca.horzcat(x0, states)], ["x0", "u"], ["X"])
-        # An SX-based model expands to one flat graph, which evaluates faster than the map.
-        self._rollout = rollout.expand() if dynamics.f.is_a("SXFunction") else rollout
+        # One RK4 step compiled, accumulated over the hold in CasADi's C++ (no Python per step).
+        self._rollout = NumpyFunction(
+            compiled(rk4_step(dynamics, dt)).mapaccum("rollout", self.n_steps)
+        )
 
     def simulate(self, x0: npt.ArrayLike, u: npt.ArrayLike) -> FloatArray:
         """Integrate from `x0` (n_x,) under the held input `u` (n_u,).
@@ -88,7 +86,8 @@ class Plant:
         """
         x0 = self.dynamics.validate_state(x0)
         u = self.dynamics.validate_input(u)
-        return np.asarray(self._rollout(x0, u), dtype=np.float64).T
+        (states,) = self._rollout(x0, np.tile(u[:, None], (1, self.n_steps)))
+        return np.vstack([x0, states.T])
 
 
 def simulate_zoh(

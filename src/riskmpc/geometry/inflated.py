@@ -47,6 +47,7 @@ _BOX_TOL = 1e-9
 # Called with every query of `inflated_distance` while a `riskmpc.geometry.corpus.recording`
 # block runs (it collects the queries a run asks for); None otherwise.
 RECORDER: Callable[..., None] | None = None
+_AXES = np.eye(3)  # row k: the unit vector along body axis k
 
 
 def capped_hull_support(values: Any, weights: Any, alpha: float) -> FloatArray:
@@ -61,12 +62,18 @@ def capped_hull_support(values: Any, weights: Any, alpha: float) -> FloatArray:
         alpha: Tail mass in (0, 1].
     """
     x = np.asarray(values, dtype=np.float64)
-    p = np.broadcast_to(np.asarray(weights, dtype=np.float64), x.shape)
-    order = np.argsort(-x, axis=-1, kind="stable")
-    x, p = np.take_along_axis(x, order, -1), np.take_along_axis(p, order, -1)
+    p = np.asarray(weights, dtype=np.float64)
+    if p.shape != x.shape:
+        p = np.broadcast_to(p, x.shape)
+    # Sorted along the last axis by flat indices into 2-D views (fewer passes than
+    # take_along_axis, which this runs in every certificate).
+    leading, n = x.shape[:-1], x.shape[-1]
+    rows = x.reshape(-1, n)
+    order = np.argsort(-rows, axis=-1, kind="stable") + n * np.arange(len(rows))[:, None]
+    x, p = rows.ravel()[order], p.reshape(-1, n).ravel()[order]
     mass_before = np.cumsum(p, axis=-1) - p
     tail = np.clip(alpha - mass_before, 0.0, p)
-    return np.sum(tail * x, axis=-1) / alpha
+    return (np.sum(tail * x, axis=-1) / alpha).reshape(leading)
 
 
 @dataclass(frozen=True)
@@ -100,9 +107,7 @@ def box_normals(local: FloatArray, half: FloatArray) -> FloatArray:
     excess = local - np.clip(local, -half, half)
     norm = np.linalg.norm(excess, axis=-1, keepdims=True)
     face = np.argmin(half - np.abs(local), axis=-1)
-    inside = np.zeros_like(local)
-    np.put_along_axis(inside, face[..., None], 1.0, axis=-1)
-    inside *= np.where(local >= 0, 1.0, -1.0)
+    inside = _AXES[face] * np.where(local >= 0, 1.0, -1.0)
     return np.where(norm > 0, excess / np.where(norm > 0, norm, 1.0), inside)
 
 

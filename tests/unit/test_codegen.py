@@ -1,0 +1,119 @@
+"""Compiled model functions: equal to CasADi's own evaluation, cached, and a clear fallback."""
+
+from __future__ import annotations
+
+import stat
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.linalg
+
+from riskmpc.config import MPCConfig, SolverConfig
+from riskmpc.control.halfspace import HalfspaceController
+from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor, codegen, rk4_step
+from riskmpc.dynamics.codegen import NumpyFunction, compiled
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("RISKMPC_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("RISKMPC_CODEGEN", raising=False)
+    monkeypatch.setitem(codegen.STATUS, "model_code", "not used")
+    return tmp_path / "cache"
+
+
+def _quadrotor_jacobians() -> ca.Function:
+    dyn = Quadrotor(FIREFLY)
+    step = rk4_step(dyn, 0.1)
+    x, u = ca.SX.sym("x", dyn.n_x), ca.SX.sym("u", dyn.n_u)
+    nxt = step(x, u)
+    return ca.Function("lin", [x, u], [nxt, ca.jacobian(nxt, x), ca.jacobian(nxt, u)])
+
+
+def test_a_compiled_function_returns_what_casadi_evaluates_bit_for_bit(cache):
+    f = _quadrotor_jacobians()
+    fast = NumpyFunction(compiled(f).map(7))
+    assert codegen.STATUS["model_code"].startswith("compiled")
+    rng = np.random.default_rng(3)
+    X = 0.3 * rng.standard_normal((12, 7))
+    U = rng.uniform(0.0, 20.0, (4, 7))
+    want = [np.asarray(out) for out in f.map(7)(X, U)]  # CasADi's virtual machine
+    got = fast(X, U)
+    assert [g.shape for g in got] == [w.shape for w in want]
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_array_equal(g, w)
+
+
+def test_compiled_code_is_built_once_and_kept_by_a_key_of_the_code(cache):
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    compiled(rk4_step(dyn, 0.1))
+    (library,) = cache.glob("*.so")
+    built = library.stat().st_mtime_ns
+    compiled(rk4_step(dyn, 0.1))  # the same code: loaded, not built again
+    assert [p.name for p in cache.glob("*.so")] == [library.name]
+    assert library.stat().st_mtime_ns == built
+    compiled(rk4_step(dyn, 0.05))  # another dt is another function
+    assert len(list(cache.glob("*.so"))) == 2
+
+
+def test_without_a_compiler_the_function_runs_interpreted_with_one_warning(cache, monkeypatch):
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    f = _quadrotor_jacobians()
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        same = compiled(f)
+    assert same is f
+    assert codegen.STATUS["model_code"].startswith("interpreted: no C compiler")
+    assert not cache.exists()
+    monkeypatch.setenv("RISKMPC_CODEGEN", "0")
+    assert compiled(f) is f  # no second warning: pytest turns riskmpc's RuntimeWarnings to errors
+
+
+def test_a_compiler_that_fails_on_the_code_is_an_error_not_a_silent_fallback(
+    cache, tmp_path, monkeypatch
+):
+    fake = tmp_path / "fake-cc"
+    fake.write_text(
+        '#!/bin/sh\n[ "$1" = --version ] && { echo fake 1.0; exit 0; }\necho broken >&2\nexit 1\n'
+    )
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("CC", str(fake))
+    with pytest.raises(RuntimeError, match="compiling .* failed .*broken"):
+        compiled(_quadrotor_jacobians())
+    assert not list(cache.glob("*.so"))  # nothing half-built is left to be loaded later
+
+
+def test_numpy_function_densifies_takes_vectors_and_checks_its_arguments():
+    x = ca.SX.sym("x", 3)
+    y = ca.SX.sym("y", 2, 2)
+    f = ca.Function("f", [x, y], [ca.diag(x), y @ x[:2]])  # a sparse first output
+    call = NumpyFunction(f)
+    d, v = call(np.array([1.0, 2.0, 3.0]), np.array([[1.0, 2.0], [3.0, 4.0]]))
+    np.testing.assert_array_equal(d, np.diag([1.0, 2.0, 3.0]))
+    np.testing.assert_array_equal(v, [[5.0], [11.0]])
+    d[0, 0] = 99.0  # the result is the caller's: the next call does not overwrite it
+    call(np.zeros(3), np.zeros((2, 2)))
+    assert d[0, 0] == 99.0
+    with pytest.raises(ValueError, match="expected 2 arguments"):
+        call(np.zeros(3))
+    s = ca.SX.sym("s", ca.Sparsity.diag(3))
+    with pytest.raises(ValueError, match="not dense"):
+        NumpyFunction(ca.Function("g", [s], [s]))
+
+
+def test_the_compiled_riccati_recursion_converges_to_the_discrete_riccati_gain(cache):
+    """Long horizon, time-invariant model: the first gain of the finite-horizon LQR is the
+    stationary gain of SciPy's discrete algebraic Riccati solution."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    T = 200
+    c = HalfspaceController(dyn, MPCConfig(horizon=T), SolverConfig())
+    step = rk4_step(dyn, c.config.dt)
+    x, u = ca.SX.sym("x", dyn.n_x), ca.SX.sym("u", dyn.n_u)
+    A = np.asarray(ca.Function("A", [x, u], [ca.jacobian(step(x, u), x)])(0, 0))
+    B = np.asarray(ca.Function("B", [x, u], [ca.jacobian(step(x, u), u)])(0, 0))
+    K = c._lqr((np.repeat(A[None], T, 0), np.repeat(B[None], T, 0)))
+    Q, R = np.diag(c._q), np.diag(c._r)
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    stationary = -np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    np.testing.assert_allclose(K[0], stationary, atol=1e-8)
+    assert np.abs(K[-1] - stationary).max() > 1e-3  # the last gain still sees the terminal weight
