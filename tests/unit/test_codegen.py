@@ -69,6 +69,14 @@ def test_without_a_compiler_the_function_runs_interpreted_with_one_warning(cache
     assert compiled(f) is f  # no second warning: pytest turns riskmpc's RuntimeWarnings to errors
 
 
+def test_a_cache_that_cannot_be_written_runs_interpreted(cache, monkeypatch):
+    cache.parent.mkdir(exist_ok=True)
+    cache.write_text("a file where the cache's folder should be")
+    f = _quadrotor_jacobians()
+    with pytest.warns(RuntimeWarning, match="cannot build in"):
+        assert compiled(f) is f
+
+
 def test_a_compiler_that_fails_on_the_code_is_an_error_not_a_silent_fallback(
     cache, tmp_path, monkeypatch
 ):

@@ -101,7 +101,11 @@ def compiled(f: ca.Function) -> ca.Function:
     name = f"riskmpc_{f.name()}_{key}"
     library = cache_dir() / f"{name}.so"
     if not library.exists():
-        _build(_renamed(f, name), library, command)
+        try:
+            _build(_renamed(f, name), library, command)
+        except OSError as err:  # the cache cannot be written (a read-only home, a full disk)
+            _warn_interpreted(f"cannot build in {library.parent}: {err}")
+            return f
     STATUS["model_code"] = f"compiled: {' '.join([*command, *_FLAGS])} ({version})"
     return ca.external(name, str(library))
 
