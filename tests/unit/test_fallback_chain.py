@@ -355,7 +355,9 @@ def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
 
 class _SlowFailingQP(DaqpQP):
     def __init__(self, delay_s: float) -> None:
+        super().__init__()
         self.delay_s, self.calls = delay_s, 0
+        self.last_failure = "time_limit"
 
     def solve(self, *args, **kwargs):
         self.calls += 1
@@ -375,7 +377,7 @@ def test_nothing_starts_after_the_time_budget():
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
     blocking = _forecast([[2.5, 0.0, 1.0]], size=(1.0, 1.0, 1.0))
     r = c.step(x0, goal, [blocking], THETA, ALPHA, DMIN)
-    assert slow.calls == 1 and r.iterations == 1 and r.failures == {"qp": 1}
+    assert slow.calls == 1 and r.iterations == 1 and r.failures == {"qp:time_limit": 1}
     assert r.budget_cut and r.solver_status == "fallback:brake-input (time budget)"
 
 
@@ -410,7 +412,8 @@ def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch
     x0[4] = 1.0
     r = c.step(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN)
     assert r.solver_status == f"{branch} (time budget)" and r.budget_cut
-    assert r.failures.get("qp") == (3 if share else 4)  # the candidates' QPs, all failed
+    # The candidates' QPs, all failed: the robot is inside the slab's shape at every step.
+    assert r.failures.get("qp:infeasible") == (3 if share else 4)
     assert slow.calls == 4  # ... and the braking QP in the reserve, or a fourth candidate QP
 
 

@@ -40,9 +40,14 @@ def test_rows_of_an_earlier_level_are_kept_first_and_the_cost_decides_the_rest(p
     assert x[1] == pytest.approx(5.0, abs=1e-6)  # the free coordinate follows the cost
 
 
-def test_rows_that_cannot_all_hold_hard_have_no_solution():
+def test_rows_that_cannot_all_hold_hard_have_no_solution_and_say_so():
     assert _solve(None) is None
     assert _solve([0, 0]) is None
+    qp = DaqpQP()
+    assert qp.solve(H, G, A, LBA, UBA, LBX, UBX) is None
+    assert qp.last_failure == "infeasible"
+    assert qp.solve(H, G, A[:1], LBA[:1], UBA[:1], LBX, UBX) is not None
+    assert qp.last_failure is None
 
 
 def test_a_feasible_problem_is_the_same_with_or_without_levels():

@@ -1113,7 +1113,9 @@ class HalfspaceController:
                 max(left, 1e-3) if np.isfinite(left) else None,
             )
             if solution is None or not np.all(np.isfinite(solution)):
-                period.failures["qp"] += 1
+                # By DAQP's reason ("qp:infeasible", "qp:iteration_limit", ...).
+                why = "not finite" if solution is not None else self._qp.last_failure
+                period.failures[f"qp:{why or 'failed'}"] += 1
                 return None
             du = solution[: T * nu]
             moved = Gz @ du  # (T, 3)

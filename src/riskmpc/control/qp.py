@@ -31,6 +31,17 @@ _ITER_LIMIT = 10_000  # DAQP's default
 _ITER_HEADROOM = 1.2
 _FIRST_ITER_S = 2e-5  # the cost of one iteration [s] until one is measured
 _ITER_MEMORY = 0.8  # weight of the earlier QPs in that cost, per QP
+# DAQP's exit flags (daqp's constants.h) by the name a failure is counted under.
+FAILURE_NAMES = {
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration_limit",
+    -5: "nonconvex",
+    -6: "overdetermined",
+    -7: "time_limit",
+    -8: "unsupported",
+}
 
 
 class DaqpQP:
@@ -41,6 +52,7 @@ class DaqpQP:
         # long QPs (whose iterations cost more: more rows active) weigh most.
         self.iteration_s = _FIRST_ITER_S
         self._seconds, self._iterations = 0.0, 0
+        self.last_failure: str | None = None  # why the last solve returned None
 
     def iteration_limit(self, time_limit_s: float | None) -> int:
         """The iterations DAQP may take within `time_limit_s` [s] (None: its default)."""
@@ -110,4 +122,8 @@ class DaqpQP:
             self._iterations = _ITER_MEMORY * self._iterations + iterations
             self.iteration_s = self._seconds / self._iterations
         accepted = (_OPTIMAL,) if top == 0 else (_OPTIMAL, _SOFT_OPTIMAL)
-        return np.asarray(x, float) if flag in accepted else None
+        if flag in accepted:
+            self.last_failure = None
+            return np.asarray(x, float)
+        self.last_failure = FAILURE_NAMES.get(flag, f"flag {flag}")
+        return None
