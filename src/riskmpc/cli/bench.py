@@ -76,7 +76,7 @@ def bench(
         raise fail(
             ImportError("--vs-paper-stack needs do-mpc: pip install 'riskmpc[paper-stack]'")
         ) from None
-    result: dict[str, Any] = {"versions": versions()}
+    result: dict[str, Any] = {}
     if grid_h:
         console.print(
             f"Table II grid on {scenario} (closed loop, both agents), "
@@ -117,6 +117,8 @@ def bench(
             raise fail(exc) from None
         print_projections(found)
         result["projections"] = found
+    # After the runs: how they ran (compiled model functions or not) is known by then.
+    result = {"versions": versions(), **result}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
     console.print(f"wrote {out}  (CPU: {result['versions']['cpu']})")
