@@ -26,6 +26,7 @@ CHECKED = [
     "src/riskmpc/ros2",
     "src/riskmpc/control/protocol.py",
     "src/riskmpc/cli",
+    "src/riskmpc/dynamics/codegen.py",
 ]
 
 

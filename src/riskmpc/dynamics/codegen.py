@@ -29,7 +29,9 @@ import subprocess
 import tempfile
 import warnings
 from functools import cache
+from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -38,6 +40,7 @@ from riskmpc.types import FloatArray
 
 _FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 _COMPILE_TIMEOUT_S = 300.0
+_CASADI_VERSION = metadata.version("casadi")  # part of the cache key: its code generator
 
 # What `versions()` records of how the model functions ran: "compiled: ..." or
 # "interpreted: <why>", set by the first `compiled` call of this process.
@@ -95,7 +98,7 @@ def compiled(f: ca.Function) -> ca.Function:
     generator.add(f)
     code = generator.dump()
     key = hashlib.sha256(
-        "\n".join([code, " ".join([*command, *_FLAGS]), version, ca.__version__]).encode()
+        "\n".join([code, " ".join([*command, *_FLAGS]), version, _CASADI_VERSION]).encode()
     ).hexdigest()[:16]
     # The symbol carries the key too: two versions of one function never share a name.
     name = f"riskmpc_{f.name()}_{key}"
@@ -110,8 +113,13 @@ def compiled(f: ca.Function) -> ca.Function:
     return ca.external(name, str(library))
 
 
+def _symbols(f: ca.Function) -> list[Any]:
+    """Symbolic inputs of f's own kind (SX for an SX function, else MX)."""
+    return list(f.sx_in() if f.is_a("SXFunction") else f.mx_in())
+
+
 def _renamed(f: ca.Function, name: str) -> ca.Function:
-    inputs = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    inputs = _symbols(f)
     return ca.Function(name, inputs, f.call(inputs), f.name_in(), f.name_out())
 
 
@@ -152,18 +160,20 @@ class NumpyFunction:
             if not f.sparsity_in(i).is_dense():
                 raise ValueError(f"f: input {f.name_in(i)!r} of {f.name()!r} is not dense")
         if not all(f.sparsity_out(i).is_dense() for i in range(f.n_out())):
-            inputs = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
-            f = ca.Function(f.name(), inputs, [ca.densify(o) for o in f.call(inputs)])
+            inputs = _symbols(f)
+            outputs: list[Any] = [ca.densify(o) for o in f.call(inputs)]
+            f = ca.Function(f.name(), inputs, outputs)
         self.function = f
         self._buffer, self._eval = f.buffer()
         self._in = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
         self._out = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
         self._in_shapes = [f.size_in(i) for i in range(f.n_in())]
         self._out_shapes = [f.size_out(i) for i in range(f.n_out())]
+        # CasADi's stubs ask for a size that its binding refuses next to a memoryview.
         for i, array in enumerate(self._in):
-            self._buffer.set_arg(i, memoryview(array))
+            self._buffer.set_arg(i, memoryview(array))  # type: ignore[call-arg, arg-type]
         for i, array in enumerate(self._out):
-            self._buffer.set_res(i, memoryview(array))
+            self._buffer.set_res(i, memoryview(array))  # type: ignore[call-arg, arg-type]
 
     def __call__(self, *args: np.ndarray) -> tuple[FloatArray, ...]:
         if len(args) != len(self._in):
