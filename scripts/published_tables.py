@@ -232,6 +232,39 @@ def performance_readme() -> str:
     return _rows(header, rows)
 
 
+def codegen_crossing() -> str:
+    """performance.md: the T = 5 crossing before and after the compiled model functions."""
+    rows = []
+    for label in ("before", "after"):
+        summary = json.loads(
+            (DATA / "codegen" / f"crossing-T5-{label}" / "summary.json").read_text()
+        )
+        solve, v = summary["solve_time"], summary["versions"]
+        rows.append(
+            [
+                f"{label} ({v['riskmpc_source'][:7]})",
+                v.get("model_code", "interpreted (before codegen)").split(":")[0],
+                f"{solve['median_ms']:.2f} / {solve['p95_ms']:.2f} / {solve['max_ms']:.1f}",
+                f"{100 * summary['certified_share']:.1f} %",
+                f"{summary['min_point_to_shape_m']:.3f}",
+                f"{summary['wall_time_s']:.2f}",
+            ]
+        )
+    header = ["commit", "model functions", "solve median / p95 / max [ms]", "certified",
+              "closest [m]", "wall [s]"]  # fmt: skip
+    return _rows(header, rows)
+
+
+def period_breakdown() -> str:
+    """performance.md: the stages of a period at T = 5 / N_s = 10 (scripts/period_breakdown.py)."""
+    stages = json.loads((DATA / "codegen" / "breakdown_T5.json").read_text())["stages"]
+    rows = [
+        [f"`{name}`", f"{s['ms_per_period']:.3f}", f"{s['calls_per_period']:.2f}"]
+        for name, s in stages.items()
+    ]
+    return _rows(["stage (nested: includes what it calls)", "ms a period", "calls a period"], rows)
+
+
 def bench_halfspace() -> str:
     """performance.md: the Table II grid at 35bb645, riskmpc against the paper stack and IPOPT."""
     cells = json.loads((DATA / "bench_halfspace.json").read_text())["grid"]["cells"]
@@ -471,6 +504,8 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "performance-readme": ("README.md", performance_readme),
     "table-ii": ("docs/performance.md", table_ii),
     "bench-halfspace": ("docs/performance.md", bench_halfspace),
+    "codegen-crossing": ("docs/performance.md", codegen_crossing),
+    "period-breakdown": ("docs/performance.md", period_breakdown),
     "projections": ("docs/performance.md", projections),
     "realtime": ("docs/runtime.md", realtime),
 }

@@ -247,7 +247,6 @@ def experiment(
 
     Re-running a sweep experiment (alpha-theta, noise) into the same folder resumes it.
     """
-    from riskmpc.experiments import LocalBackend, RayBackend
     from riskmpc.experiments.baselines import baselines
     from riskmpc.experiments.paper import EXPERIMENTS
     from riskmpc.experiments.realtime import realtime
@@ -269,18 +268,7 @@ def experiment(
         name.value, quick, out, backend, address, workers, scenarios, given, set_ or []
     )
     try:
-        extra = _experiment_arguments(name, given)
-        if name is ExperimentName.REALTIME and (workers or 1) > 1:
-            raise ValueError("--workers: realtime runs one run at a time (each uses every core)")
-        if set_ and name is ExperimentName.TIMING:
-            raise ValueError("--set: not for timing (use riskmpc bench)")
-        if set_:
-            extra["settings"] = parse_set(set_)
-        if backend is SweepBackend.LOCAL and address is not None:
-            raise ValueError("--address: only with --backend ray")
-        if backend is SweepBackend.RAY and workers is not None:
-            raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
-        runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
+        extra, runner = _checked(name, given, backend, address, workers, set_ or [])
         others: dict[str, Callable[..., dict[str, Any]]] = {
             "scaling": scaling,
             "calibration": calibration,
@@ -298,6 +286,38 @@ def experiment(
         )
     except (ValueError, ImportError, FileNotFoundError) as exc:
         raise fail(exc) from None
+    _print_experiment(meta)
+
+
+def _checked(
+    name: ExperimentName,
+    given: dict[str, Any],
+    backend: SweepBackend,
+    address: str | None,
+    workers: int | None,
+    set_: list[str],
+) -> tuple[dict[str, Any], Any]:
+    """The experiment's keyword arguments and the backend that runs it, every option checked
+    against the experiment and the backend (ValueError names the option)."""
+    from riskmpc.experiments import LocalBackend, RayBackend
+
+    extra = _experiment_arguments(name, given)
+    if name is ExperimentName.REALTIME and (workers or 1) > 1:
+        raise ValueError("--workers: realtime runs one run at a time (each uses every core)")
+    if set_ and name is ExperimentName.TIMING:
+        raise ValueError("--set: not for timing (use riskmpc bench)")
+    if set_:
+        extra["settings"] = parse_set(set_)
+    if backend is SweepBackend.LOCAL and address is not None:
+        raise ValueError("--address: only with --backend ray")
+    if backend is SweepBackend.RAY and workers is not None:
+        raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
+    runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
+    return extra, runner
+
+
+def _print_experiment(meta: dict[str, Any]) -> None:
+    """What an experiment wrote: its scalar results, figures and tables."""
     folder = Path(meta["out_dir"])
     console.print(f"{meta['title']}: {meta['wall_time_s']:.1f} s wall time")
     for key, value in meta["results"].items():

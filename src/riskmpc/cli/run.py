@@ -19,7 +19,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from riskmpc.cli.common import console, err_console, fail, parse_set
 from riskmpc.cli.printers import print_summary
 from riskmpc.cli.zenoh import InsecureOption, TlsDirOption, runtime_extra
-from riskmpc.config import ScenarioError, load_scenario
+from riskmpc.config import ScenarioConfig, ScenarioError, load_scenario
 from riskmpc.memory import check_fits
 from riskmpc.types import ExitStatus, Mode, Setting
 
@@ -84,9 +84,6 @@ def run(
     insecure: InsecureOption = False,
 ) -> None:
     """Run one closed-loop scenario and write its figures, summary and audit record."""
-    from riskmpc import pipeline
-    from riskmpc.plotting import plot_run
-
     flags = {
         "risk.mode": mode.value if mode else None,
         "prediction.setting": setting.value if setting else None,
@@ -101,14 +98,38 @@ def run(
         "runtime.tls_dir": str(tls_dir.resolve()) if tls_dir is not None else None,
         "runtime.insecure": True if insecure else None,
     }
+    zenoh = runtime is RuntimeKind.ZENOH
     try:
         overrides = {k: v for k, v in flags.items() if v is not None}
         overrides.update(parse_set(set_ or []))
         config = load_scenario(scenario, overrides)
-        zenoh = runtime is RuntimeKind.ZENOH
         check_fits(config, audit, len(config.agents) + 1 if zenoh else 1)
     except ScenarioError as exc:
         raise fail(exc) from None
+    if (fault or remote or config.runtime.ros2 or tls_dir or insecure) and not zenoh:
+        raise fail(
+            ValueError(
+                "only with --runtime zenoh: --fault, --remote, --ros2, --tls-dir, --insecure"
+            )
+        )
+    result, summary, paths = _execute(config, runtime, out, fault, remote, audit, progress)
+    _report(config, out, result, summary, paths, audit)
+
+
+def _execute(
+    config: ScenarioConfig,
+    runtime: RuntimeKind,
+    out: Path,
+    fault: list[str] | None,
+    remote: list[str] | None,
+    audit: bool,
+    progress: bool,
+) -> tuple[Any, dict[str, Any], dict[str, Path]]:
+    """The run, journalled as it goes and recorded at its end: (result, summary, paths)."""
+    from riskmpc import pipeline
+    from riskmpc.journal import Journal
+    from riskmpc.record import versions
+    from riskmpc.runner import make_dynamics
 
     bar = Progress(
         TextColumn("[bold]{task.description}"),
@@ -119,17 +140,6 @@ def run(
         disable=not progress or not err_console.is_terminal,
         transient=True,
     )
-    zenoh_only = fault or remote or config.runtime.ros2 or tls_dir or insecure
-    if zenoh_only and runtime is not RuntimeKind.ZENOH:
-        raise fail(
-            ValueError(
-                "only with --runtime zenoh: --fault, --remote, --ros2, --tls-dir, --insecure"
-            )
-        )
-    from riskmpc.journal import Journal
-    from riskmpc.record import versions
-    from riskmpc.runner import make_dynamics
-
     command = shlex.join(["riskmpc", *sys.argv[1:]])
     journal = Journal(out, config, command, make_dynamics(config.model), versions())
     try:
@@ -161,6 +171,20 @@ def run(
         raise fail(exc) from None
     summary, paths = pipeline.record(out, config, result, command, audit=audit)
     journal.discard()  # the full records are on disk
+    return result, summary, paths
+
+
+def _report(
+    config: ScenarioConfig,
+    out: Path,
+    result: Any,
+    summary: dict[str, Any],
+    paths: dict[str, Path],
+    audit: bool,
+) -> None:
+    """Draw the figures and print the outcome; a run that ended in an error exits non-zero."""
+    from riskmpc.plotting import plot_run
+
     flight = (
         ", flight.mcap"
         if "flight" in paths

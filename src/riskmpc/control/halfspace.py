@@ -799,11 +799,9 @@ class HalfspaceController:
             if not all(np.all(np.isfinite(m)) for m in lin):
                 failures["linearisation"] += 1
                 return None, None
-            try:
-                gains = self._lqr(lin)
-            except np.linalg.LinAlgError:
-                gains = None
-        if gains is None or not np.all(np.isfinite(gains)):
+            # A singular recursion shows as non-finite gains (the compiled solve does not raise).
+            gains = self._lqr(lin)
+        if not np.all(np.isfinite(gains)):
             failures["lqr"] += 1
             return None, None
         return lin, gains
