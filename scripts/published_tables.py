@@ -233,25 +233,28 @@ def performance_readme() -> str:
 
 
 def codegen_crossing() -> str:
-    """performance.md: the T = 5 crossing before and after the compiled model functions."""
+    """performance.md: the T = 5 crossing before and after the compiled model functions, five
+    runs of each, alternating."""
     rows = []
     for label in ("before", "after"):
-        summary = json.loads(
-            (DATA / "codegen" / f"crossing-T5-{label}" / "summary.json").read_text()
-        )
-        solve, v = summary["solve_time"], summary["versions"]
+        runs = sorted((DATA / "codegen" / "crossing-T5").glob(f"{label}-*/summary.json"))
+        summaries = [json.loads(p.read_text()) for p in runs]
+        medians = [s["solve_time"]["median_ms"] for s in summaries]
+        p95 = [s["solve_time"]["p95_ms"] for s in summaries]
+        v = summaries[0]["versions"]
         rows.append(
             [
                 f"{label} ({v['riskmpc_source'][:7]})",
-                v.get("model_code", "interpreted (before codegen)").split(":")[0],
-                f"{solve['median_ms']:.2f} / {solve['p95_ms']:.2f} / {solve['max_ms']:.1f}",
-                f"{100 * summary['certified_share']:.1f} %",
-                f"{summary['min_point_to_shape_m']:.3f}",
-                f"{summary['wall_time_s']:.2f}",
+                v.get("model_code", "interpreted (before the change)").split(":")[0],
+                str(len(summaries)),
+                f"{np.median(medians):.2f} ({min(medians):.2f}–{max(medians):.2f})",
+                f"{np.median(p95):.2f}",
+                f"{100 * min(s['certified_share'] for s in summaries):.1f} %",
+                f"{min(s['min_point_to_shape_m'] for s in summaries):.4f}",
             ]
         )
-    header = ["commit", "model functions", "solve median / p95 / max [ms]", "certified",
-              "closest [m]", "wall [s]"]  # fmt: skip
+    header = ["commit", "model functions", "runs", "solve median [ms]: median of the runs (range)",
+              "p95 [ms] (median)", "certified", "closest [m]"]  # fmt: skip
     return _rows(header, rows)
 
 

@@ -69,7 +69,7 @@ def versions() -> dict[str, str]:
     out["cpu"] = _cpu_name()
     out["riskmpc_source"] = source_revision()
     # Compiled or interpreted model functions (same results; the timings differ).
-    out["model_code"] = codegen.STATUS["model_code"]
+    out["model_code"] = codegen.model_code()
     return out
 
 

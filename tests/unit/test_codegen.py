@@ -33,6 +33,7 @@ def _quadrotor_jacobians() -> ca.Function:
 
 def test_a_compiled_function_returns_what_casadi_evaluates_bit_for_bit(cache):
     f = _quadrotor_jacobians()
+    assert codegen.model_code().startswith("compiled: ")  # before any is built
     fast = NumpyFunction(compiled(f).map(7))
     assert codegen.STATUS["model_code"].startswith("compiled")
     rng = np.random.default_rng(3)
@@ -59,6 +60,8 @@ def test_compiled_code_is_built_once_and_kept_by_a_key_of_the_code(cache):
 
 def test_without_a_compiler_the_function_runs_interpreted_with_one_warning(cache, monkeypatch):
     monkeypatch.setenv("CC", "/nonexistent/cc")
+    # What a sweep's parent records, before any function is built in it.
+    assert codegen.model_code().startswith("interpreted: no C compiler")
     f = _quadrotor_jacobians()
     with pytest.warns(RuntimeWarning, match="no C compiler"):
         same = compiled(f)

@@ -41,6 +41,7 @@ FAILURE_NAMES = {
     -6: "overdetermined",
     -7: "time_limit",
     -8: "unsupported",
+    4: "inexact",  # "optimal" with a hard row still violated by more than its tolerance
 }
 
 

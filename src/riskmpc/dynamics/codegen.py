@@ -42,8 +42,8 @@ _FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 _COMPILE_TIMEOUT_S = 300.0
 _CASADI_VERSION = metadata.version("casadi")  # part of the cache key: its code generator
 
-# What `versions()` records of how the model functions ran: "compiled: ..." or
-# "interpreted: <why>", set by the first `compiled` call of this process.
+# How this process's model functions ran: "compiled: ..." or "interpreted: <why>", set by
+# `compiled`; before any call, `model_code` tells what a call would do.
 STATUS = {"model_code": "not used"}
 
 
@@ -77,6 +77,19 @@ def _warn_interpreted(reason: str) -> None:
             stacklevel=3,
         )
     STATUS["model_code"] = f"interpreted: {reason}"
+
+
+def model_code() -> str:
+    """How the model functions run (or would run, in a process that built none yet, such as a
+    sweep's parent): "compiled: <command> (<compiler>)" or "interpreted: <why>"."""
+    if STATUS["model_code"] != "not used":
+        return STATUS["model_code"]
+    if os.environ.get("RISKMPC_CODEGEN", "1") == "0":
+        return "interpreted: RISKMPC_CODEGEN=0"
+    found = _compiler(os.environ.get("CC", "cc"))
+    if found is None:
+        return f"interpreted: no C compiler: {os.environ.get('CC', 'cc')!r} does not run"
+    return f"compiled: {' '.join([*found[0], *_FLAGS])} ({found[1]})"
 
 
 def compiled(f: ca.Function) -> ca.Function:

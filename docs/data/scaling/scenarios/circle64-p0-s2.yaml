@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 # 64 robots swap to the antipodal points of a circle of radius 25.46 m (the RVO2 / MADER benchmark).
 # Written by `riskmpc scenario`; every setting not given here takes its default.
 name: circle64

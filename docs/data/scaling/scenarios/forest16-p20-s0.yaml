@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 # 16 robots cross a 12 m field of 20 pillars in two orthogonal streams.
 # Written by `riskmpc scenario`; every setting not given here takes its default.
 name: forest16

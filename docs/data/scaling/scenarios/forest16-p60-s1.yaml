@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 # 16 robots cross a 20.8 m field of 60 pillars in two orthogonal streams.
 # Written by `riskmpc scenario`; every setting not given here takes its default.
 name: forest16
