@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 ROS_STAMP := .venv-ros/.installed
 export MPLBACKEND := Agg
 
-.PHONY: demo test bench docs tables lint mutate clean ros1 ros1-if-root
+.PHONY: demo test bench docs tables lint mutate clean ros1 ros1-if-root cc-if-root
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,11 +16,22 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[test,paper-stack,ray,mujoco,runtime,ros2,docs,baselines]"
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(STAMP) cc-if-root
 	$(BIN)/riskmpc run scenarios/crossing.yaml --out runs/crossing
 
-test: $(STAMP) ros1-if-root
+test: $(STAMP) ros1-if-root cc-if-root
 	$(BIN)/python -m pytest
+
+# The model functions are compiled by the system's C compiler (riskmpc.dynamics.codegen); as
+# root with apt-get, a machine without one gets Debian's gcc. Elsewhere they run interpreted,
+# with a warning (and the tests that compare compiled with interpreted code fail).
+cc-if-root:
+	@if command -v "$${CC:-cc}" >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		apt-get update -qq && apt-get install -y --no-install-recommends gcc libc6-dev >/dev/null; \
+	else \
+		echo "cc: no C compiler; the model functions run interpreted (slower, same results)"; \
+	fi
 
 ros1: $(ROS_STAMP)
 
