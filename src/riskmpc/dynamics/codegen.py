@@ -79,17 +79,26 @@ def _warn_interpreted(reason: str) -> None:
     STATUS["model_code"] = f"interpreted: {reason}"
 
 
+def _toolchain() -> tuple[list[str], str] | str:
+    """The compiler command and its version line, or why the functions run interpreted."""
+    if os.environ.get("RISKMPC_CODEGEN", "1") == "0":
+        return "RISKMPC_CODEGEN=0"
+    cc = os.environ.get("CC", "cc")
+    found = _compiler(cc)
+    return found if found is not None else f"no C compiler: {cc!r} does not run"
+
+
+def _compiled_text(command: list[str], version: str) -> str:
+    return f"compiled: {' '.join([*command, *_FLAGS])} ({version})"
+
+
 def model_code() -> str:
     """How the model functions run (or would run, in a process that built none yet, such as a
     sweep's parent): "compiled: <command> (<compiler>)" or "interpreted: <why>"."""
     if STATUS["model_code"] != "not used":
         return STATUS["model_code"]
-    if os.environ.get("RISKMPC_CODEGEN", "1") == "0":
-        return "interpreted: RISKMPC_CODEGEN=0"
-    found = _compiler(os.environ.get("CC", "cc"))
-    if found is None:
-        return f"interpreted: no C compiler: {os.environ.get('CC', 'cc')!r} does not run"
-    return f"compiled: {' '.join([*found[0], *_FLAGS])} ({found[1]})"
+    found = _toolchain()
+    return f"interpreted: {found}" if isinstance(found, str) else _compiled_text(*found)
 
 
 def compiled(f: ca.Function) -> ca.Function:
@@ -99,12 +108,9 @@ def compiled(f: ca.Function) -> ca.Function:
         RuntimeError: The compiler ran and failed on the generated code (a bug: the code is
             CasADi's own, for a function CasADi evaluates).
     """
-    if os.environ.get("RISKMPC_CODEGEN", "1") == "0":
-        _warn_interpreted("RISKMPC_CODEGEN=0")
-        return f
-    found = _compiler(os.environ.get("CC", "cc"))
-    if found is None:
-        _warn_interpreted(f"no C compiler: {os.environ.get('CC', 'cc')!r} does not run")
+    found = _toolchain()
+    if isinstance(found, str):
+        _warn_interpreted(found)
         return f
     command, version = found
     generator = ca.CodeGenerator(f"{f.name()}.c")
@@ -122,7 +128,7 @@ def compiled(f: ca.Function) -> ca.Function:
         except OSError as err:  # the cache cannot be written (a read-only home, a full disk)
             _warn_interpreted(f"cannot build in {library.parent}: {err}")
             return f
-    STATUS["model_code"] = f"compiled: {' '.join([*command, *_FLAGS])} ({version})"
+    STATUS["model_code"] = _compiled_text(command, version)
     return ca.external(name, str(library))
 
 
