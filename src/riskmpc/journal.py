@@ -60,6 +60,7 @@ def step_row(
         "certified": step.result.certified if step else False,
         "solver_status": step.result.solver_status if step else "",
         "solve_time_s": step.result.solve_time_s if step else np.nan,
+        "qp_time_max_s": step.result.qp_time_max_s if step else np.nan,
         "iterations": step.result.iterations if step else -1,
         "max_violation": step.result.max_violation if step else np.nan,
         "constrained_neighbours": step.constrained_neighbours if step else -1,

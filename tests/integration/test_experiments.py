@@ -192,7 +192,7 @@ def test_formation6_after_a_crossing_in_this_process_matches_a_fresh_interpreter
     alone = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert alone.returncode == 0, alone.stdout + alone.stderr
     fresh = pd.read_parquet(tmp_path / "alone" / "formation6" / "run" / "steps.parquet")
-    wall_clock = ["solve_time_s"]
+    wall_clock = ["solve_time_s", "qp_time_max_s"]
     pd.testing.assert_frame_equal(
         here.drop(columns=wall_clock),
         fresh.drop(columns=wall_clock),

@@ -415,6 +415,8 @@ def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch
     # The candidates' QPs, all failed: the robot is inside the slab's shape at every step.
     assert r.failures.get("qp:infeasible") == (3 if share else 4)
     assert slow.calls == 4  # ... and the braking QP in the reserve, or a fourth candidate QP
+    # The period's longest QP, the hard budget's yardstick, is one of its slowed QPs.
+    assert 0.05 <= r.qp_time_max_s <= r.solve_time_s
 
 
 def test_far_neighbours_get_no_rows_and_the_nearest_are_capped():
@@ -498,7 +500,14 @@ def test_the_summary_reports_failures_overruns_tilt_and_deadlocks(setting, tmp_p
     # rollouts leave the descent envelope (and are planned again).
     assert set(summary["failures"]) <= {"bounds:descent"}
     assert summary["budget_overrun_max_ms"] >= 0.0
-    tilt = pd.read_parquet(out / "steps.parquet")[["phi", "theta"]].abs().to_numpy().max()
+    steps = pd.read_parquet(out / "steps.parquet")
+    planned = steps[steps.status != "final"]
+    assert summary["qp_time_max_ms"] == pytest.approx(1e3 * planned.qp_time_max_s.max())
+    assert 0 < planned.qp_time_max_s.min() and np.all(planned.qp_time_max_s <= planned.solve_time_s)
+    budget = summary["scenario"]["mpc"]["time_budget_s"]
+    over = planned.solve_time_s > budget + planned.qp_time_max_s
+    assert summary["over_budget_plus_qp"] == int(over.sum())
+    tilt = steps[["phi", "theta"]].abs().to_numpy().max()
     assert summary["max_tilt_rad"] >= tilt  # every plant step, not only the control instants
     for a in summary["agents"].values():
         assert 1.0 <= a["path_ratio"] < 1.2

@@ -86,3 +86,36 @@ def test_a_time_limit_caps_the_iterations_at_the_time_left_over_their_measured_c
     assert qp.solve(*args, soft, 100.0) is not None
     qp.iteration_s = 1.0
     assert qp.iteration_limit(1e-6) == 32  # never fewer than one look at the clock
+
+
+def _hierarchy(level_1_rows: int, seed: int = 0):
+    """40 variables, 5 hard two-sided rows, `level_1_rows` rows at level 1 and 150 at level 2
+    that cannot all hold (a_i^T x >= 1 and >= 3 for random a_i, |x| <= 5)."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    A = rng.normal(size=(5 + level_1_rows + 150, n))
+    lba = np.r_[np.full(5, -1.0), np.full(level_1_rows, 1.0), np.full(150, 3.0)]
+    uba = np.r_[np.full(5, 1.0), np.full(level_1_rows + 150, np.inf)]
+    priority = np.r_[np.zeros(5, int), np.ones(level_1_rows, int), np.full(150, 2)]
+    return np.eye(n), rng.normal(size=n), A, lba, uba, np.full(n, -5.0), np.full(n, 5.0), priority
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_hierarchy_cut_short_gives_a_point_that_keeps_the_hard_rows_and_says_so(seed):
+    H, g, A, lba, uba, lbx, ubx, priority = _hierarchy(3, seed)
+    qp = DaqpQP()
+    qp.iteration_s = 1e-3  # so that a 1 ns limit caps DAQP at its fewest iterations (32)
+    x = qp.solve(H, g, A, lba, uba, lbx, ubx, priority, time_limit_s=1e-9)
+    assert x is not None and qp.last_partial and qp.last_failure is None
+    hard = priority == 0
+    assert np.all(np.abs(A[hard] @ x) <= 1.0 + 1e-6) and np.all(np.abs(x) <= 5.0 + 1e-6)
+    # Without the cap the whole hierarchy is solved, and not partially.
+    assert DaqpQP().solve(H, g, A, lba, uba, lbx, ubx, priority) is not None
+
+
+def test_a_hierarchy_cut_short_at_a_point_that_breaks_a_hard_row_is_a_failure():
+    H, g, A, lba, uba, lbx, ubx, priority = _hierarchy(60)
+    qp = DaqpQP()
+    qp.iteration_s = 1e-3
+    assert qp.solve(H, g, A, lba, uba, lbx, ubx, priority, time_limit_s=1e-9) is None
+    assert qp.last_failure == "partial" and not qp.last_partial

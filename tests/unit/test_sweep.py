@@ -56,6 +56,7 @@ TIMINGS = [
     "solve_time_p99_ms",
     "solve_time_max_ms",
     "budget_overrun_max_ms",
+    "qp_time_max_ms",
 ]
 
 _KILLABLE_SWEEP = """

@@ -272,6 +272,7 @@ class _Period:
     far_static: FloatArray  # (F,) bool: which far ones are
     failures: Counter
     deadline: float
+    qp_seconds: list[float] = dataclasses.field(default_factory=list)  # every QP's wall time [s]
 
 
 class HalfspaceController:
@@ -639,6 +640,7 @@ class HalfspaceController:
             gains=None if commit is None else applied.gains,
             failures=dict(failures),
             budget_cut=cut,
+            qp_time_max_s=max(period.qp_seconds, default=0.0),
         )
         return result, commit
 
@@ -1098,7 +1100,8 @@ class HalfspaceController:
                 ]
             )
             # The QP may not run past the deadline by more than a millisecond.
-            left = period.deadline - time.perf_counter()
+            started = time.perf_counter()
+            left = period.deadline - started
             solution = self._qp.solve(
                 H,
                 g,
@@ -1110,11 +1113,14 @@ class HalfspaceController:
                 priority if np.any(priority) else None,
                 max(left, 1e-3) if np.isfinite(left) else None,
             )
+            period.qp_seconds.append(time.perf_counter() - started)
             if solution is None or not np.all(np.isfinite(solution)):
                 # By DAQP's reason ("qp:infeasible", "qp:iteration_limit", ...).
                 why = "not finite" if solution is not None else self._qp.last_failure
                 period.failures[f"qp:{why or 'failed'}"] += 1
                 return None
+            if self._qp.last_partial:  # the braking QP's later levels left as they were
+                period.failures["qp:partial_accepted"] += 1
             du = solution[: T * nu]
             moved = Gz @ du  # (T, 3)
             added = False

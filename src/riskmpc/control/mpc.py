@@ -62,6 +62,8 @@ class ControlResult:
         budget_cut: The time budget stopped the period before it had tried everything.
         full_neighbours: Which of the agent's neighbours the period used in full (None: all);
             the others entered as bounding balls, which `record.params` holds.
+        qp_time_max_s: Wall time of the period's longest QP [s] (halfspace path; 0: none),
+            the yardstick of the hard time budget: a period may overrun it by one QP.
     """
 
     command: FloatArray
@@ -80,6 +82,7 @@ class ControlResult:
     failures: dict[str, int] = dataclasses.field(default_factory=dict)
     budget_cut: bool = False
     full_neighbours: tuple[int, ...] | None = None
+    qp_time_max_s: float = 0.0
 
 
 def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:

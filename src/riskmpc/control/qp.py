@@ -22,6 +22,12 @@ __all__ = ["DaqpQP"]
 _INF = 1e30
 _OPTIMAL = 1
 _SOFT_OPTIMAL = 2  # optimal, with soft rows violated
+# Hierarchical only (daqp's hierarchical.c): a level's solve failed (its iterations ran out, or
+# it cycled), and DAQP returned the point it had before that level, which keeps the earlier
+# levels only where they were solved. It is accepted where it keeps the hard rows and the
+# bounds (`_HARD_TOL`), and flagged (`last_partial`): the caller checks what it keeps.
+_PARTIAL = 3
+_HARD_TOL = 1e-6
 _SOFT = 8  # DAQP's sense flag of a soft row
 _RHO_SOFT = 1e-6
 _ITER_LIMIT = 10_000  # DAQP's default
@@ -41,6 +47,7 @@ FAILURE_NAMES = {
     -6: "overdetermined",
     -7: "time_limit",
     -8: "unsupported",
+    3: "partial",  # hierarchical: a level failed, and the point DAQP kept breaks a hard row
     4: "inexact",  # "optimal" with a hard row still violated by more than its tolerance
 }
 
@@ -54,6 +61,7 @@ class DaqpQP:
         self.iteration_s = _FIRST_ITER_S
         self._seconds, self._iterations = 0.0, 0
         self.last_failure: str | None = None  # why the last solve returned None
+        self.last_partial = False  # the last solution left its later levels unsolved
 
     def iteration_limit(self, time_limit_s: float | None) -> int:
         """The iterations DAQP may take within `time_limit_s` [s] (None: its default)."""
@@ -123,8 +131,22 @@ class DaqpQP:
             self._iterations = _ITER_MEMORY * self._iterations + iterations
             self.iteration_s = self._seconds / self._iterations
         accepted = (_OPTIMAL,) if top == 0 else (_OPTIMAL, _SOFT_OPTIMAL)
-        if flag in accepted:
+        x = np.asarray(x, float)
+        self.last_partial = (
+            flag == _PARTIAL and top > 1 and _keeps_hard(x, A, lba, uba, lbx, ubx, levels)
+        )
+        if flag in accepted or self.last_partial:
             self.last_failure = None
-            return np.asarray(x, float)
+            return x
         self.last_failure = FAILURE_NAMES.get(flag, f"flag {flag}")
         return None
+
+
+def _keeps_hard(x, A, lba, uba, lbx, ubx, levels) -> bool:
+    """x is finite and keeps the bounds and the hard rows (level 0) to within _HARD_TOL."""
+    if not np.all(np.isfinite(x)):
+        return False
+    hard = levels == 0
+    Ax = A[hard] @ x
+    rows = np.all(Ax >= lba[hard] - _HARD_TOL) and np.all(Ax <= uba[hard] + _HARD_TOL)
+    return bool(rows and np.all(x >= lbx - _HARD_TOL) and np.all(x <= ubx + _HARD_TOL))

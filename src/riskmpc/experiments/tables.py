@@ -194,8 +194,10 @@ def scaling_table(frame: pd.DataFrame) -> pd.DataFrame:
         arrived), path_ratio (mean), certified_pct (mean) and certified_min_pct (the lowest
         run), braking_pct (mean), deadlocked (agents, summed over runs), solve_p50_ms (median
         of the runs' medians), solve_p99_ms and solve_max_ms (largest over the runs),
-        budget_overrun_max_ms, min_altitude_m (lowest at any plant step), max_tilt_rad,
-        wall_time_s (mean). Sorted by kind, agents, pillars, setting.
+        budget_overrun_max_ms, qp_time_max_ms (the longest QP over the runs),
+        over_budget_plus_qp (periods beyond the budget plus their longest QP, summed; NaN in
+        sweeps from before it was recorded), min_altitude_m (lowest at any plant step),
+        max_tilt_rad, wall_time_s (mean). Sorted by kind, agents, pillars, setting.
     """
     by = {"kind": "kind", "agents": "agents", "pillars": "pillars", "prediction.setting": "setting"}
     missing = [c for c in by if c not in frame.columns]
@@ -225,6 +227,10 @@ def scaling_table(frame: pd.DataFrame) -> pd.DataFrame:
             solve_p99_ms=group["solve_time_p99_ms"].max(),
             solve_max_ms=group["solve_time_max_ms"].max(),
             budget_overrun_max_ms=group["budget_overrun_max_ms"].max(),
+            qp_time_max_ms=group.get("qp_time_max_ms", pd.Series(np.nan)).max(),
+            over_budget_plus_qp=group.get("over_budget_plus_qp", pd.Series(np.nan)).sum(
+                min_count=1
+            ),
             min_altitude_m=group["min_altitude_plant_m"].min(),
             max_tilt_rad=group["max_tilt_rad"].max(),
             wall_time_s=group["wall_time_s"].mean(),

@@ -82,6 +82,7 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         statuses = [s.result.status for s in steps]
         states = np.asarray(rollout.states[a])
         solve = np.array([s.result.solve_time_s for s in steps])
+        qp = np.array([s.result.qp_time_max_s for s in steps])
         failures: Counter = Counter()
         for s in steps:
             failures.update(s.result.failures)
@@ -113,6 +114,8 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
             "failures": {k: int(v) for k, v in sorted(failures.items()) if v},
             "solve_time": solve_time_stats(solve),
             "budget_overrun_max_ms": _overrun_ms(solve, budget),
+            "qp_time_max_ms": 1e3 * float(np.max(qp, initial=0.0)),
+            "over_budget_plus_qp": _beyond_one_qp(solve, qp, budget),
             "mean_constrained_neighbours": float(np.mean([s.constrained_neighbours for s in steps]))
             if steps
             else 0.0,
@@ -159,6 +162,11 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         "certified_share": sum(v["certified"] for v in agents.values()) / max(len(all_times), 1),
         "time_budget_cuts": sum(v["time_budget_cuts"] for v in agents.values()),
         "budget_overrun_max_ms": _overrun_ms(all_times, budget),
+        # The hard budget's yardstick: a period may overrun it by its own longest QP, no more.
+        "qp_time_max_ms": max((v["qp_time_max_ms"] for v in agents.values()), default=0.0),
+        "over_budget_plus_qp": None
+        if budget is None
+        else sum(v["over_budget_plus_qp"] for v in agents.values()),
         "failures": {k: int(v) for k, v in sorted(failures.items())},
         "deadlocked_agents": sum(v["deadlock_s"] > 0 for v in agents.values()),
         # Solves that took longer than the control period (a deadline a robot would miss).
@@ -168,6 +176,14 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         "agents": agents,
         "plant": rollout.plant_report,
     }
+
+
+def _beyond_one_qp(solve_s: np.ndarray, qp_s: np.ndarray, budget: float | None) -> int | None:
+    """How many periods took longer than the time budget plus their own longest QP (the hard
+    budget's bound: every stage looks at the deadline before it starts); None: no budget."""
+    if budget is None:
+        return None
+    return int(np.sum(solve_s > budget + qp_s))
 
 
 def _overrun_ms(solve_times: np.ndarray, budget: float | None) -> float | None:
