@@ -35,9 +35,9 @@ def _rows(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
 
 
-def scaling() -> str:
-    """results.md: every case of the scaling experiment, one row over its seeds."""
-    df = pd.read_csv(DATA / "scaling" / "scaling.csv")
+def scaling(folder: str = "scaling") -> str:
+    """results.md: every case of a scaling experiment, one row over its seeds."""
+    df = pd.read_csv(DATA / folder / "scaling.csv")
     columns = [
         ("kind", "scenario", str),
         ("agents", "N", int),
@@ -56,12 +56,21 @@ def scaling() -> str:
         ("solve_p99_ms", "p99 [ms]", number),
         ("solve_max_ms", "max [ms]", number),
         ("budget_overrun_max_ms", "over budget, max [ms]", number),
+        ("qp_time_max_ms", "longest QP [ms]", number),
+        ("over_budget_plus_qp", "periods over budget + their longest QP", number),
         ("min_altitude_m", "lowest z [m]", number),
         ("max_tilt_rad", "max tilt [rad]", number),
         ("wall_time_s", "wall [s]", number),
     ]
+    # Sweeps from before the longest QP was recorded (d1b13a1) have no such columns.
+    columns = [c for c in columns if c[0] in df.columns]
     rows = [[str(f(r[c])) for c, _, f in columns] for _, r in df.iterrows()]
     return _rows([h for _, h, _ in columns], rows)
+
+
+def scaling_5seeds() -> str:
+    """results.md: the scaling experiment's circles of 4-32 robots and 40-pillar forest, 5 seeds."""
+    return scaling("scaling-5seeds")
 
 
 def baselines() -> str:
@@ -501,6 +510,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "calibration-rates": ("docs/results.md", calibration_rates),
     "calibration-theta": ("docs/results.md", calibration_theta),
     "scaling": ("docs/results.md", scaling),
+    "scaling-5seeds": ("docs/results.md", scaling_5seeds),
     "baselines": ("docs/results.md", baselines),
     "timing": ("docs/results.md", timing),
     "scaling-readme": ("README.md", scaling_readme),
@@ -512,7 +522,8 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "projections": ("docs/performance.md", projections),
     "realtime": ("docs/runtime.md", realtime),
 }
-_BLOCK = re.compile(r"(<!-- table: ([\w-]+) -->\n)(.*?)(\n<!-- end table -->)", re.S)
+# A block's body may be empty (a new table): the newlines are outside the groups.
+_BLOCK = re.compile(r"(<!-- table: ([\w-]+) -->)\n(.*?)\n?(<!-- end table -->)", re.S)
 
 
 def render(page: str) -> str:
@@ -523,7 +534,7 @@ def render(page: str) -> str:
         name = match.group(2)
         if name not in TABLES or TABLES[name][0] != page:
             raise SystemExit(f"{page}: unknown table {name!r} (known: {sorted(TABLES)})")
-        return match.group(1) + TABLES[name][1]() + match.group(4)
+        return f"{match.group(1)}\n{TABLES[name][1]()}\n{match.group(4)}"
 
     return _BLOCK.sub(fill, path.read_text())
 
@@ -541,6 +552,7 @@ def main(argv: list[str] | None = None) -> int:
         if missing:
             print(f"{page}: no block for {missing}", file=sys.stderr)
             status = 1
+            continue  # a block that swallowed another's end: never write that page
         if old != new:
             if check:
                 sys.stdout.writelines(

@@ -419,6 +419,52 @@ def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch
     assert 0.05 <= r.qp_time_max_s <= r.solve_time_s
 
 
+def test_the_braking_qps_leave_the_last_resort_its_time():
+    """As above, with the reserve: had the braking law (with its checks) been measured to take
+    longer than the whole budget, no braking QP starts, and the law is applied at once."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    slab = _forecast([[0.0, -0.8, 0.0]], size=(20.0, 2.0, 20.0))
+    slab = NeighbourForecast(slab.centers, slab.A, slab.b, slab.samples, slab.weights, slab.centers)
+    mpc = MPCConfig(horizon=T, time_budget_s=0.2, fallback_share=0.25)
+    c = HalfspaceController(dyn, mpc, SolverConfig(), own_size=np.zeros(3), reciprocal="positions")
+    c._qp = slow = _SlowQP(0.05)
+    c._last_resort.seconds = 1.0
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[4] = 1.0
+    r = c.step(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN)
+    assert r.solver_status == "fallback:brake-input (time budget)" and r.budget_cut
+    assert slow.calls == 3  # the candidates' QPs only
+
+
+class _LimitSpyQP(DaqpQP):
+    """DAQP, recording the time limit of every solve."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.limits: list[float | None] = []
+
+    def solve(self, *args, **kwargs):
+        self.limits.append(args[8] if len(args) > 8 else kwargs.get("time_limit_s"))
+        return super().solve(*args, **kwargs)
+
+
+def test_a_qp_leaves_the_time_its_rollout_and_checks_take():
+    """A QP's time limit is the time left less what its rollout and checks were measured to
+    take, so that the period still ends about one QP after its budget."""
+    mpc = MPCConfig(horizon=T, time_budget_s=0.2)
+    c = HalfspaceController(
+        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0), mpc, SolverConfig()
+    )
+    c._qp = spy = _LimitSpyQP()
+    c._after_qp.seconds = 0.1
+    x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
+    c.step(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN)
+    assert spy.limits[0] is not None
+    assert spy.limits[0] <= mpc.time_budget_s * (1 - mpc.fallback_share) - 0.1
+    # Each QP's measured rollout and checks update the estimate (towards their real cost).
+    assert c._after_qp.seconds < 0.1
+
+
 def test_far_neighbours_get_no_rows_and_the_nearest_are_capped():
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),

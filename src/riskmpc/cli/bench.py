@@ -55,7 +55,6 @@ def bench(
 ) -> None:
     """Time the paper's Table II grid, neighbour scaling, whole runs and the exact check's
     projections; JSON to --out."""
-    from riskmpc.bench import bench_grid, bench_neighbours, bench_projections, bench_scenario
     from riskmpc.record import versions
 
     try:
@@ -78,47 +77,70 @@ def bench(
         ) from None
     result: dict[str, Any] = {}
     if grid_h:
-        console.print(
-            f"Table II grid on {scenario} (closed loop, both agents), "
-            f"also handed to: {', '.join(paths) or 'none'}"
-        )
-        grid = bench_grid(
-            config,
-            grid_h,
-            grid_s,
-            paths,
-            on_cell=lambda c: console.print(
-                f"  T={c['horizon']:>2} N_s={c['n_samples']:>2}: riskmpc median "
-                f"{c['paths']['riskmpc']['median_ms']:.1f} ms, {c['exit_status']} "
-                f"({c['wall_time_s']:.0f} s)"
-            ),
-        )
-        print_grid(grid, ["riskmpc", *paths])
-        result["grid"] = grid
+        result["grid"] = _grid(config, scenario, grid_h, grid_s, paths)
     if counts:
-        scaling = bench_neighbours(config, counts, nlp=vs_ipopt)
-        print_scaling(scaling)
-        result["neighbour_scaling"] = scaling
+        from riskmpc.bench import bench_neighbours
+
+        result["neighbour_scaling"] = bench_neighbours(config, counts, nlp=vs_ipopt)
+        print_scaling(result["neighbour_scaling"])
     if runs:
-        result["runs"] = [bench_scenario(sc) for sc in runs]
-        for r in result["runs"]:
-            st = r["solve_time"]
-            console.print(
-                f"{r['scenario']}: {r['exit_status']}, median {st['median_ms']:.1f} ms, "
-                f"p95 {st['p95_ms']:.1f}, max {st['max_ms']:.1f}, {r['over_period']} of "
-                f"{r['n_solves']} solves over the period, certified {r['certified_share']:.1%}"
-            )
+        result["runs"] = _runs(runs)
     if projections:
-        corpus = out.with_name(f"{out.stem}_projections.npz")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            found = bench_projections(projections, recorded_from, corpus_out=corpus)
-        except ValueError as exc:
-            raise fail(exc) from None
-        print_projections(found)
-        result["projections"] = found
+        result["projections"] = _projections(projections, recorded_from, out)
     # After the runs: how they ran (compiled model functions or not) is known by then.
     result = {"versions": versions(), **result}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
     console.print(f"wrote {out}  (CPU: {result['versions']['cpu']})")
+
+
+def _grid(config, scenario: Path, horizons: list[int], samples: list[int], paths: list[str]):
+    """The Table II grid, printed cell by cell and as a table."""
+    from riskmpc.bench import bench_grid
+
+    console.print(
+        f"Table II grid on {scenario} (closed loop, both agents), "
+        f"also handed to: {', '.join(paths) or 'none'}"
+    )
+    grid = bench_grid(
+        config,
+        horizons,
+        samples,
+        paths,
+        on_cell=lambda c: console.print(
+            f"  T={c['horizon']:>2} N_s={c['n_samples']:>2}: riskmpc median "
+            f"{c['paths']['riskmpc']['median_ms']:.1f} ms, {c['exit_status']} "
+            f"({c['wall_time_s']:.0f} s)"
+        ),
+    )
+    print_grid(grid, ["riskmpc", *paths])
+    return grid
+
+
+def _runs(runs) -> list[dict[str, Any]]:
+    """Each scenario run once and timed, one line each."""
+    from riskmpc.bench import bench_scenario
+
+    timed = [bench_scenario(sc) for sc in runs]
+    for r in timed:
+        st = r["solve_time"]
+        console.print(
+            f"{r['scenario']}: {r['exit_status']}, median {st['median_ms']:.1f} ms, "
+            f"p95 {st['p95_ms']:.1f}, max {st['max_ms']:.1f}, {r['over_period']} of "
+            f"{r['n_solves']} solves over the period, certified {r['certified_share']:.1%}"
+        )
+    return timed
+
+
+def _projections(cases: int, recorded_from, out: Path) -> dict[str, Any]:
+    """The exact check's projections on a corpus of `cases`, written beside `out` as .npz."""
+    from riskmpc.bench import bench_projections
+
+    corpus = out.with_name(f"{out.stem}_projections.npz")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        found = bench_projections(cases, recorded_from, corpus_out=corpus)
+    except ValueError as exc:
+        raise fail(exc) from None
+    print_projections(found)
+    return found

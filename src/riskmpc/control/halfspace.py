@@ -137,9 +137,25 @@ _ROW_ROUNDS = 4
 # QPs after a candidate's first, each linearised along the previous one's rollout, while that
 # rollout is not accepted (sequential quadratic programming, within the time budget).
 _SQP_STEPS = 6
+# The cost of what must follow a stage [s], measured as an exponential average (the earlier
+# samples weigh _COST_MEMORY): a QP's rollout and checks, and the braking law's (the last
+# resort). A QP's time limit and the braking QPs' deadline leave that much of the budget, so
+# that a period ends within its budget plus about one QP.
+_COST_MEMORY = 0.8
+_FIRST_COST_S = 1e-3
 # What the reciprocal half-spaces are built from: the plans the robots last shared (distributed
 # setting), or their present positions (decentralized: no plans travel).
 RECIPROCAL_BASES = ("plans", "positions")
+
+
+class _Cost:
+    """A stage's measured cost [s]: an exponential average of its durations."""
+
+    def __init__(self) -> None:
+        self.seconds = _FIRST_COST_S
+
+    def add(self, seconds: float) -> None:
+        self.seconds = _COST_MEMORY * self.seconds + (1.0 - _COST_MEMORY) * seconds
 
 
 @dataclass(frozen=True)
@@ -369,6 +385,7 @@ class HalfspaceController:
         velocity = set(range(dynamics.velocity_index.start, dynamics.velocity_index.stop))
         self._rest_tol = np.array([_REST_MPS if k in velocity else _REST_RAD for k in self._rest])
         self._qp = DaqpQP()
+        self._after_qp, self._last_resort = _Cost(), _Cost()
         self._committed: Policy | None = None
         self._age = 0  # periods since it was committed
         self._shared: FloatArray | None = None  # the positions of the plan applied last period
@@ -623,6 +640,7 @@ class HalfspaceController:
             applied, status, text, checks, commit = fallback.branch
             qps += fallback.qps
             cut |= fallback.cut
+        cut |= "budget:row_rounds" in failures
         result = ControlResult(
             command=applied.inputs[0].copy(),
             states=applied.states,
@@ -675,6 +693,8 @@ class HalfspaceController:
             return _Fallback(shifted, 0, False)
         hold = dyn.hover_state(x0[dyn.position_index], dyn.yaw(x0))
         qps, cut = 0, False
+        # The braking QPs leave the time the last resort takes (the braking law, checked).
+        braking = dataclasses.replace(period, deadline=period.deadline - self._last_resort.seconds)
         # The braking QP with the reciprocal rows hard, then (before the last choice) with
         # them soft too, which stays feasible where the robot can still keep the floor,
         # the bounds and the terminal set: as far inside its neighbours' sides as it must.
@@ -682,7 +702,7 @@ class HalfspaceController:
         for soft_rows, text in ((False, "fallback:brake"), (True, "fallback:brake-soft")):
             if soft_rows and committed is not None and continued.safe:
                 return _Fallback(committed, qps, cut)
-            stop, n, late = self._braking_plan(period, hold, lin, gains, soft_rows)
+            stop, n, late = self._braking_plan(braking, hold, lin, gains, soft_rows)
             qps, cut = qps + n, cut or late
             if stop is None:
                 continue
@@ -690,8 +710,10 @@ class HalfspaceController:
             if not soft_rows or stop.checks.obstacles_clear:
                 return _Fallback(branch, qps, cut)
             last.append(branch)
+        started = time.perf_counter()
         law = self.brake_rollout(x0)
         law_checks = self._checks(law, period)
+        self._last_resort.add(time.perf_counter() - started)
         last.append((law, SolveStatus.FALLBACK_BRAKE, "fallback:brake-input", law_checks, None))
         if committed is not None:
             kept = (reference, SolveStatus.FALLBACK_SHIFTED, "fallback:committed-last")
@@ -1081,7 +1103,14 @@ class HalfspaceController:
         ]
         lbx, ubx = (dyn.u_lb - ref_u).ravel(), (dyn.u_ub - ref_u).ravel()
         du = None
-        for _ in range(_ROW_ROUNDS):
+        for round_ in range(_ROW_ROUNDS):
+            # The QP may not run past the deadline by more than a millisecond, and leaves the
+            # time its rollout and checks take; a further round of rows starts only if there
+            # is time for it (the checks catch a row it would have added).
+            left = period.deadline - time.perf_counter() - self._after_qp.seconds
+            if round_ > 0 and left <= 0:
+                period.failures["budget:row_rounds"] += 1
+                break
             picked = [np.nonzero(mask) for mask in masks]
             rows = [bound_rows] + [
                 np.einsum("ck,cka->ca", n[j, t], Gz[t])
@@ -1099,9 +1128,7 @@ class HalfspaceController:
                     for (*_, level), (j, _) in zip(families, picked, strict=True)
                 ]
             )
-            # The QP may not run past the deadline by more than a millisecond.
             started = time.perf_counter()
-            left = period.deadline - started
             solution = self._qp.solve(
                 H,
                 g,
@@ -1135,6 +1162,7 @@ class HalfspaceController:
                 break
         else:
             period.failures["qp_rows"] += 1
+        solved = time.perf_counter()
         planned = np.vstack([x0, ref_x[1:] + G @ du])
         policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
         checks = self._checks(policy, period, normals)
@@ -1149,6 +1177,7 @@ class HalfspaceController:
         at_rest = bool(
             np.all(np.abs(policy.states[-1, self._rest]) <= _REST_SLACK * self._rest_tol)
         )
+        self._after_qp.add(time.perf_counter() - solved)
         return _Candidate(name, policy, cost, checks, blocked, missed, at_rest)
 
     def _target(self, x0: FloatArray, goal: FloatArray) -> FloatArray:
