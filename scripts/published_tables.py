@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import itertools
 import json
 import math
 import re
@@ -501,6 +502,41 @@ def realtime() -> str:
     return _rows([h for _, h, _ in columns], rows)
 
 
+def budget() -> str:
+    """results.md: the 16-robot decentralized circle before and after the hard budget's stage
+    costs, two alternating runs each (docs/data/budget/<side>-<i>/summary.json)."""
+    rows = []
+    for side, i in itertools.product(("before", "after"), (1, 2)):
+        s = json.loads((DATA / "budget" / f"{side}-{i}" / "summary.json").read_text())
+        solve = s["solve_time"]
+        rows.append(
+            [
+                f"{s['versions']['riskmpc_source'][:7]}, run {i}",
+                number(s["budget_overrun_max_ms"]),
+                str(s["over_budget_plus_qp"]),
+                number(s["qp_time_max_ms"]),
+                f"{number(solve['median_ms'])} / {number(solve['p99_ms'])} / "
+                f"{number(solve['max_ms'])}",
+                str(s["time_budget_cuts"]),
+                f"{100 * s['certified_share']:.1f}",
+                number(s["min_point_to_shape_m"]),
+                "yes" if s["collision"] else "no",
+            ]
+        )
+    header = [
+        "commit, run",
+        "over budget, max [ms]",
+        "periods over budget + their longest QP",
+        "longest QP [ms]",
+        "solve p50 / p99 / max [ms]",
+        "budget cuts",
+        "certified [%]",
+        "closest [m]",
+        "collision",
+    ]
+    return _rows(header, rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "alpha-theta": ("docs/results.md", alpha_theta),
     "noise-distance": ("docs/results.md", noise_distance),
@@ -511,6 +547,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "calibration-theta": ("docs/results.md", calibration_theta),
     "scaling": ("docs/results.md", scaling),
     "scaling-5seeds": ("docs/results.md", scaling_5seeds),
+    "budget": ("docs/results.md", budget),
     "baselines": ("docs/results.md", baselines),
     "timing": ("docs/results.md", timing),
     "scaling-readme": ("README.md", scaling_readme),

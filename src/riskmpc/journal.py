@@ -157,8 +157,8 @@ def recover(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
     folder = Path(run_dir) / JOURNAL_DIR
     head_file = folder / _RUN_FILE
     if not head_file.is_file():
-        summary = Path(run_dir) / "summary.json"
-        status = json.loads(summary.read_text()).get("exit_status") if summary.is_file() else None
+        saved = Path(run_dir) / "summary.json"
+        status = json.loads(saved.read_text()).get("exit_status") if saved.is_file() else None
         why = {
             None: "",
             ExitStatus.KILLED.value: ": it was recovered already",

@@ -27,6 +27,11 @@ CHECKED = [
     "src/riskmpc/control/protocol.py",
     "src/riskmpc/cli",
     "src/riskmpc/dynamics/codegen.py",
+    "src/riskmpc/control/clearance.py",
+    "src/riskmpc/control/neighbourhood.py",
+    "src/riskmpc/control/certificate.py",
+    "src/riskmpc/sim/metrics.py",
+    "src/riskmpc/journal.py",
 ]
 
 

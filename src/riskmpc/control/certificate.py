@@ -81,8 +81,8 @@ class InflatedForecasts:
         Raises:
             ValueError: A shape is not a centred box (the form `riskmpc.geometry.box` gives).
         """
-        frames = [f.frame for f in forecasts]
-        if any(frame is None for frame in frames):
+        frames = [f.frame for f in forecasts if f.frame is not None]
+        if len(frames) < len(forecasts):
             raise ValueError(
                 "the halfspace solver path needs box shapes (riskmpc.geometry.box); "
                 "use solver.nlp_solver: ipopt for other polytopes"
@@ -163,14 +163,14 @@ class InflatedForecasts:
         frame = BoxFrame(self.rotations[j], self.half[j])
         if self.mode is Mode.CHANCE:
             guess = self._direction(np.asarray(point, float), j, l)
-            found = gaussian_distance(relative, frame, self.mean[j, l], self.root[j, l], guess)
-            distance, solved = found.lower, found.solved
+            ellipsoid = gaussian_distance(relative, frame, self.mean[j, l], self.root[j, l], guess)
+            distance, solved = ellipsoid.lower, ellipsoid.solved
         elif self.mode is Mode.DRCVAR:
             guess = self._direction(np.asarray(point, float), j, l)
-            found = inflated_distance(
+            inflated = inflated_distance(
                 relative, frame, self.samples[j, l], self.weights[j, l], self.alpha, guess
             )
-            distance, solved = found.lower, found.solved
+            distance, solved = inflated.lower, inflated.solved
         else:
             distance = float(
                 box_point_distance(relative, 2 * frame.half, np.zeros(3), frame.rotation)

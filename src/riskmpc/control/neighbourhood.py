@@ -58,8 +58,8 @@ def split_neighbours(
     T = reference.shape[0]
     if not forecasts:
         return Neighbourhood([], FarNeighbours.empty(T))
-    frames = [f.frame for f in forecasts]
-    if any(frame is None for frame in frames):
+    frames = [f.frame for f in forecasts if f.frame is not None]
+    if len(frames) < len(forecasts):
         raise ValueError(
             "the halfspace solver path needs box shapes (riskmpc.geometry.box); "
             "use solver.nlp_solver: ipopt for other polytopes"

@@ -89,7 +89,10 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
         goal = rollout.goals.get(a)
         stuck = (
             deadlock_times(
-                rollout.times[: len(states)], states[:, :3], goal, rollout.goal_tolerance
+                np.asarray(rollout.times[: len(states)]),
+                states[:, :3],
+                goal,
+                rollout.goal_tolerance,
             )
             if goal is not None and rollout.goal_tolerance is not None and len(states) > 1
             else np.zeros(0)
