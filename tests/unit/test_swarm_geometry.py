@@ -1,5 +1,5 @@
 """The swarm layer's geometry against independent computations: the reciprocal half-spaces,
-the bounding balls of the far neighbours, and the exact check on degenerate samples."""
+the closed-form bounds of the far neighbours, and the exact check on degenerate samples."""
 
 from __future__ import annotations
 
@@ -144,7 +144,7 @@ def _exact_distance(point, forecast, l, alpha):
     return point_distance(point - forecast.centers[l], K)
 
 
-def test_the_ball_bound_of_a_far_neighbour_is_below_the_exact_distance():
+def test_the_bound_of_a_far_neighbour_is_below_the_exact_distance_and_above_its_ball():
     rng = np.random.default_rng(4)
     alpha, theta, d_min = 0.25, 1e-3, 0.3
     for _ in range(40):
@@ -153,11 +153,43 @@ def test_the_ball_bound_of_a_far_neighbour_is_below_the_exact_distance():
         split = split_neighbours(
             [forecast], reference, reference[0], np.zeros(4), theta, alpha, d_min, Mode.DRCVAR, 0
         )
-        far = split.far  # max_near = 0: it is checked by its ball
+        far = split.far  # max_near = 0: it is checked by its bound
         slack = far.slack(reference)
+        # The bounding ball of K: the box's circumradius plus the longest weighted sample.
+        frame = box_frame(forecast.A, forecast.b)
+        longest = np.where(
+            forecast.weights > 0, np.linalg.norm(forecast.samples, axis=-1), 0.0
+        ).max(axis=1)
         for l in range(4):
             exact = _exact_distance(reference[l], forecast, l, alpha) - far.margin[0, l]
             assert slack[0, l] <= exact + 1e-7
+            ball = np.linalg.norm(reference[l] - forecast.centers[l]) - np.linalg.norm(frame.half)
+            assert slack[0, l] >= ball - longest[l] - far.margin[0, l] - 1e-12
+
+
+def test_the_bound_certifies_beside_a_long_shape_where_its_ball_cannot():
+    """A 2 x 2 x 100 m prism: 3 m to its side its bound is 2 m less the longest error and the
+    margin (its bounding ball has a radius of 50 m); the exact distance confirms it."""
+    rng = np.random.default_rng(9)
+    shape = box((2.0, 2.0, 100.0), yaw=0.4)
+    samples = rng.normal(scale=0.05, size=(1, 5, 3))
+    forecast = NeighbourForecast(np.zeros((1, 3)), shape.A, shape.b, samples, np.full((1, 5), 0.2))
+    point = 3.0 * yaw_matrix(0.4)[:, 0]  # 3 m along the prism's body x axis, mid-height
+    split = split_neighbours(
+        [forecast], point[None], point, np.zeros(1), 1e-3, 0.1, 0.3, Mode.DRCVAR, 0
+    )
+    slack = split.far.slack(point[None])[0, 0]
+    longest = np.linalg.norm(samples[0], axis=-1).max()
+    np.testing.assert_allclose(slack, 2.0 - longest - 0.3 - 1e-3 / 0.1, atol=1e-12)
+    assert slack > 1.0
+    assert slack <= _exact_distance(point, forecast, 0, 0.1) - 0.3 - 1e-3 / 0.1 + 1e-7
+    # Far by its bound: more than a 1 m reach from it, which its ball could never say.
+    assert (
+        split_neighbours(
+            [forecast], point[None], point, np.ones(1), 1e-3, 0.1, 0.3, Mode.DRCVAR, 1
+        ).near
+        == []
+    )
 
 
 def test_a_neighbour_left_out_cannot_be_reached_and_the_nearest_are_kept():
@@ -173,7 +205,7 @@ def test_a_neighbour_left_out_cannot_be_reached_and_the_nearest_are_kept():
     )
     assert split.near == [2]  # the nearest, within the cap of one
     np.testing.assert_array_equal(split.far.index, [0, 1])
-    # Whatever plan stays within the reach, the far one's ball bound keeps it certified.
+    # Whatever plan stays within the reach, the far one's bound keeps it certified.
     plans = origin + reach[:, None] * rng.normal(size=(200, 4, 3)) / np.sqrt(3) / 2
     for plan in plans:
         assert np.all(split.far.slack(plan)[1] > 0)
@@ -229,16 +261,22 @@ def test_a_failed_projection_leaves_the_guess_bound_and_says_so(monkeypatch):
     assert found.lower <= _exact_distance(np.array([0.3, 3.0, 0.2]), f, 0, 0.25) + 1e-9
 
 
+def _far(rng, F, T):
+    return FarNeighbours(
+        rng.normal(size=(F, T, 3)),
+        Rotation.random(F, random_state=1).as_matrix(),
+        rng.uniform(0.2, 3.0, (F, 3)),
+        rng.uniform(0.1, 0.5, (F, T)),
+        rng.uniform(0.3, 0.4, (F, T)),
+        np.array([3.0, 4.0])[:F],
+    )
+
+
 def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout():
     rng = np.random.default_rng(7)
     T = 4
     near = tuple(_forecast(rng, rng.normal(size=3), T=T) for _ in range(3))
-    far = FarNeighbours(
-        rng.normal(size=(2, T, 3)),
-        rng.uniform(1, 2, (2, T)),
-        rng.uniform(0.3, 0.4, (2, T)),
-        np.array([3.0, 4.0]),
-    )
+    far = _far(rng, 2, T)
     problem = PeriodProblem(
         rng.normal(size=12),
         rng.normal(size=12),
@@ -262,12 +300,13 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
     for a, b in zip(back.neighbours, near, strict=True):
         for field in ("centers", "A", "b", "samples", "weights"):
             np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
-    np.testing.assert_array_equal(back.far.radius, far.radius)
-    assert back.theta == 1e-3 and problem.pack()[0] == 4
-    # One theta per step (the calibrated radius) packs as layout 5 and comes back per step.
+    for field in ("centers", "rotation", "half", "spread", "margin", "index"):
+        np.testing.assert_array_equal(getattr(back.far, field), getattr(far, field))
+    assert back.theta == 1e-3 and problem.pack()[0] == 6
+    # One theta per step (the calibrated radius) packs as layout 7 and comes back per step.
     per_step = dataclasses.replace(problem, theta=np.array([0.0, 0.01, 0.02, 0.05]))
     data = per_step.pack()
-    assert data[0] == 5 and data.size == problem.pack().size + T - 1
+    assert data[0] == 7 and data.size == problem.pack().size + T - 1
     np.testing.assert_array_equal(PeriodProblem.unpack(data, 12, T).theta, per_step.theta)
     assert PeriodProblem.unpack(data, 12, T).alpha == 0.1
     old = problem.pack()
@@ -276,6 +315,40 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
         PeriodProblem.unpack(old, 12, T)
     with pytest.raises(ValueError, match="cut short"):
         PeriodProblem.unpack(problem.pack()[:-5], 12, T)
+
+
+@pytest.mark.parametrize("layout", [4, 5])
+def test_a_record_of_bounding_balls_replays_with_the_same_bound(layout):
+    """Layouts 4 and 5 held each far neighbour's bounding ball (centres, radius, margin, index):
+    read as boxes of no extent swept by that radius, their bound is ||z - c|| - rho - margin."""
+    rng = np.random.default_rng(10)
+    T, F = 4, 2
+    far = _far(rng, F, T)
+    problem = PeriodProblem(
+        rng.normal(size=12),
+        rng.normal(size=12),
+        np.array([0.0, 0.01, 0.02, 0.05]) if layout == 5 else 1e-3,
+        0.1,
+        0.3,
+        (),
+        None,
+        np.zeros(3),
+        np.zeros((0, T, 3)),
+        np.zeros((0, 3)),
+        np.zeros(0),
+        far,
+        np.zeros(0),
+    )
+    radius = rng.uniform(1.0, 2.0, (F, T))
+    new = problem.pack()
+    head = new[: new.size - (F * T * 3 + F * 9 + F * 3 + 2 * F * T + F)]
+    balls = [far.centers.ravel(), radius.ravel(), far.margin.ravel(), far.index]
+    old = np.concatenate([head, *balls])
+    old[0] = layout
+    back = PeriodProblem.unpack(old, 12, T).far
+    points = rng.normal(scale=3.0, size=(T, 3))
+    expected = np.linalg.norm(points[None] - far.centers, axis=-1) - radius - far.margin
+    np.testing.assert_allclose(back.slack(points), expected, atol=1e-12)
 
 
 def test_a_forecast_of_a_box_is_the_box_and_knows_its_frame():

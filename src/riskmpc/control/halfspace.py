@@ -6,10 +6,11 @@ Each period (docs/method.md, "The collision constraint as geometry"):
    state through the MPC's own model (RK4 at dt); after its end it hovers where the plan ended.
 2. The neighbours are split (`riskmpc.control.neighbourhood`): the near ones, nearest first and
    at most `solver.max_neighbours`, get the paper's half-spaces; the others are certified by
-   bounding balls. Every neighbour with a plan (near or far) shares a reciprocal plane with this
-   robot (`riskmpc.control.reciprocal`), which both keep, so that plans made at once stay clear;
-   where their plans were closer than the plane's gap, each gives its half of the shortfall
-   back over the first half of the horizon (`restored`).
+   a closed-form bound (their box swept by the longest error). Every neighbour with a plan
+   (near or far) shares a reciprocal plane with this robot (`riskmpc.control.reciprocal`),
+   which both keep, so that plans made at once stay clear; where their plans were closer than
+   the plane's gap, each gives its half of the shortfall back over the first half of the
+   horizon (`restored`).
 3. The model is linearised along the reference and condensed to a dense QP in the input
    deviations. Each near (neighbour, step) gets one half-space
    n^T z_i >= n^T z_j + h_K(n) + d_min + theta / alpha, which any unit n makes a certified inner
@@ -178,9 +179,9 @@ class _Checks:
     """Everything an applied plan is checked for, besides the paper's constraint."""
 
     certificate: Certificate  # the paper's constraint against the near neighbours
-    far_slack: float  # the smallest ball bound over the far ones [m] (inf: none)
+    far_slack: float  # the smallest closed-form bound over the far ones [m] (inf: none)
     reciprocal_slack: float  # the smallest margin of the reciprocal half-spaces [m] (inf: none)
-    unpaired_slack: float  # the smallest slack (certificate or ball) over the neighbours with
+    unpaired_slack: float  # the smallest slack (certificate or bound) over the neighbours with
     # no reciprocal half-space (static obstacles, robots without a plan) [m] (inf: none)
     unpaired_far_slack: float  # the same over the far ones only [m]
     obstacle_slack: float  # the same over the static obstacles only, near and far [m]
@@ -205,7 +206,7 @@ class _Checks:
     @property
     def braking(self) -> bool:
         """What a braking plan must keep: the floor, the bounds, the reciprocal half-spaces, the
-        far balls of the unpaired neighbours and every static obstacle's margin. It may stay
+        far bounds of the unpaired neighbours and every static obstacle's margin. It may stay
         inside a near robot's inflated shape while it stops, as little as it can (that robot
         moves, and keeps to its reciprocal side); an obstacle's never moves off."""
         rows = self.reciprocal_slack >= -self.reciprocal_tolerance
@@ -214,7 +215,7 @@ class _Checks:
 
     @property
     def obstacles_clear(self) -> bool:
-        """Every static obstacle's margin is kept, near (the certificate) and far (the balls)."""
+        """Every static obstacle's margin is kept, near (the certificate) and far (the bounds)."""
         return self.obstacle_slack >= -self.tolerance
 
     @property
@@ -540,7 +541,7 @@ class HalfspaceController:
         return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
 
     def _problem(self, x0, goal, theta, alpha, d_min, neighbours, reference) -> PeriodProblem:
-        """The period's data: near neighbours in full, far ones as balls, the reciprocal sides."""
+        """The period's data: near neighbours in full, far ones by bounds, the reciprocal sides."""
         T, dt = self.config.horizon, self.config.dt
         pos = self.dynamics.position_index
         given = [*neighbours, *self.obstacles]
@@ -847,9 +848,9 @@ class HalfspaceController:
         if certificate.exact_skipped:
             period.failures["exact_skipped"] += certificate.exact_skipped
         far = period.problem.far
-        balls = far.slack(positions)
-        far_slack = float(balls.min()) if balls.size else np.inf
-        alone = balls[~period.far_paired]
+        bounds = far.slack(positions)
+        far_slack = float(bounds.min()) if bounds.size else np.inf
+        alone = bounds[~period.far_paired]
         unpaired_far = float(alone.min()) if alone.size else np.inf
         if len(period.reciprocal_offsets):
             margins = np.einsum("rtk,tk->rt", period.reciprocal_normals, positions)
@@ -858,7 +859,7 @@ class HalfspaceController:
             reciprocal = np.inf
         unpaired_slack = min(_lowest(certificate.slack[~period.paired]), unpaired_far)
         obstacle_slack = min(
-            _lowest(certificate.slack[period.static]), _lowest(balls[period.far_static])
+            _lowest(certificate.slack[period.static]), _lowest(bounds[period.far_static])
         )
         broken = self._bound_broken(policy.states, period.problem.x0)
         checks = _Checks(

@@ -1,12 +1,14 @@
-"""Which neighbours a period works on in full, and which a bounding ball certifies.
+"""Which neighbours a period works on in full, and which a closed-form bound certifies.
 
-K_jl = O_j ⊕ S_alpha lies in the ball of radius rho_jl = ||half_j|| + max_n ||w_n|| about the
-predicted centre c_jl, so ||z_i - c_jl|| - rho_jl >= dist(z_i - c_jl, K_jl): a plan whose
-positions keep that bound above the margin meets the paper's constraint for (j, l) without a
-half-space, a row or a projection. A neighbour whose ball stays farther than the robot can fly
-by step l (plus the margin) is *far*: it gets no rows, and the certificate checks every applied
-plan against its ball. The others are *near*, nearest first; beyond `max_near` of them the rest
-are checked by their balls too, so the work per period is bounded while every neighbour is
+K_jl = O_j ⊕ S_alpha lies in the box O_j swept by the ball of radius s_jl = max_n ||w_n||
+(the longest error sample), so dist(z_i - c_jl, O_j) - s_jl <= dist(z_i - c_jl, K_jl), with the
+box distance in closed form: a plan whose positions keep that bound above the margin meets the
+paper's constraint for (j, l) without a half-space, a row or a projection. (A bounding ball of
+K_jl, radius ||half_j|| + s_jl, would do too, but for a long shape it is far too large: 50 m
+for a 100 m prism.) A neighbour that stays farther by this bound than the robot can fly by
+step l (plus the margin) is *far*: it gets no rows, and the certificate checks every applied
+plan against its bound. The others are *near*, nearest first; beyond `max_near` of them the
+rest are checked by the bound too, so the work per period is bounded while every neighbour is
 still covered.
 """
 
@@ -17,13 +19,14 @@ import numpy as np
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.problem import FarNeighbours
 from riskmpc.geometry.gaussian import ellipsoid_root, gaussian_moments
+from riskmpc.geometry.polytope import boxes_distance
 from riskmpc.types import FloatArray, Mode
 
 __all__ = ["Neighbourhood", "split_neighbours"]
 
 
 class Neighbourhood:
-    """The result of `split_neighbours`: near indices (nearest first) and the far balls."""
+    """The result of `split_neighbours`: near indices (nearest first) and the far bounds."""
 
     def __init__(self, near: list[int], far: FarNeighbours) -> None:
         self.near = near
@@ -67,7 +70,8 @@ def split_neighbours(
     centers = np.array([f.centers for f in forecasts]).reshape(len(forecasts), T, 3)
     weights = np.array([f.weights for f in forecasts])
     has = weights.sum(axis=2) > 0  # (J, T): samples exist (else the warm-up rule)
-    shape_radius = np.array([np.linalg.norm(frame.half) for frame in frames])
+    rotation = np.array([frame.rotation for frame in frames])
+    half = np.array([frame.half for frame in frames])
     if mode is Mode.DETERMINISTIC:
         spread = np.zeros(has.shape)  # K = O: the samples are not read
     elif mode is Mode.DRCVAR:
@@ -75,21 +79,29 @@ def split_neighbours(
         norms = np.where(weights > 0, np.linalg.norm(samples, axis=-1), 0.0)
         spread = norms.max(axis=-1, initial=0.0)
     else:
-        # Chance: h_E(n) <= |mu| + ||L||_2 for every unit n, the ellipsoid's bounding ball
+        # Chance: h_E(n) <= |mu| + ||L||_2 for every unit n, so E lies in that ball
         # (no samples yet: weights 0, so mu = 0 and L = 0).
         mean, cov = gaussian_moments(np.array([f.samples for f in forecasts]), weights)
         root = ellipsoid_root(cov, alpha)
         spread = np.linalg.norm(mean, axis=-1) + np.linalg.norm(root, ord=2, axis=(-2, -1))
-    radius = shape_radius[:, None] + spread
     theta_l = np.where(has, theta, 0.0) if mode is Mode.DRCVAR else np.zeros(has.shape)
     margin = d_min + theta_l / alpha
-    clear_of_reach = np.linalg.norm(origin - centers, axis=-1) - reach - radius - margin
-    far = np.all(clear_of_reach > 0, axis=1)
-    proximity = (np.linalg.norm(reference[None] - centers, axis=-1) - radius - margin).min(axis=1)
+    # The bound's slack at the present position and along the reference, (J, T) [m].
+    at_origin = boxes_distance(origin - centers, rotation, half) - spread - margin
+    along = boxes_distance(reference[None] - centers, rotation, half) - spread - margin
+    far = np.all(at_origin - reach > 0, axis=1)  # the bound is 1-Lipschitz in z_i
+    proximity = along.min(axis=1)
     candidates = [j for j in np.argsort(proximity, kind="stable") if not far[j]]
     near = [int(j) for j in candidates[:max_near]]
-    balls = sorted(set(range(len(forecasts))) - set(near))
+    bounded = sorted(set(range(len(forecasts))) - set(near))
     return Neighbourhood(
         near,
-        FarNeighbours(centers[balls], radius[balls], margin[balls], np.asarray(balls, float)),
+        FarNeighbours(
+            centers[bounded],
+            rotation[bounded],
+            half[bounded],
+            spread[bounded],
+            margin[bounded],
+            np.asarray(bounded, float),
+        ),
     )

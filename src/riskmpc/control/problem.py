@@ -1,9 +1,10 @@
 """What one period of the halfspace path is given, and its packing into the audit record.
 
-A `PeriodProblem` holds the near neighbours in full (their forecasts), the far ones as
-bounding balls, and every neighbour's side of its reciprocal half-spaces (near or far). `pack`
-writes it as one float vector whose header says how many of each it holds, so that `unpack`
-needs no knowledge of the run; `riskmpc replay` plans again from exactly these numbers.
+A `PeriodProblem` holds the near neighbours in full (their forecasts), the far ones as boxes
+swept by a ball (a closed-form bound), and every neighbour's side of its reciprocal half-spaces
+(near or far). `pack` writes it as one float vector whose header says how many of each it
+holds, so that `unpack` needs no knowledge of the run; `riskmpc replay` plans again from
+exactly these numbers.
 """
 
 from __future__ import annotations
@@ -13,48 +14,67 @@ from dataclasses import dataclass
 import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
+from riskmpc.geometry.polytope import boxes_distance
 from riskmpc.types import FloatArray
 
 __all__ = ["FarNeighbours", "PeriodProblem", "PROBLEM_LAYOUT_VERSION"]
 
-# Bumped whenever the packing below changes; `unpack` refuses any other. Layout 5 is layout 4
-# with one theta per step l (the calibrated radius, `riskmpc.calibrated`); a scalar theta is
-# still packed as layout 4, so that records of either kind replay.
-PROBLEM_LAYOUT_VERSION = 4
-_PER_STEP_THETA_LAYOUT = 5
+# Bumped whenever the packing below changes; `unpack` reads the layouts listed here. The
+# per-step layout has one theta per step l (the calibrated radius, `riskmpc.calibrated`); a
+# scalar theta is packed as the other, so that records of either kind replay. Layouts 6 and 7
+# hold the far neighbours' boxes; 4 and 5 held bounding balls, read as boxes of no extent.
+PROBLEM_LAYOUT_VERSION = 6
+_PER_STEP_THETA_LAYOUT = 7
+_BALL_LAYOUTS = {4: False, 5: True}  # layout -> per-step theta
+_LAYOUTS = {**_BALL_LAYOUTS, PROBLEM_LAYOUT_VERSION: False, _PER_STEP_THETA_LAYOUT: True}
 _HEADER = 7  # version, J (near), F (far), P (paired), N_s, m (faces per shape), own plan (0/1)
 
 
 @dataclass(frozen=True)
 class FarNeighbours:
-    """Neighbours checked by bounding balls only: dist(z_i - z_j, K_jl) >= ||z_i - c_jl|| - rho_jl.
+    """Neighbours checked by a closed-form bound only.
+
+    K_jl = O_j ⊕ S_jl with every error in S_jl no longer than s_jl, so K_jl lies in O_j swept
+    by the ball of radius s_jl and, the box distance being 1-Lipschitz,
+    dist(z_i - c_jl, K_jl) >= dist(z_i - c_jl, O_j) - s_jl, with the exact box distance.
+    A box with zero half extents is a ball of radius s_jl: that is how records of layouts 4
+    and 5, which held bounding balls, are read.
 
     Attributes:
         centers: Predicted positions c_jl [m], (F, T, 3).
-        radius: rho_jl, the radius of a ball about c_jl holding K_jl = O_j ⊕ S_alpha [m], (F, T).
+        rotation: Each box's body-to-world rotation, (F, 3, 3).
+        half: Each box's half extents [m], (F, 3).
+        spread: s_jl, the longest error of S_jl (a bound of E's for the chance mode) [m], (F, T).
         margin: The margin d_min + theta_jl / alpha of each (j, l) [m], (F, T).
         index: Each one's position in the list of neighbours the controller was given, (F,).
     """
 
     centers: FloatArray
-    radius: FloatArray
+    rotation: FloatArray
+    half: FloatArray
+    spread: FloatArray
     margin: FloatArray
     index: FloatArray
 
     @classmethod
     def empty(cls, horizon: int) -> FarNeighbours:
         return cls(
-            np.zeros((0, horizon, 3)), np.zeros((0, horizon)), np.zeros((0, horizon)), np.zeros(0)
+            np.zeros((0, horizon, 3)),
+            np.zeros((0, 3, 3)),
+            np.zeros((0, 3)),
+            np.zeros((0, horizon)),
+            np.zeros((0, horizon)),
+            np.zeros(0),
         )
 
     def __len__(self) -> int:
         return int(self.centers.shape[0])
 
     def slack(self, positions: FloatArray) -> FloatArray:
-        """||z_i(l) - c_jl|| - rho_jl - margin_jl for positions (T, 3), (F, T) [m]: a lower
+        """dist(z_i(l) - c_jl, O_j) - s_jl - margin_jl for positions (T, 3), (F, T) [m]: a lower
         bound of the constraint's slack, so >= 0 certifies (j, l)."""
-        gap = np.linalg.norm(positions[None] - self.centers, axis=-1)
-        return gap - self.radius - self.margin
+        gap = boxes_distance(positions[None] - self.centers, self.rotation, self.half)
+        return gap - self.spread - self.margin
 
 
 @dataclass(frozen=True)
@@ -73,7 +93,7 @@ class PeriodProblem:
             its shared plan, or its present position.
         pair_halves: Each paired neighbour's world-aligned half extents [m], (P, 3).
         pair_index: Each paired neighbour's position in the list the controller was given, (P,).
-        far: The other neighbours, as bounding balls.
+        far: The other neighbours, as boxes swept by a ball.
         near_index: Each near neighbour's position in the list the controller was given, (J,).
     """
 
@@ -113,7 +133,8 @@ class PeriodProblem:
         parts += [self.pair_plans.ravel(), self.pair_halves.ravel(), self.pair_index]
         parts.append(self.near_index)
         far = self.far
-        parts += [far.centers.ravel(), far.radius.ravel(), far.margin.ravel(), far.index]
+        parts += [far.centers.ravel(), far.rotation.ravel(), far.half.ravel(), far.spread.ravel()]
+        parts += [far.margin.ravel(), far.index]
         return np.concatenate([np.asarray(p, float).ravel() for p in parts])
 
     @classmethod
@@ -124,7 +145,7 @@ class PeriodProblem:
             ValueError: The vector was packed by another layout version, or is cut short.
         """
         data = np.asarray(data, float)
-        layouts = (PROBLEM_LAYOUT_VERSION, _PER_STEP_THETA_LAYOUT)
+        layouts = tuple(sorted(_LAYOUTS))
         if data.size < _HEADER or int(data[0]) not in layouts:
             found = int(data[0]) if data.size else None
             raise ValueError(
@@ -136,7 +157,8 @@ class PeriodProblem:
         T = horizon
         reader = _Reader(data, _HEADER)
         x0, goal = reader.take(n_x), reader.take(n_x)
-        per_step = int(data[0]) == _PER_STEP_THETA_LAYOUT
+        layout = int(data[0])
+        per_step = _LAYOUTS[layout]
         theta = reader.take(T).copy() if per_step else float(reader.take(1)[0])
         alpha, d_min = (float(v) for v in reader.take(2))
         own_half = reader.take(3)
@@ -155,11 +177,14 @@ class PeriodProblem:
         pair_halves = reader.take(P * 3).reshape(P, 3)
         pair_index = reader.take(P)
         near_index = reader.take(J)
+        centers = reader.take(F * T * 3).reshape(F, T, 3)
+        if layout in _BALL_LAYOUTS:  # balls: boxes of no extent, swept by the ball's radius
+            rotation, half = np.tile(np.eye(3), (F, 1, 1)), np.zeros((F, 3))
+        else:
+            rotation, half = reader.take(F * 9).reshape(F, 3, 3), reader.take(F * 3).reshape(F, 3)
+        spread = reader.take(F * T).reshape(F, T)
         far = FarNeighbours(
-            reader.take(F * T * 3).reshape(F, T, 3),
-            reader.take(F * T).reshape(F, T),
-            reader.take(F * T).reshape(F, T),
-            reader.take(F),
+            centers, rotation, half, spread, reader.take(F * T).reshape(F, T), reader.take(F)
         )
         reader.done()
         return cls(

@@ -251,6 +251,14 @@ def box_point_distance(
     return float(distance[0]) if single else distance
 
 
+def boxes_distance(offsets: FloatArray, rotations: FloatArray, halves: FloatArray) -> FloatArray:
+    """dist(offset, box) for offsets (F, ..., 3) from F centred boxes {R q : |q| <= half} with
+    rotations R (F, 3, 3) and half extents (F, 3): ||max(|R^T p| - half, 0)|| [m], (F, ...)."""
+    local = np.einsum("f...k,fkm->f...m", offsets, rotations)
+    halves = halves.reshape(halves.shape[:1] + (1,) * (offsets.ndim - 2) + (3,))
+    return np.linalg.norm(np.maximum(np.abs(local) - halves, 0.0), axis=-1)
+
+
 def yawed_box_distance(offsets: FloatArray, yaws: FloatArray, halves: FloatArray) -> FloatArray:
     """dist(offset, box) for offsets (M, S, 3) from boxes with half extents halves (M, 3) turned
     by yaws (M, S) about z: the offset in the box's body frame (the inverse yaw rotation),
