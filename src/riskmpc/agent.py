@@ -199,8 +199,8 @@ class Agent:
             if chosen is None
             else (self.neighbour_ids[j] for j in chosen if j < n)
         )
-        # Keep the data the controller used in full (the far neighbours are bounding balls in
-        # its record): with a swarm, every neighbour's data would fill the memory of a run.
+        # Keep the data the controller says (in a swarm, the near neighbours': every
+        # neighbour's data would fill the memory of a run; the far ones are in its record).
         if result.full_neighbours is not None:
             kept = [self.neighbour_ids[j] for j in result.full_neighbours if j < n]
             forecasts = {j: forecasts[j] for j in kept}

@@ -19,6 +19,7 @@ import numpy as np
 
 from riskmpc.config import ScenarioConfig, scenario_from_dict, solver_path
 from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.protocol import Controller
 from riskmpc.geometry import box
 from riskmpc.record import versions
 from riskmpc.runner import make_agent_controller, make_dynamics, run_scenario
@@ -86,7 +87,7 @@ def _resolve(path: str, scenario: ScenarioConfig, agent, problems) -> list:
     if path == "paper-stack":
         from riskmpc.paper_stack import PaperStackController
 
-        controller = PaperStackController(
+        controller: PaperStackController | Controller = PaperStackController(
             dynamics,
             scenario.mpc,
             scenario.solver,
@@ -267,7 +268,7 @@ def bench_neighbours(
     T, ns = scenario.mpc.horizon, scenario.risk.n_samples
     start = dyn.hover_state(np.array([0.0, 0.0, 1.0]))
     goal = dyn.hover_state(np.array([12.0, 0.0, 1.0]))
-    variants = [("halfspace", {"solver.nlp_solver": "halfspace"})]
+    variants: list[tuple[str, dict[str, Any]]] = [("halfspace", {"solver.nlp_solver": "halfspace"})]
     if nlp:
         variants += [
             ("ipopt", {"solver.nlp_solver": "ipopt", "mpc.prune_neighbours": False}),

@@ -9,13 +9,16 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from riskmpc.types import LambdaSharing, Mode, Setting
+
+if TYPE_CHECKING:
+    from pydantic_core import ErrorDetails
 
 __all__ = [
     "AgentConfig",
@@ -72,7 +75,7 @@ class SolverConfig(_Settings):
         ge=1,
         le=256,
         description="Halfspace path: most neighbours (robots and obstacles, nearest first) that "
-        "get half-spaces in a period; the others are certified by bounding balls.",
+        "get half-spaces in a period; the others are certified by a closed-form box bound.",
     )
     guide_offset_m: float = Field(
         2.0,
@@ -188,7 +191,7 @@ class SupportConfig(_Settings):
     def box(cls, half_width: float) -> SupportConfig:
         """The cube |w_x|, |w_y|, |w_z| <= half_width."""
         eye = np.eye(3)
-        rows = [tuple(float(v) for v in s * e) for e in eye for s in (1.0, -1.0)]
+        rows = [cast(Vector3, tuple(float(v) for v in s * e)) for e in eye for s in (1.0, -1.0)]
         return cls(C=rows, h=[half_width] * 6)
 
 
@@ -549,7 +552,7 @@ class ScenarioError(ValueError):
         super().__init__(f"{source}:\n" + "\n".join(f"  - {m}" for m in messages))
 
 
-def _format_error(err: dict[str, Any]) -> str:
+def _format_error(err: ErrorDetails) -> str:
     path = ".".join(str(p) for p in err["loc"]) or "(top level)"
     if err["type"] == "extra_forbidden":
         parent = _model_at(err["loc"][:-1])

@@ -16,12 +16,12 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from riskmpc.atomic import atomic_write
-from riskmpc.config import ScenarioConfig
+from riskmpc.config import ScenarioConfig, Vector3
 from riskmpc.dynamics import Dynamics
 from riskmpc.sim.loop import Rollout
 
@@ -231,7 +231,10 @@ def write_flight(
                     if step is None:
                         continue
                     plans[a] = step.plan.positions
-                    positions = tuple(tuple(map(float, p)) for p in step.plan.positions)
+                    positions = cast(  # the rows of the (T + 1, 3) plan
+                        tuple[Vector3, ...],
+                        tuple(tuple(map(float, p)) for p in step.plan.positions),
+                    )
                     plan = Plan(a, k, t, ns, positions)
                     log.put(f"/riskmpc/{a}/plan", schemas[Plan], ns, encode(plan), raw=True)
                     cmd = Command(a, k, t, ns, tuple(map(float, step.result.command)))

@@ -140,7 +140,7 @@ def forest_scenario(
     half = field_m / 2
     n_x = (n_agents + 1) // 2
     n_y = n_agents - n_x
-    agents = []
+    agents: list[dict[str, Any]] = []
 
     def lane(count: int) -> np.ndarray:
         # Lanes spread over the field's middle 80 %, offset so the two streams' lanes differ.
@@ -185,6 +185,7 @@ def forest_scenario(
 
 def _place_pillars(count: int, half: float, rng: np.random.Generator) -> np.ndarray:
     """Pillar centres in [-half + 1, half - 1]^2, at least 1.8 m apart (centre to centre)."""
+    placed: list[np.ndarray]
     gap, edge, placed = 1.8, half - 1.0, []
     for _ in range(200_000):
         if len(placed) == count:

@@ -13,9 +13,10 @@ import os
 import platform
 import subprocess
 import sys
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -231,7 +232,8 @@ def save_run(
     for agent_id, controller in (controllers if audit else {}).items():
         arrays = audit_arrays(agent_id, rollout, controller)
         path = out / f"audit_{agent_id}.npz"
-        atomic_write(path, lambda p, a=arrays: _savez(p, a))
+        # cast: mypy cannot infer a lambda whose default argument binds the loop's value
+        atomic_write(path, cast(Callable[[Path], object], lambda p, a=arrays: _savez(p, a)))
         paths[f"audit_{agent_id}"] = path
     return paths
 

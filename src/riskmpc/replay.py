@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.record import load_audit, load_summary
 from riskmpc.runner import make_agent_controller, make_controller, make_dynamics
+
+if TYPE_CHECKING:
+    from riskmpc.control.halfspace import HalfspaceController
 
 __all__ = ["ReplayResult", "replay_step"]
 
@@ -57,7 +61,11 @@ def replay_step(run_dir: str | os.PathLike[str], agent_id: str, step: int) -> Re
         # The record holds the period's data and the reference it continued: plan again.
         controller = make_agent_controller(scenario, dynamics)
         params, guess = audit["params"][step], audit["initial_guess"][step]
-        result = controller.replay(params[~np.isnan(params)], guess[~np.isnan(guess)])
+        # The scenario's solver path is the recorded one: make_agent_controller built a
+        # HalfspaceController.
+        result = cast("HalfspaceController", controller).replay(
+            params[~np.isnan(params)], guess[~np.isnan(guess)]
+        )
         solution = audit["solution"][step]
         recorded_solution = solution[~np.isnan(solution)]
     else:

@@ -29,6 +29,7 @@ from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Dynamics, Quadrotor
 from riskmpc.geometry import box
 from riskmpc.prediction import (
     ConstantVelocityPredictor,
+    Noise,
     NoNoise,
     Predictor,
     RandomNoise,
@@ -132,11 +133,12 @@ def make_agent_controller(
 ) -> Controller:
     """The controller agent `agent_id` (default: the first) runs on the scenario's solver path.
 
-    The halfspace path works on the nearest neighbours in full and certifies the others by
-    bounding balls (`riskmpc.control.neighbourhood`); with `mpc.reciprocal` each pair of robots
-    also shares a plane, built from their shared plans (distributed) or present positions
-    (decentralized). The NLP paths are pruned to the neighbours within reach unless disabled;
-    the reach is how far the agent can fly within the horizon at its speed bound per axis.
+    The halfspace path works on the nearest neighbours in full and certifies the others by a
+    closed-form box bound (`riskmpc.control.neighbourhood`); with `mpc.reciprocal` each pair of
+    robots also shares a plane, built from their shared plans (distributed) or present
+    positions (decentralized). The NLP paths are pruned to the neighbours within reach unless
+    disabled; the reach is how far the agent can fly within the horizon at its speed bound per
+    axis.
     """
     mpc = scenario.mpc
     spec = next((a for a in scenario.agents if a.id == agent_id), scenario.agents[0])
@@ -174,9 +176,7 @@ def make_agent_controller(
     )
 
 
-def build_agent(
-    scenario: ScenarioConfig, dynamics: Dynamics, agent_id: str
-) -> tuple[Agent, object]:
+def build_agent(scenario: ScenarioConfig, dynamics: Dynamics, agent_id: str) -> tuple[Agent, Noise]:
     """One agent and its observation-noise object, with the streams `build_agents` gives it.
 
     Agent n (in scenario order) draws observation noise from child 2n and prediction noise from
@@ -242,7 +242,7 @@ def _calibrated_radius(scenario: ScenarioConfig) -> CalibratedRadius | None:
 
 def build_agents(
     scenario: ScenarioConfig, dynamics: Dynamics
-) -> tuple[dict[str, Agent], dict[str, object]]:
+) -> tuple[dict[str, Agent], dict[str, Noise]]:
     """Agents and their observation-noise objects, with independent seeded streams."""
     agents, observation_noise = {}, {}
     for spec in scenario.agents:

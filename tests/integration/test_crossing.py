@@ -138,11 +138,14 @@ def pruned_run(tmp_path_factory):
 
 @pytest.mark.parametrize("run", ["distributed_run", "decentralized_run", "ipopt_run", "pruned_run"])
 def test_every_solved_plan_in_the_audit_record_meets_the_worst_case_cvar_bound(run, request):
-    """Both solver paths and settings; with pruning, a pruned neighbour was only checked."""
+    """Both solver paths and settings; with pruning, a pruned neighbour was only checked, and
+    on the halfspace path a far neighbour (no rows) only by its closed-form bound: every
+    certified plan meets the bound against it all the same."""
     scenario, _, out = request.getfixturevalue(run)
     checked = 0
     pruned = [~load_audit(out, agent)["active"][:, 0] for agent in ("a1", "a2")]
-    if scenario.mpc.prune_neighbours:
+    halfspace = str(load_audit(out, "a1")["solver_path"]) == "halfspace"
+    if scenario.mpc.prune_neighbours or halfspace:
         assert all(p.any() and not p.all() for p in pruned)  # both paths are exercised
     else:
         assert not any(p.any() for p in pruned)

@@ -17,7 +17,7 @@ from riskmpc.control.problem import FarNeighbours, PeriodProblem
 from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.geometry import Polytope, box, box_point_distance, point_distance
 from riskmpc.geometry.inflated import box_frame, inflated_distance
-from riskmpc.geometry.polytope import yaw_matrix
+from riskmpc.geometry.polytope import boxes_distance, yaw_matrix
 from riskmpc.types import Mode
 
 
@@ -370,3 +370,21 @@ def test_the_restored_share_starts_at_nothing_and_reaches_all_by_half_the_horizo
     share = restored(20)
     assert share[0] == pytest.approx(0.1) and np.all(np.diff(share) >= 0)
     np.testing.assert_array_equal(share[9:], 1.0)
+
+
+def test_boxes_distance_is_the_closed_form_distance_of_each_box():
+    rng = np.random.default_rng(12)
+    F = 5
+    rotations = Rotation.random(F, random_state=3).as_matrix()
+    halves = rng.uniform(0.1, 3.0, (F, 3))
+    offsets = rng.normal(scale=3.0, size=(F, 4, 2, 3))
+    found = boxes_distance(offsets, rotations, halves)
+    assert found.shape == (F, 4, 2)
+    for f in range(F):
+        expected = box_point_distance(offsets[f].reshape(-1, 3), 2 * halves[f], np.zeros(3),
+                                      rotations[f]).reshape(4, 2)  # fmt: skip
+        np.testing.assert_allclose(found[f], expected, atol=1e-12)
+    assert boxes_distance(np.zeros((0, 4, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3))).shape == (
+        0,
+        4,
+    )

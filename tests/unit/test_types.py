@@ -1,7 +1,9 @@
-"""The modules whose annotations are complete pass mypy (issue 18: types checked in CI).
+"""The package passes mypy (issue 18: types checked in CI).
 
-The list grows as more of the package is annotated throughout; a module on it that stops
-type-checking fails the suite.
+`CHECKED`: the whole package, in mypy's default mode; `STRICT`: the geometry, the risk
+evaluators and the multi-process runtime, also under `--strict`. A module on either list that
+stops type-checking fails the suite; `STRICT` grows as more of the package is annotated
+strictly.
 """
 
 from __future__ import annotations
@@ -13,25 +15,11 @@ from pathlib import Path
 from conftest import require
 
 ROOT = Path(__file__).resolve().parents[2]
-CHECKED = [
-    "src/riskmpc/atomic.py",
-    "src/riskmpc/types.py",
-    "src/riskmpc/risk.py",
-    "src/riskmpc/calibrated.py",
-    "src/riskmpc/memory.py",
+CHECKED = ["src/riskmpc"]
+STRICT = [
     "src/riskmpc/geometry",
-    "src/riskmpc/control/reciprocal.py",
-    "src/riskmpc/control/problem.py",
-    "src/riskmpc/control/qp.py",
-    "src/riskmpc/ros2",
-    "src/riskmpc/control/protocol.py",
-    "src/riskmpc/cli",
-    "src/riskmpc/dynamics/codegen.py",
-    "src/riskmpc/control/clearance.py",
-    "src/riskmpc/control/neighbourhood.py",
-    "src/riskmpc/control/certificate.py",
-    "src/riskmpc/sim/metrics.py",
-    "src/riskmpc/journal.py",
+    "src/riskmpc/risk.py",
+    "src/riskmpc/runtime",
 ]
 
 
@@ -39,6 +27,18 @@ def test_the_annotated_modules_type_check():
     require("mypy")
     done = subprocess.run(
         [sys.executable, "-m", "mypy", *CHECKED],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-2000:]
+
+
+def test_the_strictly_annotated_modules_pass_strict_mode():
+    require("mypy")
+    done = subprocess.run(
+        [sys.executable, "-m", "mypy", "--strict", *STRICT],
         cwd=ROOT,
         capture_output=True,
         text=True,

@@ -70,7 +70,7 @@ class InflatedForecasts:
     def from_forecasts(
         cls,
         forecasts: list[NeighbourForecast],
-        theta: float,
+        theta: float | FloatArray,
         alpha: float,
         d_min: float,
         mode: Mode,

@@ -71,6 +71,7 @@ import dataclasses
 import time
 from collections import Counter
 from dataclasses import dataclass
+from typing import cast
 
 import casadi as ca
 import numpy as np
@@ -87,8 +88,9 @@ from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, rest
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.dynamics.codegen import NumpyFunction, compiled
+from riskmpc.geometry.inflated import BoxFrame
 from riskmpc.geometry.polytope import yaw_matrix
-from riskmpc.types import FloatArray, Mode, SolveStatus
+from riskmpc.types import BoolArray, FloatArray, Mode, SolveStatus
 
 __all__ = ["HalfspaceController", "Policy", "RECIPROCAL_BASES"]
 
@@ -241,7 +243,7 @@ class _Candidate:
     cost: float
     checks: _Checks
     blocked: bool  # a collision or reciprocal row of its QP is within _BLOCKED_M of its bound
-    missed: FloatArray  # (J, T): the half-spaces its rollout violates
+    missed: BoolArray  # (J, T): the half-spaces its rollout violates
     at_rest: bool  # its rollout ends in the terminal set, within _REST_SLACK of it
 
     @property
@@ -283,10 +285,10 @@ class _Period:
     # The reciprocal rows n^T z_l >= offset, relaxed where the reference does not meet them.
     reciprocal_normals: FloatArray  # (R, T, 3)
     reciprocal_offsets: FloatArray  # (R, T)
-    paired: FloatArray  # (J,) bool: which near neighbours have reciprocal rows
-    far_paired: FloatArray  # (F,) bool: which far ones have
-    static: FloatArray  # (J,) bool: which near neighbours are static obstacles
-    far_static: FloatArray  # (F,) bool: which far ones are
+    paired: BoolArray  # (J,) bool: which near neighbours have reciprocal rows
+    far_paired: BoolArray  # (F,) bool: which far ones have
+    static: BoolArray  # (J,) bool: which near neighbours are static obstacles
+    far_static: BoolArray  # (F,) bool: which far ones are
     failures: Counter
     deadline: float
     qp_seconds: list[float] = dataclasses.field(default_factory=list)  # every QP's wall time [s]
@@ -540,13 +542,21 @@ class HalfspaceController:
         result, _ = self._plan(np.asarray(params), np.asarray(initial_guess), np.inf)
         return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
 
+    def _kept(self, problem: PeriodProblem) -> tuple[int, ...] | None:
+        """Whose data the agent's record keeps in full: every neighbour's (None) while they are
+        no more than the cap, so that the record of a small fleet covers far ones too; beyond
+        it the near ones' only, so that a swarm's record stays bounded."""
+        if len(problem.near_index) + len(problem.far) <= self.solver_config.max_neighbours:
+            return None
+        return tuple(int(j) for j in problem.near_index)
+
     def _problem(self, x0, goal, theta, alpha, d_min, neighbours, reference) -> PeriodProblem:
         """The period's data: near neighbours in full, far ones by bounds, the reciprocal sides."""
         T, dt = self.config.horizon, self.config.dt
         pos = self.dynamics.position_index
         given = [*neighbours, *self.obstacles]
         speed = max(self._speed, float(np.linalg.norm(x0[self.dynamics.velocity_index])))
-        reach = speed * dt * np.arange(1, T + 1)
+        reach = cast(FloatArray, speed * dt * np.arange(1, T + 1))
         split = split_neighbours(
             given,
             reference.states[1:, pos],
@@ -567,6 +577,8 @@ class HalfspaceController:
                 own_plan = self._shared[rows]
             else:
                 own_plan = np.tile(x0[pos], (T, 1))
+            # __init__ refuses a `reciprocal` basis without `own_size`: it is set here.
+            assert self.own_size is not None
             own_half = aligned_half(yaw_matrix(self.dynamics.yaw(x0)), self.own_size / 2)
             paired = [j for j, f in enumerate(given) if f.plan is not None]
         return PeriodProblem(
@@ -580,7 +592,11 @@ class HalfspaceController:
             own_half,
             np.array([given[j].plan for j in paired]).reshape(len(paired), T, 3),
             np.array(
-                [aligned_half(given[j].frame.rotation, given[j].frame.half) for j in paired]
+                [
+                    aligned_half(frame.rotation, frame.half)
+                    # split_neighbours raised for a neighbour without a box frame: none is None.
+                    for frame in (cast(BoxFrame, given[j].frame) for j in paired)
+                ]
             ).reshape(len(paired), 3),
             np.asarray(paired, float),
             split.far,
@@ -653,7 +669,7 @@ class HalfspaceController:
             max_violation=max(-checks.min_slack, 0.0),
             record=SolveRecord(data, guess, applied.inputs.ravel()),
             active_neighbours=tuple(int(j) for j in problem.near_index),
-            full_neighbours=tuple(int(j) for j in problem.near_index),
+            full_neighbours=self._kept(problem),
             certified=checks.certified and checks.bounds,
             # The braking law is its own feedback (its plan's gains are zero): say so.
             gains=None if commit is None else applied.gains,
@@ -688,8 +704,14 @@ class HalfspaceController:
                 _KEEP,
             )
         else:  # the braking law, continued: applied only while it is accepted outright
-            law = (reference, SolveStatus.FALLBACK_BRAKE, "fallback:brake-input", continued, None)
-            shifted, committed = law, None
+            law_branch = (
+                reference,
+                SolveStatus.FALLBACK_BRAKE,
+                "fallback:brake-input",
+                continued,
+                None,
+            )
+            shifted, committed = law_branch, None
         if continued.accepted:
             return _Fallback(shifted, 0, False)
         hold = dyn.hover_state(x0[dyn.position_index], dyn.yaw(x0))
@@ -783,7 +805,12 @@ class HalfspaceController:
         """The inflated shapes and the reciprocal rows of a period (relaxed to the reference)."""
         T, pos = self.config.horizon, self.dynamics.position_index
         inflated = InflatedForecasts.from_forecasts(
-            list(problem.neighbours), problem.theta, problem.alpha, problem.d_min, self.mode, T
+            list(problem.neighbours),
+            problem.theta,
+            problem.alpha,
+            problem.d_min,
+            self.mode,
+            T,
         )
         normals, offsets = np.zeros((0, T, 3)), np.zeros((0, T))
         if problem.own_plan is not None and len(problem.pair_index):
@@ -893,8 +920,8 @@ class HalfspaceController:
                 return "floor"
             # A descent the braking law could no longer stop above the floor (a plan that
             # free-falls to pull up late) is refused, anchored the same way.
-            now = float(self._descent_slack(x0[None])[0])
-            if np.any(self._descent_slack(states[1:]) < min(-_FLOOR_TOL_M, now)):
+            descent_now = float(self._descent_slack(x0[None])[0])
+            if np.any(self._descent_slack(states[1:]) < min(-_FLOOR_TOL_M, descent_now)):
                 return "descent"
         lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
         slack = _BOUND_TOL * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
@@ -1077,7 +1104,7 @@ class HalfspaceController:
         Gz = G[:, pos]
         # Half-space rows n^T dz_l >= need (dz = the QP's change of the positions): the
         # reciprocal ones, then the paper's, at their priority levels (`_BRAKE_LEVELS`).
-        families: list[tuple[FloatArray, FloatArray, FloatArray | None, int]] = []
+        families: list[tuple[FloatArray, FloatArray, BoolArray | None, int]] = []
         # (normals, need, forced rows, the priority level of its rows; 0: hard)
         if len(period.reciprocal_offsets):
             gap = np.einsum("rtk,tk->rt", period.reciprocal_normals, ref_x[1:, pos])
@@ -1164,6 +1191,9 @@ class HalfspaceController:
         else:
             period.failures["qp_rows"] += 1
         solved = time.perf_counter()
+        # The first round (round_ == 0) never breaks before setting du, and returns if its QP
+        # fails: after the loop (_ROW_ROUNDS >= 1 rounds) du is set.
+        assert du is not None
         planned = np.vstack([x0, ref_x[1:] + G @ du])
         policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
         checks = self._checks(policy, period, normals)
@@ -1209,7 +1239,9 @@ class HalfspaceController:
         """Whether a plan that ends at `end` gets less far towards the goal than half a free
         flight at the speed bound over the horizon would (and the goal is not at hand)."""
         pos = self.dynamics.position_index
-        start, finish = np.linalg.norm(x0[pos] - goal[pos]), np.linalg.norm(end[pos] - goal[pos])
+        # np.linalg.norm of a vector: an np.float64, a float.
+        start = cast(float, np.linalg.norm(x0[pos] - goal[pos]))
+        finish = np.linalg.norm(end[pos] - goal[pos])
         free = min(start, self._free_flight)
         return bool(start > _AT_GOAL_M and start - finish < free)
 
@@ -1252,7 +1284,7 @@ class HalfspaceController:
 _KEEP = object()
 
 
-def _member(values: FloatArray, among: FloatArray) -> np.ndarray:
+def _member(values: FloatArray, among: FloatArray) -> BoolArray:
     """np.isin for the few indices of a period, without its sorting (10x faster at that size)."""
     values, among = np.asarray(values), np.asarray(among)
     return (values.reshape(-1, 1) == among.reshape(1, -1)).any(axis=1).reshape(values.shape)

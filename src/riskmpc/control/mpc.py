@@ -7,6 +7,7 @@ import functools
 import re
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -60,8 +61,9 @@ class ControlResult:
             that diverged, a projection that did not solve, ...), each handled by the fallback
             chain; empty when there were none.
         budget_cut: The time budget stopped the period before it had tried everything.
-        full_neighbours: Which of the agent's neighbours the period used in full (None: all);
-            the others entered as bounding balls, which `record.params` holds.
+        full_neighbours: Whose data the agent's record keeps in full (None: every
+            neighbour's); the others entered by their closed-form bounds, which `record.params`
+            holds.
         qp_time_max_s: Wall time of the period's longest QP [s] (halfspace path; 0: none),
             the yardstick of the hard time budget: a period may overrun it by one QP.
     """
@@ -102,8 +104,8 @@ def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, Float
     return q, mpc.input_weight / span**2
 
 
-def ipopt_options(cfg: SolverConfig) -> dict[str, object]:
-    opts: dict[str, object] = {
+def ipopt_options(cfg: SolverConfig) -> dict[str, Any]:
+    opts: dict[str, Any] = {
         "print_time": False,
         "error_on_fail": False,
         "ipopt.print_level": cfg.print_level,
@@ -120,7 +122,7 @@ def ipopt_options(cfg: SolverConfig) -> dict[str, object]:
     return opts
 
 
-def _fatrop_options(cfg: SolverConfig, structure: dict[str, object]) -> dict[str, object]:
+def _fatrop_options(cfg: SolverConfig, structure: dict[str, object]) -> dict[str, Any]:
     # FATROP's own option names: its stopping tolerance is `tolerance` (an IPOPT-style `tol`
     # passes CasADi's check but FATROP ignores it).
     fatrop: dict[str, object] = {
@@ -239,6 +241,7 @@ class MPCController:
             with nb.stage(l):
                 if l >= 1:
                     x = self._state(nb, l, soft)
+                    assert u_prev is not None  # the input of step l - 1, made there
                     with nb.stage(l - 1):
                         nb.constrain(f"dyn.{l}", x - step(x_prev, u_prev), 0.0, 0.0, gap=True)
                     if soft:
@@ -538,6 +541,7 @@ class MPCController:
             inputs = np.repeat(self.dynamics.brake_input(x0)[None, :], T, 0)
             states = np.repeat(np.asarray(x0)[None, :], T + 1, 0)
             status = SolveStatus.FALLBACK_BRAKE
+        assert inputs is not None  # _shifted_plan gives both of a plan or neither
         return dataclasses.replace(
             failed,
             command=inputs[0].copy(),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -39,8 +40,9 @@ def rk4_step(dynamics_or_f: Dynamics | ca.Function, dt: float, n_substeps: int =
     if isinstance(n_substeps, bool) or not isinstance(n_substeps, int) or n_substeps < 1:
         raise ValueError(f"n_substeps must be an integer >= 1, got {n_substeps!r}")
     # SX keeps the step a flat expression graph (fast to evaluate and differentiate);
-    # other function types are wrapped symbolically with MX.
-    sym = ca.SX if f.is_a("SXFunction") else ca.MX
+    # other function types are wrapped symbolically with MX. (Any: the steps below are the same
+    # for either symbol type, which the stubs' SX/MX overloads cannot say of a union.)
+    sym: Any = ca.SX if f.is_a("SXFunction") else ca.MX
     x = sym.sym("x", f.size1_in(0))
     u = sym.sym("u", f.size1_in(1))
     h = dt / n_substeps

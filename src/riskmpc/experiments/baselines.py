@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import pandas as pd
 
@@ -79,7 +79,10 @@ def _scenarios(
         for seed in range(seeds):
             path = folder / f"{name}-s{seed}.yaml"
             text = scenario_yaml(make(seed))
-            atomic_write(path, lambda p, text=text: p.write_text(text))
+            # cast: mypy cannot infer a lambda whose default argument binds the loop's value
+            atomic_write(
+                path, cast(Callable[[Path], object], lambda p, text=text: p.write_text(text))
+            )
             cases.append((path, name, [seed]))
     return cases
 

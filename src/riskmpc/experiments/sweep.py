@@ -15,7 +15,7 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pandas as pd
@@ -164,7 +164,7 @@ def expand_grid(
     seed_list = _seed_list(seeds)
     _check_grid(grid, base)
     keys = list(grid)
-    specs = []
+    specs: list[RunSpec] = []
     for values in itertools.product(*(grid[k] for k in keys)):
         overrides = {**base, **dict(zip(keys, values, strict=True))}
         point = {**overrides, "seed": seed_list[0]}
@@ -226,7 +226,7 @@ def keep_instances(result, scenario, summary: dict[str, Any], spec: RunSpec) -> 
     time, with their out-of-sample losses), and return their count and violations for the row."""
     near = near_active_of_run(result, scenario, summary)
     near.insert(0, "run_id", spec.run_id)
-    folder = Path(spec.instances_dir)
+    folder = Path(cast(str, spec.instances_dir))  # called for specs that name a folder
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write(folder / f"{spec.run_id}.parquet", lambda p: near.to_parquet(p, index=False))
     return {"near_active": len(near), "violations": int((near["F_plan"] > 0).sum())}

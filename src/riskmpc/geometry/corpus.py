@@ -67,7 +67,14 @@ def recording() -> Iterator[list[ProjectionCase]]:
     """Collect every call of `inflated_distance` made inside the block into the list yielded."""
     cases: list[ProjectionCase] = []
 
-    def record(point, frame, samples, weights, alpha, guess) -> None:
+    def record(
+        point: FloatArray,
+        frame: BoxFrame,
+        samples: FloatArray,
+        weights: FloatArray,
+        alpha: float,
+        guess: FloatArray,
+    ) -> None:
         cases.append(
             ProjectionCase(
                 np.array(point, float),

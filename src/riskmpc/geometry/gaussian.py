@@ -20,7 +20,7 @@ lower bound of the distance whatever the solver does.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import clarabel
 import numpy as np
@@ -49,7 +49,7 @@ def ellipsoid_root(cov: FloatArray, alpha: float) -> FloatArray:
     """L = Phi^-1(1 - alpha) Sigma^(1/2), symmetric, (..., 3, 3): h_E(n) - n^T mu = ||L n||."""
     values, vectors = np.linalg.eigh(cov)
     scale = ndtri(1.0 - alpha) * np.sqrt(np.clip(values, 0.0, None))
-    return np.einsum("...km,...m,...lm->...kl", vectors, scale, vectors)
+    return cast(FloatArray, np.einsum("...km,...m,...lm->...kl", vectors, scale, vectors))
 
 
 @dataclass(frozen=True)

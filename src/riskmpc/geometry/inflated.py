@@ -17,7 +17,7 @@ import dataclasses
 from collections.abc import Callable
 from ctypes import c_int
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import daqp
 import numpy as np
@@ -73,7 +73,7 @@ def capped_hull_support(values: Any, weights: Any, alpha: float) -> FloatArray:
     x, p = rows.ravel()[order], p.reshape(-1, n).ravel()[order]
     mass_before = np.cumsum(p, axis=-1) - p
     tail = np.clip(alpha - mass_before, 0.0, p)
-    return (np.sum(tail * x, axis=-1) / alpha).reshape(leading)
+    return cast(FloatArray, (np.sum(tail * x, axis=-1) / alpha).reshape(leading))
 
 
 @dataclass(frozen=True)

@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pandas as pd
 
 from riskmpc.plotting.errors import prediction_error_figure
 from riskmpc.plotting.trajectories import formation_figure_3d, trajectory_figure
+from riskmpc.types import FloatArray
 
 __all__ = ["plot_run"]
 
@@ -43,11 +45,16 @@ def plot_run(run_dir: str | os.PathLike[str]) -> dict[str, list[Path]]:
     )
     written = {}
     obstacles = scenario.get("world", {}).get("obstacles", [])
-    fig = trajectory_figure(times, positions, sizes, yaws, goals, title=title, obstacles=obstacles)
+    # `times` is None only when steps.parquet has no rows; the figures refuse that (ValueError).
+    fig = trajectory_figure(
+        cast(FloatArray, times), positions, sizes, yaws, goals, title=title, obstacles=obstacles
+    )
     written["trajectory"] = save_figure(fig, run / "trajectory")
     if len(positions) > 2:
         written["trajectory_3d"] = save_figure(
-            formation_figure_3d(times, positions, goals, title=title, obstacles=obstacles),
+            formation_figure_3d(
+                cast(FloatArray, times), positions, goals, title=title, obstacles=obstacles
+            ),
             run / "trajectory_3d",
         )
     errors = []

@@ -7,9 +7,11 @@ they render headless and can be remade from saved runs.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import cast
 
 import matplotlib
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -121,7 +123,7 @@ def _obstacle_corners(obstacle: Mapping[str, object]) -> FloatArray:
     """Footprint corners (4, 2) of a static box {center, size, yaw} (a scenario's obstacle)."""
     centre = np.asarray(obstacle["center"], float)
     size = np.asarray(obstacle["size"], float)
-    return _rectangle_corners(centre, size[:2], float(obstacle.get("yaw", 0.0)))
+    return _rectangle_corners(centre, size[:2], float(cast(float, obstacle.get("yaw", 0.0))))
 
 
 def trajectory_figure(
@@ -173,7 +175,7 @@ def trajectory_figure(
         ax.add_patch(Polygon(_obstacle_corners(obstacle), closed=True, color=_OBSTACLE_COLOUR))
     every = max(1, -(-len(agents) // _LABELLED_AGENTS))  # ceil: at most 8 labelled agents
     width = 1.0 if many else 1.8
-    handles: list[Line2D] = []
+    handles: list[Artist] = []  # lines, and the obstacles' Polygon
     for k, (agent, colour) in enumerate(zip(agents, _agent_colours(len(agents)), strict=True)):
         path = paths[agent]
         (line,) = ax.plot(path[:, 0], path[:, 1], color=colour, linewidth=width, label=agent)

@@ -8,6 +8,7 @@ form the empirical distribution behind the DR-CVaR constraint for horizon step l
 from __future__ import annotations
 
 import operator
+from typing import SupportsIndex, cast
 
 import numpy as np
 
@@ -20,7 +21,7 @@ def _positive_int(value: object, name: str, meaning: str) -> int:
     if isinstance(value, bool):
         raise ValueError(f"{name} ({meaning}) must be an integer >= 1, got {value!r}")
     try:
-        number = operator.index(value)
+        number = operator.index(cast(SupportsIndex, value))  # raises TypeError if not an int
     except TypeError:
         raise ValueError(f"{name} ({meaning}) must be an integer >= 1, got {value!r}") from None
     if number < 1:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import operator
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, SupportsIndex, cast
 
 import numpy as np
 
@@ -29,7 +29,8 @@ def _as_step(value: object, name: str) -> int:
     if isinstance(value, bool):
         raise ValueError(f"{name} must be a non-negative integer control step, got {value!r}")
     try:
-        step = operator.index(value)  # accepts int and NumPy integers, rejects floats
+        # accepts int and NumPy integers, rejects floats (operator.index does the checking)
+        step = operator.index(cast(SupportsIndex, value))
     except TypeError:
         raise ValueError(
             f"{name} must be a non-negative integer control step, got {value!r}"

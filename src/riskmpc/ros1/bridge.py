@@ -26,8 +26,9 @@ import queue
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.ros1.convert import (
@@ -151,7 +152,7 @@ class _Bridge:
         def relay(topic: str) -> Any:
             return lambda message: self._enqueue(topic, message.agent, message)
 
-        self.inboxes = {
+        self.inboxes: dict[str, Inbox[Any]] = {
             "odom": Inbox(session, keys, "odom", Odometry, cap, check=odom_check, keep=1,
                           listener=relay("odom")),
             "plan": Inbox(session, keys, "plan", Plan, cap, check=known, keep=1,
@@ -203,7 +204,11 @@ class _Bridge:
             if kind == "cmd":
                 seen = self.commands_seen.get(agent, -1)
                 self.commands_seen[agent] = max(seen, item.seq)
-            convert = {"odom": self._odometry, "plan": self._path, "cmd": self._command}[kind]
+            # cast: the three converters take different message types; `kind` picks its own
+            convert = cast(
+                Callable[[Any], Any],
+                {"odom": self._odometry, "plan": self._path, "cmd": self._command}[kind],
+            )
             self.publishers[agent, kind].publish(convert(item))
             self.report.ros_published[kind] = self.report.ros_published.get(kind, 0) + 1
 

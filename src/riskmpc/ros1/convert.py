@@ -11,6 +11,7 @@ the identity. Pure NumPy/SciPy: usable and tested without ROS.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,10 +47,11 @@ class OdometryFields:
         angular: Body rates (p, q, r) [rad/s]; zero for a model without attitude.
     """
 
-    position: FloatArray
-    orientation: FloatArray
-    linear: FloatArray
-    angular: FloatArray
+    # Arrays from `odometry_fields`; the bridges fill them from ROS messages' numbers.
+    position: FloatArray | Sequence[float]
+    orientation: FloatArray | Sequence[float]
+    linear: FloatArray | Sequence[float]
+    angular: FloatArray | Sequence[float]
 
 
 def _has_attitude(dynamics: Dynamics) -> bool:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Annotated, TypeVar
+from typing import Annotated, Any, TypeVar
 
 import msgspec
 import numpy as np
@@ -143,7 +143,9 @@ class Command(Message, frozen=True, tag="cmd"):
             self.gains, n_x * n_u, "gains", "every row of gains must have n_u x n_x entries"
         )
 
-    def input_for(self, period: int, state: Sequence[float] | None = None) -> FloatArray:
+    def input_for(
+        self, period: int, state: Sequence[float] | FloatArray | None = None
+    ) -> FloatArray:
         """The input this command sets for `period` >= seq, at the robot's `state` then.
 
         Row l = period - seq of the plan (its last row after its end), with the plan's feedback
@@ -178,7 +180,7 @@ class BadMessage(ValueError):
 
 
 _ENCODER = msgspec.msgpack.Encoder()
-_DECODERS: dict[type, msgspec.msgpack.Decoder] = {}
+_DECODERS: dict[type, msgspec.msgpack.Decoder[Any]] = {}
 M = TypeVar("M", bound=Message)
 
 
@@ -196,7 +198,7 @@ def decode(payload: bytes, kind: type[M], max_bytes: int) -> M:
     """
     if len(payload) > max_bytes:
         raise BadMessage("oversized", f"{len(payload)} bytes > {max_bytes}")
-    decoder = _DECODERS.get(kind)
+    decoder: msgspec.msgpack.Decoder[M] | None = _DECODERS.get(kind)
     if decoder is None:
         decoder = _DECODERS[kind] = msgspec.msgpack.Decoder(kind)
     try:

@@ -15,12 +15,12 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from riskmpc.agent import AgentStep, NeighbourObservation, Observation
-from riskmpc.config import ScenarioConfig
+from riskmpc.config import ScenarioConfig, Vector3
 from riskmpc.prediction import SharedPlan
 from riskmpc.ros2.mirror import mirror_for
 from riskmpc.runner import build_agent, make_dynamics
@@ -209,7 +209,8 @@ class _Node:
                 odom = self.odom.latest(a.id)
                 plan_due = self.distributed and k > 0 and not first
                 plan_due = plan_due and odom is not None and odom.commanded
-                if plan_due and odom.seq == k and self.plans.seen(a.id) < k - 1:
+                # plan_due implies odom is not None
+                if plan_due and cast(Odometry, odom).seq == k and self.plans.seen(a.id) < k - 1:
                     return False
             return True
 
@@ -262,7 +263,9 @@ class _Node:
         obs, stale = self.observe(mine, m)
         out = self.agent.step(obs)
         k, t = obs.step, mine.stamp + m * self.dt
-        positions = tuple(tuple(map(float, row)) for row in out.plan.positions)
+        positions = cast(  # the rows of the (T + 1, 3) plan
+            tuple[Vector3, ...], tuple(tuple(map(float, row)) for row in out.plan.positions)
+        )
         self.out.put("plan", Plan(self.me, k, t, now_ns(), positions))
         self.out.put("cmd", command := _command(self.me, k, t, out.result))
         self.dead_time.sent(command)

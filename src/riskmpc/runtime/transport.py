@@ -88,7 +88,8 @@ def open_session(config: Any) -> Iterator[Any]:
     """Open a Zenoh session and always close it (undeclaring its subscribers) on exit."""
     import zenoh
 
-    session = zenoh.open(config)
+    # Any: zenoh's stub leaves Session.close unannotated (an untyped call under --strict).
+    session: Any = zenoh.open(config)
     try:
         yield session
     finally:

@@ -216,6 +216,7 @@ class _World:
             c = self.commands.latest(a, max_seq=k)
             self.commanded[a] = c is not None and c.seq == k
             if self.commanded[a]:
+                assert c is not None  # commanded says so
                 self.clocks[a].commands += 1
                 commands[a] = np.asarray(c.command, float)
             else:

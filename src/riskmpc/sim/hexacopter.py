@@ -8,6 +8,7 @@ Pure NumPy, so the low-level controller is testable without the physics engine. 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -207,7 +208,11 @@ class RateLoop:
     """
 
     def __init__(
-        self, model_inertia: FloatArray, plant_inertia: FloatArray, gain: float, dt: float
+        self,
+        model_inertia: FloatArray | Sequence[float],
+        plant_inertia: FloatArray | Sequence[float],
+        gain: float,
+        dt: float,
     ) -> None:
         self._model = np.asarray(model_inertia, float)
         self._plant = np.asarray(plant_inertia, float)

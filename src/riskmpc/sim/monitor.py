@@ -262,7 +262,7 @@ class RunMonitor:
                     collided = True
                     if metrics.collision_time is None:
                         metrics.collision_time = float(times[int(np.argmax(hit[m]))])
-        for (a, k), metrics in self.obstacles.items():
+        for (a, k), at_obstacle in self.obstacles.items():
             obstacle = self._obstacles[k]
             c, s = np.cos(obstacle.yaw), np.sin(obstacle.yaw)
             rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -271,11 +271,11 @@ class RunMonitor:
                     trajectories[a][:, pos_index], obstacle.size, obstacle.center, rotation
                 )
             )
-            metrics.point_to_shape = min(metrics.point_to_shape, float(gap.min()))
+            at_obstacle.point_to_shape = min(at_obstacle.point_to_shape, float(gap.min()))
             if np.any(gap <= 0.0):
                 collided = True
-                if metrics.collision_time is None:
-                    metrics.collision_time = float(times[int(np.argmax(gap <= 0.0))])
+                if at_obstacle.collision_time is None:
+                    at_obstacle.collision_time = float(times[int(np.argmax(gap <= 0.0))])
         return collided
 
     def report(self) -> dict[str, object]:

@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 from riskmpc.config import AgentConfig, ObstacleConfig, WorldConfig
 from riskmpc.sim.hexacopter import HexacopterParams
 from riskmpc.sim.mujoco_state import free_joint_state
+from riskmpc.types import FloatArray
 
 __all__ = ["FLOOR_GEOM", "HUB_HALF_SIZE_M", "robot_mjcf", "scene_mjcf"]
 
@@ -24,7 +25,7 @@ _ROTOR_HALF_THICKNESS_M = 0.005
 _ARM_RADIUS_M = 0.01
 
 
-def _num(values: Sequence[float]) -> str:
+def _num(values: Sequence[float] | FloatArray) -> str:
     return " ".join(f"{v:.9g}" for v in values)
 
 

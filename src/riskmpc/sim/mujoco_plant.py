@@ -91,7 +91,7 @@ class MujocoSimulator(MonitoredPlant):
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(f"control_dt {control_dt} must be a multiple of plant_dt")
         self._mj = import_mujoco()
-        self.dynamics = dynamics
+        self.dynamics: Dynamics = dynamics  # the contract's type (a Quadrotor, checked above)
         self.agents = list(agents)
         self.config = sim
         self.world = world or WorldConfig()
@@ -122,18 +122,18 @@ class MujocoSimulator(MonitoredPlant):
     def _index_model(self) -> None:
         mj, m = self._mj, self.model
         obj = mj.mjtObj
-        self._qpos, self._qvel, self._actuators = {}, {}, []
+        self._qpos, self._qvel, actuators = {}, {}, []
         root_to_agent = {}
         for a in self.ids:
             joint = mj.mj_name2id(m, obj.mjOBJ_JOINT, a)
             self._qpos[a] = int(m.jnt_qposadr[joint])
             self._qvel[a] = int(m.jnt_dofadr[joint])
             root_to_agent[mj.mj_name2id(m, obj.mjOBJ_BODY, a)] = a
-            self._actuators += [
+            actuators += [
                 mj.mj_name2id(m, obj.mjOBJ_ACTUATOR, f"{a}_rotor{k}")
                 for k in range(self.params.n_rotors)
             ]
-        self._actuators = np.asarray(self._actuators)
+        self._actuators = np.asarray(actuators)
         # qvel indices of every agent's body rates, (n_agents, 3).
         self._rates = np.array([[self._qvel[a] + 3 + i for i in range(3)] for a in self.ids])
         # Which robot, "floor" or "obstacle<k>" each geom belongs to (its name for the world's).

@@ -48,9 +48,16 @@ class Plant(Protocol):
     agents: list[AgentConfig]
     control_dt: float
     time: float
-    pairs: dict[tuple[str, str], PairMetrics]
-    goal_times: dict[str, float | None]
-    path_length: dict[str, float]
+
+    # Read-only: the backends expose the metrics as properties (`MonitoredPlant`).
+    @property
+    def pairs(self) -> dict[tuple[str, str], PairMetrics]: ...
+
+    @property
+    def goal_times(self) -> dict[str, float | None]: ...
+
+    @property
+    def path_length(self) -> dict[str, float]: ...
 
     def reset(self, seed: int | None = None) -> dict[str, FloatArray]:
         """Put every robot at rest at its start; returns the true states (n_x,) per agent."""
