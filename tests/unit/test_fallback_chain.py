@@ -21,6 +21,7 @@ from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.halfspace import HalfspaceController, Policy
 from riskmpc.control.qp import DaqpQP
+from riskmpc.control.reciprocal import reciprocal_halfspaces
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor, simulate_zoh
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.geometry import box
@@ -583,3 +584,37 @@ def test_a_run_stopped_by_a_signal_is_saved_up_to_then(sig, tmp_path):
     for name in ("audit_a1.npz", "flight.mcap", "trajectory.png"):
         assert (out / name).is_file()
     assert not (out / "journal").exists()  # the full records replace it
+
+
+def test_on_planes_from_present_positions_a_plan_gets_back_to_its_side_by_mid_horizon():
+    """Decentralized planes (present positions): a neighbour appears ahead, so that the plane
+    between the two present positions cuts the committed plan. The applied plan is back on its
+    side of that plane (`reciprocal_halfspaces` of the positions, computed here) from the middle
+    of the horizon on, not merely no farther across than the committed plan was."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    c = HalfspaceController(
+        dyn, MPCConfig(horizon=T), SolverConfig(), own_size=np.ones(3), reciprocal="positions"
+    )
+    goal = dyn.hover_state([5.0, 0.0, 1.0])
+    x0 = dyn.hover_state([0.0, 0.0, 1.0])
+    x0[3] = 1.0  # 1 m/s along x
+    away = _forecast([[0.0, 20.0, 1.0]])
+    away = NeighbourForecast(away.centers, away.A, away.b, away.samples, away.weights, away.centers)
+    first = c.step(x0, goal, [away], THETA, ALPHA, DMIN)
+    x1 = first.states[1]
+    ahead = _forecast([[1.6, 0.0, 1.0]])
+    ahead = NeighbourForecast(
+        ahead.centers, ahead.A, ahead.b, ahead.samples, ahead.weights, ahead.centers
+    )
+    r = c.step(x1, goal, [ahead], THETA, ALPHA, DMIN)
+    half = np.full(3, 0.5)
+    normals, offsets, short = reciprocal_halfspaces(
+        np.tile(x1[:3], (T, 1)), half, ahead.centers[None], half[None], DMIN
+    )
+    assert np.all(short == 0)  # 1.5 m apart: no shortfall, the plane alone
+    side = np.einsum("tk,tk->t", normals[0], r.states[1:, :3]) - offsets[0]
+    assert r.certified
+    assert side[T // 2 - 1 :].min() >= -1e-3
+    # The committed plan continued was well across it: the check has something to catch.
+    committed = np.einsum("tk,tk->t", normals[0, :-1], first.states[2:, :3]) - offsets[0, :-1]
+    assert committed[T // 2 - 1 :].min() < -0.1

@@ -825,7 +825,14 @@ class HalfspaceController:
             # Where the reference (the committed plan, rolled out from where the robot is)
             # falls short of its own side by a tracking error, keep it no worse than that;
             # and where the plans were closer than G, give back this robot's half of it.
-            offsets = np.minimum(offsets, reached) + restored(T)[None] * shortfall
+            held = np.minimum(offsets, reached)
+            if self.reciprocal == "positions":
+                # Planes from present positions move with both robots, so the committed plan,
+                # made against the last one, may be far across this one: get back to this
+                # side by the middle of the horizon. Held where it is, two robots both on their
+                # committed plans flew into each other (a decentralized 32-robot circle).
+                held += restored(T)[None] * (offsets - held)
+            offsets = held + restored(T)[None] * shortfall
         paired = _member(problem.near_index, problem.pair_index)
         far_paired = _member(problem.far.index, problem.pair_index)
         # The obstacles are the last of the neighbours given (`_problem`), near or far.
