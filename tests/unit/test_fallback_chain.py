@@ -618,3 +618,43 @@ def test_on_planes_from_present_positions_a_plan_gets_back_to_its_side_by_mid_ho
     # The committed plan continued was well across it: the check has something to catch.
     committed = np.einsum("tk,tk->t", normals[0, :-1], first.states[2:, :3]) - offsets[0, :-1]
     assert committed[T // 2 - 1 :].min() < -0.1
+
+
+@pytest.mark.parametrize("late", [False, True])
+def test_a_braking_qp_is_linearised_again_only_for_a_qp_that_will_run(late, monkeypatch):
+    """Every braking QP's plan fails its checks. With time left, the SQP linearises again
+    before each further QP only (never after the last attempt); if the deadline passes during
+    the first QP, not at all, and the budget is said to have cut the period."""
+    from types import SimpleNamespace
+
+    from riskmpc.control import halfspace
+
+    c = _quadrotor()
+    unsafe = SimpleNamespace(
+        policy=SimpleNamespace(states=np.zeros((T + 1, 12))),
+        checks=SimpleNamespace(braking=False, bounds=False),
+    )
+    period = SimpleNamespace(
+        reference=unsafe.policy,
+        deadline=time.perf_counter() + 60.0,
+        inflated=SimpleNamespace(directions=lambda points: np.zeros((0, T, 3))),
+        failures={"brake_qp_unsafe": 0},
+    )
+    solves, linearised = [], []
+
+    def solve(*args, **kwargs):
+        solves.append(1)
+        if late:
+            period.deadline = 0.0
+        return unsafe
+
+    monkeypatch.setattr(c, "_solve", solve)
+    monkeypatch.setattr(c, "_model_along", lambda *a: linearised.append(1) or ("lin", "gains"))
+    stop, qps, cut = c._braking_plan(period, None, "lin", "gains", soft_rows=False)
+    assert stop is None
+    if late:
+        assert (len(solves), len(linearised), cut) == (1, 0, True)
+    else:
+        assert len(solves) == 1 + halfspace._SQP_STEPS
+        assert len(linearised) == halfspace._SQP_STEPS and not cut
+    assert qps == len(solves)

@@ -773,7 +773,7 @@ class HalfspaceController:
         to `_SQP_STEPS` times); (the plan or None, QPs, whether the budget cut it short)."""
         pos, reference = self.dynamics.position_index, period.reference
         along, qps = reference, 0
-        for _ in range(1 + _SQP_STEPS):
+        for attempt in range(1 + _SQP_STEPS):
             if lin is None:
                 return None, qps, False
             if time.perf_counter() >= period.deadline:
@@ -797,6 +797,12 @@ class HalfspaceController:
                 return stop, qps, False
             kind = "brake-soft" if soft_rows else "brake"
             period.failures[f"{kind}_qp_unsafe"] += 1
+            # Linearise again only for a QP that will run: the last attempt's, or one after
+            # the deadline, would only add to the overrun (a few ms, in the last resort's time).
+            if attempt == _SQP_STEPS:
+                break
+            if time.perf_counter() >= period.deadline:
+                return None, qps, True
             along = stop.policy
             lin, gains = self._model_along(along, period.failures)
         return None, qps, False
