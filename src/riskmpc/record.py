@@ -13,10 +13,10 @@ import os
 import platform
 import subprocess
 import sys
-from collections.abc import Callable
+from functools import partial
 from importlib import metadata
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -232,8 +232,7 @@ def save_run(
     for agent_id, controller in (controllers if audit else {}).items():
         arrays = audit_arrays(agent_id, rollout, controller)
         path = out / f"audit_{agent_id}.npz"
-        # cast: mypy cannot infer a lambda whose default argument binds the loop's value
-        atomic_write(path, cast(Callable[[Path], object], lambda p, a=arrays: _savez(p, a)))
+        atomic_write(path, partial(_savez, arrays=arrays))
         paths[f"audit_{agent_id}"] = path
     return paths
 

@@ -811,12 +811,7 @@ class HalfspaceController:
         """The inflated shapes and the reciprocal rows of a period (relaxed to the reference)."""
         T, pos = self.config.horizon, self.dynamics.position_index
         inflated = InflatedForecasts.from_forecasts(
-            list(problem.neighbours),
-            problem.theta,
-            problem.alpha,
-            problem.d_min,
-            self.mode,
-            T,
+            list(problem.neighbours), problem.theta, problem.alpha, problem.d_min, self.mode, T
         )
         normals, offsets = np.zeros((0, T, 3)), np.zeros((0, T))
         if problem.own_plan is not None and len(problem.pair_index):
@@ -831,14 +826,14 @@ class HalfspaceController:
             # Where the reference (the committed plan, rolled out from where the robot is)
             # falls short of its own side by a tracking error, keep it no worse than that;
             # and where the plans were closer than G, give back this robot's half of it.
-            held = np.minimum(offsets, reached)
+            held, ramp = np.minimum(offsets, reached), restored(T)[None]
             if self.reciprocal == "positions":
                 # Planes from present positions move with both robots, so the committed plan,
                 # made against the last one, may be far across this one: get back to this
                 # side by the middle of the horizon. Held where it is, two robots both on their
                 # committed plans flew into each other (a decentralized 32-robot circle).
-                held += restored(T)[None] * (offsets - held)
-            offsets = held + restored(T)[None] * shortfall
+                held += ramp * (offsets - held)
+            offsets = held + ramp * shortfall
         paired = _member(problem.near_index, problem.pair_index)
         far_paired = _member(problem.far.index, problem.pair_index)
         # The obstacles are the last of the neighbours given (`_problem`), near or far.

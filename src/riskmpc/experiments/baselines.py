@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import pandas as pd
 
@@ -79,10 +80,7 @@ def _scenarios(
         for seed in range(seeds):
             path = folder / f"{name}-s{seed}.yaml"
             text = scenario_yaml(make(seed))
-            # cast: mypy cannot infer a lambda whose default argument binds the loop's value
-            atomic_write(
-                path, cast(Callable[[Path], object], lambda p, text=text: p.write_text(text))
-            )
+            atomic_write(path, partial(Path.write_text, data=text))
             cases.append((path, name, [seed]))
     return cases
 

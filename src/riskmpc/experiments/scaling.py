@@ -12,9 +12,10 @@ numbers depend on the machine's load; the table reports the budget's cuts and ov
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 from riskmpc.atomic import atomic_write
 from riskmpc.experiments.backends import Backend
@@ -115,8 +116,7 @@ def scaling(
         stem = f"{data['name']}-p{case['pillars']}-s{data['seed']}"
         path = scenario_dir / f"{stem}.yaml"
         text = scenario_yaml(data)
-        # cast: mypy cannot infer a lambda whose default argument binds the loop's value
-        atomic_write(path, cast(Callable[[Path], object], lambda p, text=text: p.write_text(text)))
+        atomic_write(path, partial(Path.write_text, data=text))
         columns[stem] = case
         grid = {"prediction.setting": list(SETTINGS)}
         specs.extend(expand_grid(path, grid, [data["seed"]], base))
