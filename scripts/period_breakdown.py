@@ -20,8 +20,8 @@ from pathlib import Path
 from riskmpc import agent as agent_module
 from riskmpc.config import load_scenario
 from riskmpc.control import certificate, halfspace
-from riskmpc.record import versions
-from riskmpc.runner import run_scenario
+from riskmpc.records.run_dir import versions
+from riskmpc.runtime.lockstep import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 METHODS = {

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from riskmpc.cli import app
-from riskmpc.control import qp as qp_module
-from riskmpc.record import versions
+from riskmpc.records.run_dir import versions
+from riskmpc.solvers import qp as qp_module
 
 sys.path.insert(0, str(Path(__file__).parent))
 from uncertified_periods import _feasible  # noqa: E402  (HiGHS on a row mask)

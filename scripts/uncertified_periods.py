@@ -28,12 +28,12 @@ import pandas as pd
 from scipy.optimize import linprog
 
 from riskmpc.config import ScenarioConfig
-from riskmpc.control import qp as qp_module
 from riskmpc.control.certificate import InflatedForecasts
 from riskmpc.control.problem import PeriodProblem
-from riskmpc.record import load_audit, load_summary, versions
+from riskmpc.records.run_dir import load_audit, load_summary, versions
 from riskmpc.risk import tail_mean
 from riskmpc.runner import make_agent_controller, make_dynamics
+from riskmpc.solvers import qp as qp_module
 
 FAMILIES = ("state", "terminal", "descent", "reciprocal", "paper")
 

@@ -11,8 +11,9 @@ from riskmpc.dynamics import DoubleIntegrator, Quadrotor
 from riskmpc.geometry import Polytope, box
 from riskmpc.prediction import ConstantVelocityPredictor, ErrorBank, SharedPlanPredictor
 from riskmpc.risk import empirical_cvar, worst_case_cvar
-from riskmpc.runner import run_scenario
-from riskmpc.sim import NumericalSimulator, Rollout, run_closed_loop
+from riskmpc.runtime.lockstep import run_closed_loop, run_scenario
+from riskmpc.runtime.result import Rollout
+from riskmpc.sim import NumericalSimulator
 from riskmpc.types import ExitStatus, LambdaSharing, Mode, Setting, SolveStatus
 
 __version__ = "0.1.0"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,8 +10,7 @@ import numpy as np
 from riskmpc.calibrated import CalibratedRadius
 from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
-from riskmpc.control.mpc import ControlResult
-from riskmpc.control.protocol import Controller
+from riskmpc.control.protocol import Controller, ControlResult
 from riskmpc.dynamics import Dynamics
 from riskmpc.prediction import (
     ErrorBank,
@@ -23,7 +22,7 @@ from riskmpc.prediction import (
 )
 from riskmpc.types import FloatArray, Mode
 
-__all__ = ["Agent", "AgentStep", "NeighbourObservation", "Observation"]
+__all__ = ["Agent", "AgentStep", "NeighbourObservation", "Observation", "Sighting"]
 
 
 @dataclass(frozen=True)
@@ -64,12 +63,47 @@ class NeighbourObservation:
 
 
 @dataclass(frozen=True)
+class Sighting:
+    """A neighbour as a runtime has it at hand, before perception: its id, its state x (n_x,),
+    its box side lengths [m] (3,), its last plan (distributed setting) and, when it is seen
+    elsewhere than at x's position (e.g. extrapolated over a message's age), that position [m]."""
+
+    id: str
+    state: FloatArray
+    shape_size: Sequence[float]
+    plan: SharedPlan | None = None
+    position: FloatArray | None = None
+
+
+@dataclass(frozen=True)
 class Observation:
     """Everything agent i receives at control step `step`."""
 
     step: int
     state: FloatArray  # own state, (n_x,)
     neighbours: tuple[NeighbourObservation, ...]
+
+    @classmethod
+    def perceived(
+        cls,
+        step: int,
+        state: FloatArray,
+        sightings: Iterable[Sighting],
+        dynamics: Dynamics,
+        noise: Noise,
+    ) -> Observation:
+        """The observation of step `step` in either runtime: the own state (n_x,) and every
+        sighting through `noise` (`NeighbourObservation.perceived`), in the order given."""
+        return cls(
+            step,
+            state,
+            tuple(
+                NeighbourObservation.perceived(
+                    s.id, s.state, dynamics, s.shape_size, noise, s.plan, s.position, step=step
+                )
+                for s in sightings
+            ),
+        )
 
 
 @dataclass(frozen=True)

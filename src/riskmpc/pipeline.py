@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from riskmpc.config import ScenarioConfig
-from riskmpc.record import save_run
-from riskmpc.runner import RunResult, run_scenario
-from riskmpc.sim.loop import PeriodHook
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
+from riskmpc.records.run_dir import save_run
+from riskmpc.runtime.lockstep import run_scenario
+from riskmpc.runtime.result import PeriodHook, RunResult
 
 __all__ = ["RUNTIMES", "record", "run"]
 
@@ -34,9 +34,9 @@ def run(
     on_step: Callable[[int, float], None] | None = None,
     stop: Callable[[], bool] | None = None,
     on_period: PeriodHook | None = None,
-) -> Any:
-    """Run a scenario on one of `RUNTIMES`; a `RunResult` (lockstep) or a `ZenohRun` (zenoh,
-    which adds the `runtime` record). `faults` and `remote` are the zenoh runtime's only.
+) -> RunResult:
+    """Run a scenario on one of `RUNTIMES` (the zenoh runtime's result adds its record in
+    `runtime`). `faults` and `remote` are the zenoh runtime's only.
 
     Raises:
         ValueError: An unknown runtime, or faults or remote agents asked of lockstep.
@@ -62,22 +62,22 @@ def run(
 def record(
     out_dir: str | os.PathLike[str],
     scenario: ScenarioConfig,
-    result: RunResult | Any,
+    result: RunResult,
     command: str,
     *,
     audit: bool = True,
     flight: bool = True,
 ) -> tuple[dict[str, Any], dict[str, Path]]:
-    """Write a finished run's records into `out_dir` (`riskmpc.record.save_run`), and with
+    """Write a finished run's records into `out_dir` (`riskmpc.records.run_dir.save_run`), and with
     `flight` its flight.mcap when the runtime extra is installed; (the summary, the paths)."""
     summary = summarize(result.rollout)
     summary["wall_time_s"] = result.wall_time_s
-    summary["runtime"] = getattr(result, "runtime", {"runtime": "lockstep"})
+    summary["runtime"] = result.runtime
     summary["command"] = command
     out = Path(out_dir)
     paths = save_run(out, scenario, result.rollout, result.controllers, summary, audit=audit)
     if flight and _flight_extra():
-        from riskmpc.flight import write_flight
+        from riskmpc.records.flight import write_flight
 
         dynamics = next(iter(result.controllers.values())).dynamics
         write_flight(out / "flight.mcap", scenario, result.rollout, dynamics)

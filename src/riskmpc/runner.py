@@ -1,12 +1,10 @@
-"""From a validated scenario to a closed-loop run: build models, controllers, agents, simulator."""
+"""From a validated scenario to the parts of a run: the model, the controllers, the agents and
+the plant. The runtimes (`riskmpc.runtime`) build from here and run them."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import time
-from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,16 +33,13 @@ from riskmpc.prediction import (
     RandomNoise,
     SharedPlanPredictor,
 )
-from riskmpc.sim.loop import PeriodHook, Rollout, run_closed_loop
 from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator
 from riskmpc.types import Mode, Setting
 
 __all__ = [
-    "RunResult",
     "build_agent",
     "build_agents",
-    "describe",
     "make_constraint",
     "make_agent_controller",
     "make_controller",
@@ -52,7 +47,6 @@ __all__ = [
     "make_plant",
     "make_predictor",
     "obstacle_forecast",
-    "run_scenario",
 ]
 
 
@@ -248,51 +242,3 @@ def build_agents(
     for spec in scenario.agents:
         agents[spec.id], observation_noise[spec.id] = build_agent(scenario, dynamics, spec.id)
     return agents, observation_noise
-
-
-@dataclass(frozen=True)
-class RunResult:
-    """A finished run: its scenario, the rollout, the agents (with their controllers), timing."""
-
-    scenario: ScenarioConfig
-    rollout: Rollout
-    agents: dict[str, Agent]
-    wall_time_s: float
-
-    @property
-    def controllers(self) -> dict[str, Controller]:
-        return {a: agent.controller for a, agent in self.agents.items()}
-
-
-def run_scenario(
-    scenario: ScenarioConfig,
-    on_step: Callable[[int, float], None] | None = None,
-    stop: Callable[[], bool] | None = None,
-    on_period: PeriodHook | None = None,
-) -> RunResult:
-    """Build everything a scenario describes and run it in closed loop (`stop`, `on_period`:
-    `run_closed_loop`'s)."""
-    start = time.perf_counter()
-    dynamics = make_dynamics(scenario.model)
-    agents, observation_noise = build_agents(scenario, dynamics)
-    sim = make_plant(scenario, dynamics)
-    rollout = run_closed_loop(
-        sim,
-        agents,
-        scenario.prediction.setting,
-        observation_noise,
-        seed=scenario.seed,
-        on_step=on_step,
-        stop=stop,
-        on_period=on_period,
-    )
-    describe(rollout, scenario)
-    return RunResult(scenario, rollout, agents, time.perf_counter() - start)
-
-
-def describe(rollout: Rollout, scenario: ScenarioConfig) -> Rollout:
-    """Note on a rollout what its metrics need of the scenario: goals, goal tolerance, budget."""
-    rollout.goals = {a.id: np.asarray(a.goal, float) for a in scenario.agents}
-    rollout.goal_tolerance = scenario.sim.goal_tolerance
-    rollout.time_budget_s = scenario.mpc.time_budget_s
-    return rollout

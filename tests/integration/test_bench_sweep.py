@@ -11,12 +11,12 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import require
-from riskmpc import bench
-from riskmpc.bench import bench_grid
+from riskmpc.bench import benchmarks as bench
+from riskmpc.bench.benchmarks import bench_grid
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
 from riskmpc.experiments.store import parts_dir
-from riskmpc.runner import run_scenario
+from riskmpc.runtime.lockstep import run_scenario
 from riskmpc.types import SolveStatus
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
@@ -27,7 +27,7 @@ def test_bench_grid_hands_every_path_the_same_problems(monkeypatch):
     """The other paths re-solve exactly the first agent's closed-loop problems: same start
     states, same neighbour data, one solve per recorded step, in order; the digests agree."""
     require("do_mpc")
-    from riskmpc import paper_stack
+    from riskmpc.bench import paper_stack
 
     runs, handed = [], []
     original_step = paper_stack.PaperStackController.step

@@ -14,11 +14,12 @@ from typer.testing import CliRunner
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
 from riskmpc.geometry import Polytope
-from riskmpc.record import load_audit, save_run
-from riskmpc.replay import replay_step
+from riskmpc.records.metrics import summarize
+from riskmpc.records.replay import replay_step
+from riskmpc.records.run_dir import load_audit, save_run
 from riskmpc.risk import worst_case_cvar
-from riskmpc.runner import make_dynamics, run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.runner import make_dynamics
+from riskmpc.runtime.lockstep import run_scenario
 from riskmpc.types import ExitStatus
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"

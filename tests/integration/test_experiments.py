@@ -22,14 +22,14 @@ from typer.testing import CliRunner
 
 from riskmpc.cli import ExperimentName, app
 from riskmpc.config import load_scenario
-from riskmpc.experiments.backends import LocalBackend
 from riskmpc.experiments.paper import EXPERIMENTS
+from riskmpc.experiments.pools import LocalPool
 from riskmpc.experiments.report import build_report
 from riskmpc.experiments.tables import timing_table
 from riskmpc.experiments.workspace import find_scenarios_dir
 from riskmpc.plotting import save_figure
 from riskmpc.plotting.sweeps import alpha_theta_figure, noise_collision_figure, timing_figure
-from riskmpc.record import load_audit
+from riskmpc.records.run_dir import load_audit
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -69,15 +69,15 @@ def _table(quick, name: str, table: str) -> pd.DataFrame:
     return pd.read_csv(_folder(quick, name) / meta["tables"][table])
 
 
-class _CountingBackend:
-    """A backend that records every spec it is handed, then runs them locally."""
+class _CountingPool:
+    """A pool that records every spec it is handed, then runs them locally."""
 
     def __init__(self) -> None:
         self.submitted: list = []
 
     def map_unordered(self, specs):
         self.submitted.extend(specs)
-        yield from LocalBackend(workers=2).map_unordered(specs)
+        yield from LocalPool(workers=2).map_unordered(specs)
 
 
 @pytest.mark.parametrize("name", list(EXPERIMENTS))
@@ -137,10 +137,10 @@ def test_alpha_theta_table_has_one_row_per_grid_point_and_the_sweep_resumes(quic
     parts = _folder(quick, "alpha-theta") / "results.parquet.parts"
     stamps = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in parts.iterdir()}
     command = quick("alpha-theta")["command"]
-    counting = _CountingBackend()
+    counting = _CountingPool()
     again = EXPERIMENTS["alpha-theta"](
         quick.root,
-        backend=counting,
+        pool=counting,
         quick=True,
         scenarios_dir=SCENARIOS,
         command=command,

@@ -17,10 +17,11 @@ from typer.testing import CliRunner
 from conftest import far_crossing
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
-from riskmpc.journal import JOURNAL_DIR, Journal, recover
-from riskmpc.record import save_run, versions
-from riskmpc.runner import make_dynamics, run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.journal import JOURNAL_DIR, Journal, recover
+from riskmpc.records.metrics import summarize
+from riskmpc.records.run_dir import save_run, versions
+from riskmpc.runner import make_dynamics
+from riskmpc.runtime.lockstep import run_scenario
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 # The double-integrator crossing, with a budget no period reaches: runs repeat bit for bit.

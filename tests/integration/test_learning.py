@@ -15,8 +15,8 @@ from typer.testing import CliRunner
 
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
-from riskmpc.record import load_audit
-from riskmpc.runner import run_scenario
+from riskmpc.records.run_dir import load_audit
+from riskmpc.runtime.lockstep import run_scenario
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 T = 5

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from riskmpc.config import load_scenario
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
+from riskmpc.runtime.lockstep import run_scenario
 from riskmpc.types import ExitStatus
 
 pytestmark = pytest.mark.mujoco

@@ -35,8 +35,8 @@ from riskmpc.ros2.messages import TYPES, Ros2Messages, typestore  # noqa: E402
 from riskmpc.ros2.rmw_zenoh import Attachment, gid_of, topic_key  # noqa: E402
 from riskmpc.runner import make_dynamics  # noqa: E402
 from riskmpc.runtime.launch import run_zenoh  # noqa: E402
-from riskmpc.runtime.messages import Odometry  # noqa: E402
 from riskmpc.runtime.transport import free_ports, session_config  # noqa: E402
+from riskmpc.wire.messages import Odometry  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {

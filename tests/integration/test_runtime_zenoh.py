@@ -30,9 +30,9 @@ from riskmpc.cli import app  # noqa: E402
 from riskmpc.config import load_scenario  # noqa: E402
 from riskmpc.runtime.faults import Faults  # noqa: E402
 from riskmpc.runtime.launch import run_zenoh  # noqa: E402
-from riskmpc.runtime.messages import Command, Odometry, Plan, encode  # noqa: E402
 from riskmpc.runtime.transport import free_ports, open_session, session_config  # noqa: E402
 from riskmpc.types import ExitStatus  # noqa: E402
+from riskmpc.wire.messages import Command, Odometry, Plan, encode  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 # Noise on perception and prediction: the barrier runs must draw the lockstep loop's streams.

@@ -8,7 +8,7 @@ import numpy as np
 
 from riskmpc.config import load_scenario, scenario_from_dict
 from riskmpc.geometry import box_point_distance
-from riskmpc.runner import run_scenario
+from riskmpc.runtime.lockstep import run_scenario
 from riskmpc.types import ExitStatus
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"

@@ -102,8 +102,8 @@ def test_adaptive_calibration_is_refused_where_it_cannot_apply():
 def test_a_run_ends_with_its_theta_and_the_next_run_starts_from_it():
     """With risk.calibration: adaptive the summary gives the agents' last theta_l (and their
     mean); a run given that as risk.calibration_start plans its first period with it."""
-    from riskmpc.runner import run_scenario
-    from riskmpc.sim.metrics import summarize
+    from riskmpc.records.metrics import summarize
+    from riskmpc.runtime.lockstep import run_scenario
 
     quick = {"model.kind": "double_integrator", "mpc.horizon": 8, "risk.n_samples": 3}
     quick.update({"sim.t_final": 6.0, "risk.calibration": "adaptive", "mpc.time_budget_s": 10.0})

@@ -15,9 +15,9 @@ from riskmpc.experiments.calibration import (
     empirical_cvar,
 )
 from riskmpc.geometry import box, point_distance
-from riskmpc.record import load_audit, save_run
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
+from riskmpc.records.run_dir import load_audit, save_run
+from riskmpc.runtime.lockstep import run_scenario
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 

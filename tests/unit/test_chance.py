@@ -15,8 +15,8 @@ from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.geometry.gaussian import ellipsoid_root, gaussian_distance, gaussian_moments
 from riskmpc.geometry.inflated import BoxFrame
 from riskmpc.geometry.polytope import yaw_matrix
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
+from riskmpc.runtime.lockstep import run_scenario
 from riskmpc.types import ExitStatus, Mode
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"

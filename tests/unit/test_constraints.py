@@ -23,8 +23,8 @@ from riskmpc.constraints import (
     effective_samples,
 )
 from riskmpc.geometry import Polytope, box, point_distance
-from riskmpc.nlp import ProblemBuilder
 from riskmpc.risk import worst_case_cvar
+from riskmpc.solvers.nlp import ProblemBuilder
 from riskmpc.types import LambdaSharing
 
 

@@ -20,12 +20,12 @@ from riskmpc.cli import app
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.halfspace import HalfspaceController, Policy
-from riskmpc.control.qp import DaqpQP
 from riskmpc.control.reciprocal import reciprocal_halfspaces
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor, simulate_zoh
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.geometry import box
 from riskmpc.geometry.inflated import project_inflated
+from riskmpc.solvers.qp import DaqpQP
 from riskmpc.types import SolveStatus
 
 T, NS = 10, 4

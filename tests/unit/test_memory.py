@@ -10,8 +10,8 @@ from typer.testing import CliRunner
 from riskmpc import memory
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
-from riskmpc.record import audit_arrays
-from riskmpc.runner import run_scenario
+from riskmpc.records.run_dir import audit_arrays
+from riskmpc.runtime.lockstep import run_scenario
 
 CROSSING = "scenarios/crossing.yaml"
 

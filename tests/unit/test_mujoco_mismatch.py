@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 
 from riskmpc.config import load_scenario
-from riskmpc.record import save_run
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
-from riskmpc.sim.mismatch import replay_commands
+from riskmpc.experiments.mismatch import replay_commands
+from riskmpc.records.metrics import summarize
+from riskmpc.records.run_dir import save_run
+from riskmpc.runtime.lockstep import run_scenario
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from riskmpc.nlp import Layout, ProblemBuilder
+from riskmpc.solvers.nlp import Layout, ProblemBuilder
 
 
 def test_matrix_blocks_are_row_major_like_numpy():

@@ -13,8 +13,8 @@ from riskmpc.config import MPCConfig, load_scenario
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.orca import OrcaController
 from riskmpc.dynamics import DoubleIntegrator
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
+from riskmpc.runtime.lockstep import run_scenario
 from riskmpc.types import ExitStatus
 
 pyrvo = require("pyrvo")

@@ -12,13 +12,13 @@ from conftest import require
 
 require("do_mpc")
 
+from riskmpc.bench.paper_stack import PaperStackController  # noqa: E402
 from riskmpc.config import MPCConfig, SolverConfig  # noqa: E402
 from riskmpc.constraints import DRCVaRConstraint  # noqa: E402
 from riskmpc.constraints.base import NeighbourForecast  # noqa: E402
 from riskmpc.control.mpc import MPCController  # noqa: E402
 from riskmpc.dynamics import DoubleIntegrator, rk4_step  # noqa: E402
 from riskmpc.geometry import box  # noqa: E402
-from riskmpc.paper_stack import PaperStackController  # noqa: E402
 from riskmpc.risk import worst_case_cvar  # noqa: E402
 
 T, N_S, DT = 5, 3, 0.1

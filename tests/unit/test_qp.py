@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from riskmpc.control.qp import DaqpQP
+from riskmpc.solvers.qp import DaqpQP
 
 # min 1/2 ||x - (5, 5)||^2 over -10 <= x <= 10, with two rows on x_1 that cannot both hold:
 # x_1 <= 0 ("down") and 10 x_1 >= 10 ("up", a row ten times longer: x_1 >= 1).

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor
-from riskmpc.ros1.convert import (
+from riskmpc.wire.odometry import (
     OdometryFields,
     command_label,
     odometry_fields,

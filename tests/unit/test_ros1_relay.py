@@ -22,8 +22,8 @@ from riskmpc.cli import app  # noqa: E402
 from riskmpc.config import load_scenario  # noqa: E402
 from riskmpc.ros1.bridge import BridgeSpec, _Bridge  # noqa: E402
 from riskmpc.ros1.env import PYTHON_ENV, REEXEC_ENV, rospy_importable  # noqa: E402
-from riskmpc.runtime.messages import Command, Odometry, Plan, decode, encode  # noqa: E402
 from riskmpc.runtime.transport import Keys  # noqa: E402
+from riskmpc.wire.messages import Command, Odometry, Plan, decode, encode  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 

@@ -27,7 +27,6 @@ xxhash = require("xxhash")
 
 from riskmpc.config import load_scenario  # noqa: E402
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor  # noqa: E402
-from riskmpc.ros1.convert import odometry_fields, state_from_odometry  # noqa: E402
 from riskmpc.ros2.messages import Ros2Messages, typestore  # noqa: E402
 from riskmpc.ros2.rmw_zenoh import (  # noqa: E402
     DEFAULT_QOS,
@@ -42,7 +41,8 @@ from riskmpc.ros2.rmw_zenoh import (  # noqa: E402
     topic_key,
     type_hash,
 )
-from riskmpc.runtime.messages import Command, Odometry, Plan  # noqa: E402
+from riskmpc.wire.messages import Command, Odometry, Plan  # noqa: E402
+from riskmpc.wire.odometry import odometry_fields, state_from_odometry  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 STRING = "std_msgs/msg/String"

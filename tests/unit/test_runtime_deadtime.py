@@ -7,7 +7,7 @@ import pytest
 
 from riskmpc.dynamics import DoubleIntegrator
 from riskmpc.runtime.deadtime import DeadTime
-from riskmpc.runtime.messages import Command
+from riskmpc.wire.messages import Command
 
 DT = 0.1
 DYN = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=5.0)

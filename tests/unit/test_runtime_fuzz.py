@@ -14,7 +14,7 @@ msgspec = require("msgspec")
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from riskmpc.runtime.messages import (  # noqa: E402
+from riskmpc.wire.messages import (  # noqa: E402
     BadMessage,
     Command,
     Heartbeat,

@@ -12,7 +12,7 @@ from conftest import require  # noqa: E402
 msgspec = require("msgspec")
 
 from riskmpc.runtime.faults import FaultError, Faults, ProcessFault, parse_faults  # noqa: E402
-from riskmpc.runtime.messages import (  # noqa: E402
+from riskmpc.wire.messages import (  # noqa: E402
     BadMessage,
     Command,
     Heartbeat,

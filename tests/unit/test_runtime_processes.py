@@ -22,10 +22,10 @@ require("msgspec")
 
 from riskmpc.config import load_scenario  # noqa: E402
 from riskmpc.runtime.faults import Faults  # noqa: E402
-from riskmpc.runtime.messages import Command, Odometry, Plan, encode  # noqa: E402
 from riskmpc.runtime.node import NodeSpec, _Node  # noqa: E402
 from riskmpc.runtime.transport import Inbox, Keys  # noqa: E402
 from riskmpc.runtime.world import WorldSpec, _World  # noqa: E402
+from riskmpc.wire.messages import Command, Odometry, Plan, encode  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {"model.kind": "double_integrator", "mpc.horizon": 10, "risk.n_samples": 5}

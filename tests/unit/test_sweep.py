@@ -22,8 +22,8 @@ import pytest
 from conftest import far_crossing, orphans_after_killing, require
 from riskmpc.config import load_scenario
 from riskmpc.experiments import (
-    LocalBackend,
-    RayBackend,
+    LocalPool,
+    RayPool,
     RunSpec,
     execute,
     expand_grid,
@@ -32,8 +32,8 @@ from riskmpc.experiments import (
 )
 from riskmpc.experiments import sweep as sweep_module
 from riskmpc.experiments.store import parts_dir
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
+from riskmpc.runtime.lockstep import run_scenario
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 # About a second a run; the robots meet within it, so the observation noise makes the seed
@@ -61,12 +61,12 @@ TIMINGS = [
 
 _KILLABLE_SWEEP = """
 import json, sys
-from riskmpc.experiments import LocalBackend, expand_grid, run_sweep
+from riskmpc.experiments import LocalPool, expand_grid, run_sweep
 
 if __name__ == "__main__":
     cfg = json.loads(sys.argv[1])
     specs = expand_grid(cfg["scenario"], cfg["grid"], cfg["seeds"], cfg["base"])
-    run_sweep(specs, cfg["out"], LocalBackend(workers=1), progress=False)
+    run_sweep(specs, cfg["out"], LocalPool(workers=1), progress=False)
 """
 
 
@@ -74,14 +74,14 @@ if __name__ == "__main__":
 def local_sweep(tmp_path_factory):
     results = tmp_path_factory.mktemp("local") / "results.parquet"
     specs = expand_grid(CROSSING, GRID, 2, FAST)
-    frame = run_sweep(specs, results, LocalBackend(workers=2), progress=False)
+    frame = run_sweep(specs, results, LocalPool(workers=2), progress=False)
     return specs, results, frame
 
 
 @pytest.fixture(scope="module")
-def ray_backend():
+def ray_pool():
     ray = require("ray")
-    yield RayBackend(num_cpus=2)
+    yield RayPool(num_cpus=2)
     ray.shutdown()
 
 
@@ -156,7 +156,7 @@ def test_rerunning_a_finished_sweep_runs_nothing(local_sweep):
     class Recording:
         def map_unordered(self, specs):
             submitted.extend(specs)
-            yield from LocalBackend(workers=1).map_unordered(specs)
+            yield from LocalPool(workers=1).map_unordered(specs)
 
     again = run_sweep(specs, results, Recording(), progress=False)
     assert submitted == []
@@ -242,7 +242,7 @@ def test_a_crashing_run_is_a_row_and_the_others_complete(tmp_path):
     shutil.copy(CROSSING, gone)
     specs = expand_grid(good, {}, 2, FAST) + expand_grid(gone, {}, 1, FAST)
     gone.unlink()
-    frame = run_sweep(specs, tmp_path / "results.parquet", LocalBackend(workers=2), progress=False)
+    frame = run_sweep(specs, tmp_path / "results.parquet", LocalPool(workers=2), progress=False)
     assert list(frame["run_id"]) == [s.run_id for s in specs]
     crashed = frame.iloc[2]
     assert crashed["error"].startswith("ScenarioError:") and "cannot read" in crashed["error"]
@@ -278,7 +278,7 @@ def test_a_sweep_killed_mid_run_resumes_without_loss_or_rerun(tmp_path):
     assert 1 <= len(before) < 6 and not results.exists()
 
     specs = expand_grid(CROSSING, grid, 2, FAST)
-    frame = run_sweep(specs, results, LocalBackend(workers=2), progress=False)
+    frame = run_sweep(specs, results, LocalPool(workers=2), progress=False)
     assert sorted(frame["run_id"]) == sorted(s.run_id for s in specs)
     assert frame["error"].isna().all()
     after = _snapshot(results)
@@ -319,26 +319,26 @@ def test_the_workers_die_with_a_launcher_killed_alone(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
 
 
-def test_ray_gives_the_same_table_as_local(local_sweep, ray_backend, tmp_path):
+def test_ray_gives_the_same_table_as_local(local_sweep, ray_pool, tmp_path):
     specs, _, local = local_sweep
-    remote = run_sweep(specs, tmp_path / "results.parquet", ray_backend, progress=False)
+    remote = run_sweep(specs, tmp_path / "results.parquet", ray_pool, progress=False)
     pd.testing.assert_frame_equal(remote.drop(columns=TIMINGS), local.drop(columns=TIMINGS))
 
 
-def test_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
+def test_ray_pool_without_ray_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(ImportError, match=r"riskmpc\[ray\]"):
-        list(RayBackend().map_unordered([RunSpec.create(CROSSING, FAST, 0)]))
+        list(RayPool().map_unordered([RunSpec.create(CROSSING, FAST, 0)]))
 
 
 @pytest.mark.parametrize(
     ("make", "match"),
     [
-        (lambda: LocalBackend(workers=0), "workers"),
-        (lambda: RayBackend(num_cpus=0), "num_cpus"),
-        (lambda: RayBackend(address="auto", num_cpus=2), "num_cpus"),
+        (lambda: LocalPool(workers=0), "workers"),
+        (lambda: RayPool(num_cpus=0), "num_cpus"),
+        (lambda: RayPool(address="auto", num_cpus=2), "num_cpus"),
     ],
 )
-def test_backends_reject_bad_settings(make, match):
+def test_pools_reject_bad_settings(make, match):
     with pytest.raises(ValueError, match=match):
         make()

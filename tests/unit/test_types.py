@@ -1,9 +1,9 @@
 """The package passes mypy (issue 18: types checked in CI).
 
-`CHECKED`: the whole package, in mypy's default mode; `STRICT`: the geometry, the risk
-evaluators and the multi-process runtime, also under `--strict`. A module on either list that
-stops type-checking fails the suite; `STRICT` grows as more of the package is annotated
-strictly.
+`CHECKED`: the whole package, in mypy's default mode; `STRICT`: the controllers (every solver
+path and its certificate), the geometry, the risk evaluators and the multi-process runtime, also
+under `--strict`. A module on either list that stops type-checking fails the suite; `STRICT`
+grows as more of the package is annotated strictly.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from conftest import require
 ROOT = Path(__file__).resolve().parents[2]
 CHECKED = ["src/riskmpc"]
 STRICT = [
+    "src/riskmpc/control",
     "src/riskmpc/geometry",
     "src/riskmpc/risk.py",
     "src/riskmpc/runtime",

@@ -55,7 +55,7 @@ def bench(
 ) -> None:
     """Time the paper's Table II grid, neighbour scaling, whole runs and the exact check's
     projections; JSON to --out."""
-    from riskmpc.record import versions
+    from riskmpc.records.run_dir import versions
 
     try:
         config = load_scenario(scenario)
@@ -79,7 +79,7 @@ def bench(
     if grid_h:
         result["grid"] = _grid(config, scenario, grid_h, grid_s, paths)
     if counts:
-        from riskmpc.bench import bench_neighbours
+        from riskmpc.bench.benchmarks import bench_neighbours
 
         result["neighbour_scaling"] = bench_neighbours(config, counts, nlp=vs_ipopt)
         print_scaling(result["neighbour_scaling"])
@@ -96,7 +96,7 @@ def bench(
 
 def _grid(config, scenario: Path, horizons: list[int], samples: list[int], paths: list[str]):
     """The Table II grid, printed cell by cell and as a table."""
-    from riskmpc.bench import bench_grid
+    from riskmpc.bench.benchmarks import bench_grid
 
     console.print(
         f"Table II grid on {scenario} (closed loop, both agents), "
@@ -119,7 +119,7 @@ def _grid(config, scenario: Path, horizons: list[int], samples: list[int], paths
 
 def _runs(runs) -> list[dict[str, Any]]:
     """Each scenario run once and timed, one line each."""
-    from riskmpc.bench import bench_scenario
+    from riskmpc.bench.benchmarks import bench_scenario
 
     timed = [bench_scenario(sc) for sc in runs]
     for r in timed:
@@ -134,7 +134,7 @@ def _runs(runs) -> list[dict[str, Any]]:
 
 def _projections(cases: int, recorded_from, out: Path) -> dict[str, Any]:
     """The exact check's projections on a corpus of `cases`, written beside `out` as .npz."""
-    from riskmpc.bench import bench_projections
+    from riskmpc.bench.benchmarks import bench_projections
 
     corpus = out.with_name(f"{out.stem}_projections.npz")
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -42,7 +42,7 @@ def fail(exc: Exception) -> typer.Exit:
     return typer.Exit(code=2)
 
 
-class SweepBackend(StrEnum):
+class SweepPool(StrEnum):
     """Where `riskmpc sweep` runs."""
 
     LOCAL = "local"
@@ -50,7 +50,9 @@ class SweepBackend(StrEnum):
 
 
 # Options shared by `sweep` and `experiment`.
-BackendOption = Annotated[SweepBackend, typer.Option(help="Where the runs execute.")]
+PoolOption = Annotated[
+    SweepPool, typer.Option("--pool", "--backend", help="Where the runs execute.")
+]
 AddressOption = Annotated[
     str | None, typer.Option(help="Ray cluster address; default: a new local instance.")
 ]

@@ -13,8 +13,8 @@ import typer
 
 from riskmpc.cli.common import (
     AddressOption,
-    BackendOption,
-    SweepBackend,
+    PoolOption,
+    SweepPool,
     WorkersOption,
     console,
     fail,
@@ -38,7 +38,7 @@ def sweep(
     out: Annotated[Path, typer.Option("--out", help="Sweep folder (results.parquet).")] = Path(
         "runs/sweep"
     ),
-    backend: BackendOption = SweepBackend.LOCAL,
+    pool: PoolOption = SweepPool.LOCAL,
     address: AddressOption = None,
     workers: WorkersOption = None,
     set_: Annotated[
@@ -48,16 +48,16 @@ def sweep(
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
 ) -> None:
     """Run every grid point with every seed in parallel; re-running resumes an interrupted sweep."""
-    from riskmpc.experiments import LocalBackend, RayBackend, expand_grid, run_sweep
+    from riskmpc.experiments import LocalPool, RayPool, expand_grid, run_sweep
 
     try:
-        if backend is SweepBackend.LOCAL and address is not None:
-            raise ValueError("--address: only with --backend ray")
-        if backend is SweepBackend.RAY and workers is not None:
-            raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
+        if pool is SweepPool.LOCAL and address is not None:
+            raise ValueError("--address: only with --pool ray")
+        if pool is SweepPool.RAY and workers is not None:
+            raise ValueError("--workers: only with --pool local (Ray uses the cluster's CPUs)")
         axes = parse_grid(grid or [])
         specs = expand_grid(scenario, axes, seeds, parse_set(set_ or []))
-        runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
+        runner = LocalPool(workers) if pool is SweepPool.LOCAL else RayPool(address)
         frame = run_sweep(specs, out / "results.parquet", runner, progress=progress)
     except (ValueError, ImportError) as exc:  # ScenarioError is a ValueError
         raise fail(exc) from None
@@ -130,7 +130,7 @@ def _experiment_command(
     name: str,
     quick: bool,
     out: Path,
-    backend: SweepBackend,
+    pool: SweepPool,
     address: str | None,
     workers: int | None,
     scenarios: Path | None,
@@ -139,8 +139,8 @@ def _experiment_command(
 ) -> str:
     """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
     args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
-    if backend is not SweepBackend.LOCAL:
-        args += ["--backend", backend.value]
+    if pool is not SweepPool.LOCAL:
+        args += ["--pool", pool.value]
     for flag, value in {"address": address, "workers": workers, "scenarios": scenarios}.items():
         if value is not None:
             args += [f"--{flag}", str(value)]
@@ -168,7 +168,7 @@ def experiment(
     out: Annotated[Path, typer.Option("--out", help="Parent folder; writes OUT/NAME/.")] = Path(
         "runs/experiments"
     ),
-    backend: BackendOption = SweepBackend.LOCAL,
+    pool: PoolOption = SweepPool.LOCAL,
     address: AddressOption = None,
     workers: WorkersOption = None,
     scenarios: Annotated[
@@ -265,10 +265,10 @@ def experiment(
         "rtfs": rtfs,
     }
     command = _experiment_command(
-        name.value, quick, out, backend, address, workers, scenarios, given, set_ or []
+        name.value, quick, out, pool, address, workers, scenarios, given, set_ or []
     )
     try:
-        extra, runner = _checked(name, given, backend, address, workers, set_ or [])
+        extra, runner = _checked(name, given, pool, address, workers, set_ or [])
         others: dict[str, Callable[..., dict[str, Any]]] = {
             "scaling": scaling,
             "calibration": calibration,
@@ -292,14 +292,14 @@ def experiment(
 def _checked(
     name: ExperimentName,
     given: dict[str, Any],
-    backend: SweepBackend,
+    pool: SweepPool,
     address: str | None,
     workers: int | None,
     set_: list[str],
 ) -> tuple[dict[str, Any], Any]:
-    """The experiment's keyword arguments and the backend that runs it, every option checked
-    against the experiment and the backend (ValueError names the option)."""
-    from riskmpc.experiments import LocalBackend, RayBackend
+    """The experiment's keyword arguments and the pool that runs it, every option checked
+    against the experiment and the pool (ValueError names the option)."""
+    from riskmpc.experiments import LocalPool, RayPool
 
     extra = _experiment_arguments(name, given)
     if name is ExperimentName.REALTIME and (workers or 1) > 1:
@@ -308,11 +308,11 @@ def _checked(
         raise ValueError("--set: not for timing (use riskmpc bench)")
     if set_:
         extra["settings"] = parse_set(set_)
-    if backend is SweepBackend.LOCAL and address is not None:
-        raise ValueError("--address: only with --backend ray")
-    if backend is SweepBackend.RAY and workers is not None:
-        raise ValueError("--workers: only with --backend local (Ray uses the cluster's CPUs)")
-    runner = LocalBackend(workers) if backend is SweepBackend.LOCAL else RayBackend(address)
+    if pool is SweepPool.LOCAL and address is not None:
+        raise ValueError("--address: only with --pool ray")
+    if pool is SweepPool.RAY and workers is not None:
+        raise ValueError("--workers: only with --pool local (Ray uses the cluster's CPUs)")
+    runner = LocalPool(workers) if pool is SweepPool.LOCAL else RayPool(address)
     return extra, runner
 
 

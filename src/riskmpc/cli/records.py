@@ -19,7 +19,7 @@ def replay(
     step: Annotated[int, typer.Option(help="Control step index.")],
 ) -> None:
     """Re-solve one recorded step and report the difference from the record."""
-    from riskmpc.replay import replay_step
+    from riskmpc.records.replay import replay_step
 
     try:
         result = replay_step(run_dir, agent, step)
@@ -80,8 +80,8 @@ def recover(
 ) -> None:
     """Write steps.parquet, summary.json and the figures of a run that was killed (SIGKILL, the
     OOM killer, a power cut), from its journal: the run up to its last segment."""
-    from riskmpc.journal import recover as recover_run
     from riskmpc.plotting import plot_run
+    from riskmpc.records.journal import recover as recover_run
 
     try:
         summary = recover_run(run_dir)
@@ -114,7 +114,7 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A run directory.")]) -> N
 
 
 def render(
-    run_dir: Annotated[Path, typer.Argument(help="A run directory (either backend).")],
+    run_dir: Annotated[Path, typer.Argument(help="A run directory (either plant).")],
     out: Annotated[
         Path | None, typer.Option(help="GIF or MP4 to write; default RUN_DIR/run.gif.")
     ] = None,

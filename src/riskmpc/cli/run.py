@@ -127,8 +127,8 @@ def _execute(
 ) -> tuple[Any, dict[str, Any], dict[str, Path]]:
     """The run, journalled as it goes and recorded at its end: (result, summary, paths)."""
     from riskmpc import pipeline
-    from riskmpc.journal import Journal
-    from riskmpc.record import versions
+    from riskmpc.records.journal import Journal
+    from riskmpc.records.run_dir import versions
     from riskmpc.runner import make_dynamics
 
     bar = Progress(

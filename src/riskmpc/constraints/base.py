@@ -16,7 +16,7 @@ import numpy as np
 
 from riskmpc.geometry.inflated import BoxFrame, box_frame
 from riskmpc.geometry.polytope import yaw_matrix
-from riskmpc.nlp import ProblemBuilder
+from riskmpc.solvers.nlp import ProblemBuilder
 from riskmpc.types import FloatArray
 
 __all__ = [

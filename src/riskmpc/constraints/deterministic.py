@@ -7,7 +7,7 @@ import numpy as np
 
 from riskmpc.constraints.base import NeighbourData, NeighbourSymbols
 from riskmpc.geometry import Polytope, project_point
-from riskmpc.nlp import ProblemBuilder
+from riskmpc.solvers.nlp import ProblemBuilder
 from riskmpc.types import FloatArray
 
 __all__ = ["DeterministicConstraint", "dual_certificate"]

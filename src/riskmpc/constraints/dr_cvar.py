@@ -24,7 +24,7 @@ import numpy as np
 from riskmpc.config import SupportConfig
 from riskmpc.constraints.base import NeighbourData, NeighbourSymbols
 from riskmpc.constraints.deterministic import dual_certificate
-from riskmpc.nlp import ProblemBuilder
+from riskmpc.solvers.nlp import ProblemBuilder
 from riskmpc.types import FloatArray, LambdaSharing
 
 __all__ = ["DRCVaRConstraint", "PolyhedralDRCVaRConstraint"]

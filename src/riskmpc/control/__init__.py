@@ -3,8 +3,8 @@
 
 from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
 from riskmpc.control.halfspace import HalfspaceController, Policy
-from riskmpc.control.mpc import ControlResult, MPCController, SolveRecord
-from riskmpc.control.protocol import Controller
+from riskmpc.control.mpc import MPCController
+from riskmpc.control.protocol import Controller, ControlResult, SolveRecord
 from riskmpc.control.pruning import PrunedController
 
 __all__ = [

@@ -118,18 +118,22 @@ class InflatedForecasts:
     def support(self, normals: FloatArray) -> FloatArray:
         """h_K(n_jl) for unit normals (J, T, 3) -> (J, T) [m]."""
         local = np.einsum("jtk,jkm->jtm", normals, self.rotations)
-        h = np.einsum("jtm,jm->jt", np.abs(local), self.half)
+        h: FloatArray = np.einsum("jtm,jm->jt", np.abs(local), self.half)
         if self.mode is Mode.DETERMINISTIC:
             return h
         if self.mode is Mode.CHANCE:
             spread = np.linalg.norm(np.einsum("jtkm,jtm->jtk", self.root, normals), axis=-1)
-            return h + np.einsum("jtk,jtk->jt", self.mean, normals) + spread
+            chance: FloatArray = h + np.einsum("jtk,jtk->jt", self.mean, normals) + spread
+            return chance
         projections = np.einsum("jtnk,jtk->jtn", self.samples, normals)
         return h + tail_mean(projections, self.weights, self.alpha)
 
     def halfspace_offsets(self, normals: FloatArray) -> FloatArray:
         """c_jl with n_jl^T z_i >= c_jl the certified half-space of each (j, l), (J, T) [m]."""
-        return np.einsum("jtk,jtk->jt", normals, self.centers) + self.support(normals) + self.margin
+        offsets: FloatArray = (
+            np.einsum("jtk,jtk->jt", normals, self.centers) + self.support(normals) + self.margin
+        )
+        return offsets
 
     def directions(self, points: FloatArray) -> FloatArray:
         """Unit normals (J, T, 3) for positions z_i(l) (T, 3): those of each O_j moved by the
@@ -142,19 +146,22 @@ class InflatedForecasts:
         relative = points[None] - self.centers - shift
         local = np.einsum("jtk,jkm->jtm", relative, self.rotations)
         direction = box_normals(local, self.half[:, None, :])
-        return np.einsum("jtm,jkm->jtk", direction, self.rotations)
+        unit: FloatArray = np.einsum("jtm,jkm->jtk", direction, self.rotations)
+        return unit
 
     def _shift(self) -> FloatArray:
         """The weighted mean error per (j, l) [m], (J, T, 3) (zeros when deterministic)."""
         if self.mode is Mode.DETERMINISTIC:
             return np.zeros(self.centers.shape)
-        return np.einsum("jtn,jtnk->jtk", self.weights, self.samples)
+        shift: FloatArray = np.einsum("jtn,jtnk->jtk", self.weights, self.samples)
+        return shift
 
     def _direction(self, point: FloatArray, j: int, l: int) -> FloatArray:
         """`directions` for one point, neighbour j and step l, (3,)."""
         R = self.rotations[j]
         shift = 0.0 if self.mode is Mode.DETERMINISTIC else self.weights[j, l] @ self.samples[j, l]
-        return R @ box_normals((point - self.centers[j, l] - shift) @ R, self.half[j])
+        normal: FloatArray = R @ box_normals((point - self.centers[j, l] - shift) @ R, self.half[j])
+        return normal
 
     def exact_slack(self, point: FloatArray, j: int, l: int) -> tuple[float, bool]:
         """dist(z_i - z_j, K_jl) - margin_jl at one (neighbour, step) [m], and whether the

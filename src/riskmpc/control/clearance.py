@@ -46,11 +46,13 @@ def clearance(
 
     def face_bound(rel: FloatArray) -> FloatArray:
         """Largest signed distance to a face plane, (..., 3) -> (...)."""
-        return ((rel @ forecast.A.T - forecast.b) / norms).max(axis=-1)
+        bound: FloatArray = ((rel @ forecast.A.T - forecast.b) / norms).max(axis=-1)
+        return bound
 
     nominal = face_bound(positions - forecast.centers)  # (T,)
     shifted = face_bound((positions - forecast.centers)[:, None, :] - forecast.samples)  # (T, N_s)
     worst = np.minimum(nominal, np.where(forecast.weights > 0, shifted, np.inf).min(axis=1))
     # The warm-up rule of `effective_samples`: a step without samples gets theta = 0.
     theta_l = np.where(forecast.weights.sum(axis=1) > 0, theta, 0.0)
-    return worst - d_min - theta_l / alpha
+    slack: FloatArray = worst - d_min - theta_l / alpha
+    return slack

@@ -71,7 +71,7 @@ import dataclasses
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import cast
+from typing import TypeAlias, cast
 
 import casadi as ca
 import numpy as np
@@ -80,16 +80,16 @@ from threadpoolctl import threadpool_limits
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
-from riskmpc.control.mpc import ControlResult, SolveRecord, stage_weights
 from riskmpc.control.neighbourhood import split_neighbours
 from riskmpc.control.problem import PeriodProblem
-from riskmpc.control.qp import DaqpQP
+from riskmpc.control.protocol import ControlResult, SolveRecord, stage_weights
 from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.dynamics.codegen import NumpyFunction, compiled
 from riskmpc.geometry.inflated import BoxFrame
 from riskmpc.geometry.polytope import yaw_matrix
+from riskmpc.solvers.qp import DaqpQP
 from riskmpc.types import BoolArray, FloatArray, Mode, SolveStatus
 
 __all__ = ["HalfspaceController", "Policy", "RECIPROCAL_BASES"]
@@ -234,6 +234,12 @@ class _Checks:
         return min(self.certificate.min_slack, self.far_slack)
 
 
+# A linearisation along a policy: A_l, B_l, (T, n_x, n_x) and (T, n_x, n_u).
+_Linearisation: TypeAlias = tuple[FloatArray, FloatArray]
+# A fallback branch: (plan, status, text, checks, what to commit: a policy, None or `_KEEP`).
+_Branch: TypeAlias = tuple[Policy, SolveStatus, str, _Checks, Policy | None | object]
+
+
 @dataclass(frozen=True)
 class _Candidate:
     """A rolled-out, checked candidate."""
@@ -270,7 +276,7 @@ class _Fallback:
     """The branch the fallback chain applied: (plan, status, text, checks, what to commit),
     with the QPs it took and whether the time budget cut it short."""
 
-    branch: tuple
+    branch: _Branch
     qps: int
     cut: bool
 
@@ -289,7 +295,7 @@ class _Period:
     far_paired: BoolArray  # (F,) bool: which far ones have
     static: BoolArray  # (J,) bool: which near neighbours are static obstacles
     far_static: BoolArray  # (F,) bool: which far ones are
-    failures: Counter
+    failures: Counter[str]
     deadline: float
     qp_seconds: list[float] = dataclasses.field(default_factory=list)  # every QP's wall time [s]
 
@@ -400,7 +406,7 @@ class HalfspaceController:
         return "halfspace"
 
     @property
-    def constraint(self):
+    def constraint(self) -> _ConstraintName:
         """What the audit record names the collision constraint."""
         return _ConstraintName(self.mode.value)
 
@@ -529,7 +535,9 @@ class HalfspaceController:
             data, guess, start + budget, self.config.fallback_share * budget
         )
         if commit is not _KEEP:
-            self._committed, self._age = commit, 0
+            # `_KEEP` is a bare object(), which mypy cannot narrow away: what is left is a policy
+            # or None.
+            self._committed, self._age = cast("Policy | None", commit), 0
         self._shared = result.states[:, self.dynamics.position_index].copy()
         return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
 
@@ -550,7 +558,16 @@ class HalfspaceController:
             return None
         return tuple(int(j) for j in problem.near_index)
 
-    def _problem(self, x0, goal, theta, alpha, d_min, neighbours, reference) -> PeriodProblem:
+    def _problem(
+        self,
+        x0: FloatArray,
+        goal: FloatArray,
+        theta: float | FloatArray,
+        alpha: float,
+        d_min: float,
+        neighbours: list[NeighbourForecast],
+        reference: Policy,
+    ) -> PeriodProblem:
         """The period's data: near neighbours in full, far ones by bounds, the reciprocal sides."""
         T, dt = self.config.horizon, self.config.dt
         pos = self.dynamics.position_index
@@ -603,7 +620,9 @@ class HalfspaceController:
             np.asarray(split.near, float),
         )
 
-    def _plan(self, data: FloatArray, guess: FloatArray, deadline: float, reserve_s: float = 0.0):
+    def _plan(
+        self, data: FloatArray, guess: FloatArray, deadline: float, reserve_s: float = 0.0
+    ) -> tuple[ControlResult, Policy | None | object]:
         """The candidates, the choice and the fallback chain of one period, from recorded data.
 
         Args:
@@ -679,7 +698,13 @@ class HalfspaceController:
         )
         return result, commit
 
-    def _fallback(self, period: _Period, has_plan: bool, lin, gains) -> _Fallback:
+    def _fallback(
+        self,
+        period: _Period,
+        has_plan: bool,
+        lin: _Linearisation | None,
+        gains: FloatArray | None,
+    ) -> _Fallback:
         """The fallback chain (module docstring), the first branch whose checks pass.
 
         Without a committed plan (the first period, or after the braking law) the reference is
@@ -721,7 +746,7 @@ class HalfspaceController:
         # The braking QP with the reciprocal rows hard, then (before the last choice) with
         # them soft too, which stays feasible where the robot can still keep the floor,
         # the bounds and the terminal set: as far inside its neighbours' sides as it must.
-        last: list[tuple] = []
+        last: list[_Branch] = []
         for soft_rows, text in ((False, "fallback:brake"), (True, "fallback:brake-soft")):
             if soft_rows and committed is not None and continued.safe:
                 return _Fallback(committed, qps, cut)
@@ -768,13 +793,20 @@ class HalfspaceController:
         away = period.inflated.directions(np.tile(x0[pos], (T, 1)))[worst, 0]
         return self.brake_rollout(x0, _ESCAPE_MPS * away, _ESCAPE_GAIN)
 
-    def _braking_plan(self, period: _Period, hold, lin, gains, soft_rows: bool):
+    def _braking_plan(
+        self,
+        period: _Period,
+        hold: FloatArray,
+        lin: _Linearisation | None,
+        gains: FloatArray | None,
+        soft_rows: bool,
+    ) -> tuple[_Candidate | None, int, bool]:
         """The braking QP, linearised along its rollout again while that fails its checks (up
         to `_SQP_STEPS` times); (the plan or None, QPs, whether the budget cut it short)."""
         pos, reference = self.dynamics.position_index, period.reference
         along, qps = reference, 0
         for attempt in range(1 + _SQP_STEPS):
-            if lin is None:
+            if lin is None or gains is None:  # `_model_along` gives both or neither
                 return None, qps, False
             if time.perf_counter() >= period.deadline:
                 return None, qps, True
@@ -852,7 +884,9 @@ class HalfspaceController:
             deadline,
         )
 
-    def _model_along(self, reference: Policy, failures: Counter):
+    def _model_along(
+        self, reference: Policy, failures: Counter[str]
+    ) -> tuple[_Linearisation, FloatArray] | tuple[None, None]:
         """Linearisation and LQR gains along the reference, or (None, None) if they diverge."""
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             lin = self._linearisation(reference)
@@ -938,7 +972,8 @@ class HalfspaceController:
             (xs > np.maximum(hi + slack, now)) | (xs < np.minimum(lo - slack, now)), axis=0
         )
         if np.any(broken):
-            return self.dynamics.state_names[self._bounded[int(np.argmax(broken))]]
+            name: str = self.dynamics.state_names[self._bounded[int(np.argmax(broken))]]
+            return name
         return None
 
     def _linearisation(self, policy: Policy) -> tuple[FloatArray, FloatArray]:
@@ -990,9 +1025,16 @@ class HalfspaceController:
         side = 1.0 if name == "left" else -1.0
         # The push grows along the horizon: the first steps cannot leave the committed way.
         ramp = np.arange(len(positions))[:, None] / max(len(positions) - 1, 1)
-        return positions + side * self.solver_config.guide_offset_m * ramp * lateral
+        pushed: FloatArray = positions + side * self.solver_config.guide_offset_m * ramp * lateral
+        return pushed
 
-    def _candidate(self, name: str, period: _Period, lin, gains) -> tuple[_Candidate | None, int]:
+    def _candidate(
+        self,
+        name: str,
+        period: _Period,
+        lin: _Linearisation | None,
+        gains: FloatArray | None,
+    ) -> tuple[_Candidate | None, int]:
         """One QP, then up to `_SQP_STEPS` more, each linearised along the last rollout, while
         the rollout is not accepted; (the accepted candidate or None, QPs).
 
@@ -1000,6 +1042,8 @@ class HalfspaceController:
         horizon) is tried again with the committed normals: it then slides along the
         neighbour's face towards the side, which a later period can turn round.
         """
+        if lin is None or gains is None:  # `_plan` asks for candidates only with a linearisation
+            return None, 0
         pos = self.dynamics.position_index
         problem, reference, inflated = period.problem, period.reference, period.inflated
         guides = self._guides(name, reference.states, problem.x0, problem.goal)
@@ -1019,7 +1063,7 @@ class HalfspaceController:
                 break
             along = found.policy
             lin, gains = self._model_along(along, period.failures)
-            if lin is None:
+            if lin is None or gains is None:
                 return None, qps
             normals = inflated.directions(along.states[1:, pos])
             found = self._solve(
@@ -1033,16 +1077,16 @@ class HalfspaceController:
 
     def _solve(
         self,
-        name,
+        name: str,
         period: _Period,
-        goal,
-        reference,
-        lin,
-        gains,
-        normals,
-        pull,
-        force=None,
-        levels=_HARD_LEVELS,
+        goal: FloatArray,
+        reference: Policy,
+        lin: _Linearisation,
+        gains: FloatArray,
+        normals: FloatArray,
+        pull: FloatArray | None,
+        force: BoolArray | None = None,
+        levels: dict[str, int] = _HARD_LEVELS,
     ) -> _Candidate | None:
         """Condense, solve the QP, roll its solution out with feedback and check it.
 
@@ -1295,7 +1339,10 @@ _KEEP = object()
 def _member(values: FloatArray, among: FloatArray) -> BoolArray:
     """np.isin for the few indices of a period, without its sorting (10x faster at that size)."""
     values, among = np.asarray(values), np.asarray(among)
-    return (values.reshape(-1, 1) == among.reshape(1, -1)).any(axis=1).reshape(values.shape)
+    member: BoolArray = (
+        (values.reshape(-1, 1) == among.reshape(1, -1)).any(axis=1).reshape(values.shape)
+    )
+    return member
 
 
 def _lowest(values: FloatArray) -> float:

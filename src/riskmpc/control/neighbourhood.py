@@ -38,7 +38,7 @@ def split_neighbours(
     reference: FloatArray,
     origin: FloatArray,
     reach: FloatArray,
-    theta: float,
+    theta: float | FloatArray,
     alpha: float,
     d_min: float,
     mode: Mode,

@@ -32,7 +32,7 @@ import numpy as np
 from riskmpc.config import MPCConfig, ObstacleConfig
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.certificate import InflatedForecasts, certify
-from riskmpc.control.mpc import ControlResult, SolveRecord
+from riskmpc.control.protocol import ControlResult, SolveRecord
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.types import FloatArray, Mode, SolveStatus
 
@@ -147,7 +147,7 @@ class OrcaController:
         sim.do_step()
         new = sim.get_agent_velocity(me)
         chosen = np.array([new.x, new.y])
-        failures: Counter = Counter()
+        failures: Counter[str] = Counter()
         if np.linalg.norm(chosen - velocity[:2]) > self._reach + _ORCA_TOL:
             failures["orca_unreachable"] += 1
         if _breaks_orca_lines(sim, me, chosen):
@@ -178,7 +178,8 @@ class OrcaController:
         distance = float(np.linalg.norm(gap))
         if distance < 1e-9:
             return np.zeros(2)
-        return gap / distance * min(self.max_speed, distance)
+        preferred: FloatArray = gap / distance * min(self.max_speed, distance)
+        return preferred
 
     def _fly(self, x0: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The velocity loop towards `target` rolled out over the horizon: states, inputs."""
@@ -202,7 +203,8 @@ def _footprint(obstacle: ObstacleConfig, grow: float) -> FloatArray:
     c, s = np.cos(obstacle.yaw), np.sin(obstacle.yaw)
     a, b = obstacle.size[0] / 2 + grow, obstacle.size[1] / 2 + grow
     local = np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
-    return np.asarray(obstacle.center[:2]) + local @ np.array([[c, s], [-s, c]])
+    corners: FloatArray = np.asarray(obstacle.center[:2]) + local @ np.array([[c, s], [-s, c]])
+    return corners
 
 
 def _breaks_orca_lines(sim: Any, agent: int, velocity: FloatArray) -> bool:

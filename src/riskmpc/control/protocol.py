@@ -1,4 +1,5 @@
-"""The solver seam: what an agent asks of its controller, whichever solver path it runs.
+"""The solver seam: what an agent asks of its controller, whichever solver path it runs, and
+what every path returns (`ControlResult`, `SolveRecord`) and shares (`stage_weights`).
 
 `riskmpc.agent.Agent`, the run record and the runtimes use a controller only through this
 protocol: the halfspace path (`HalfspaceController`, the default), the NLP (`MPCController`)
@@ -8,15 +9,96 @@ needs nothing else to fly.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
 
 from riskmpc.config import MPCConfig
 from riskmpc.constraints.base import NeighbourForecast
-from riskmpc.control.mpc import ControlResult
 from riskmpc.dynamics import Dynamics
-from riskmpc.types import FloatArray
+from riskmpc.types import FloatArray, SolveStatus
 
-__all__ = ["Controller"]
+__all__ = ["ControlResult", "Controller", "SolveRecord", "stage_weights"]
+
+
+@dataclass(frozen=True)
+class SolveRecord:
+    """What one solve was given and returned, enough to re-run it bit for bit."""
+
+    params: FloatArray  # the NLP parameter vector p
+    initial_guess: FloatArray  # the warm start x0 handed to IPOPT
+    solution: FloatArray  # the returned primal vector (NaN-free only when status is OK)
+
+
+@dataclass(frozen=True)
+class ControlResult:
+    """The outcome of one control period.
+
+    Attributes:
+        command: Input to apply now, (n_u,).
+        states: The plan x_i(k+l|k), l = 0..T, (T+1, n_x); after a fallback, the plan in force.
+        inputs: Planned inputs u_i(k+l|k), l = 0..T-1, (T, n_u).
+        status: OK, or which fallback produced the command.
+        solver_status: The solver's return status text (IPOPT's, or the halfspace path's).
+        solve_time_s: Wall time of the solve [s].
+        iterations: IPOPT's iterations (NLP path), or the QPs solved (halfspace path).
+        max_violation: Largest constraint or bound violation of the returned point.
+        record: Inputs and outputs of the solve, for the audit record and replay.
+        active_neighbours: Which of the agent's neighbours had constraints in the NLP (the
+            others were pruned and checked); None when the controller had no choice.
+        pruning_resolves: Solves repeated this period because a plan came too close to a
+            pruned neighbour (which was then constrained).
+        certified: The applied plan passes a check of the paper's constraint against this
+            period's predictions: an accepted solve, or a fallback plan that was checked.
+        gains: Feedback along the plan, u_l = inputs_l + gains_l (x - states_l), (T, n_u, n_x):
+            how the plan was rolled out (halfspace path). None: no such feedback (the NLP
+            path's open-loop plan, or the model's braking law, which is a feedback of its own).
+        failures: Numerical failures of the period by kind (a QP, a linearisation or rollout
+            that diverged, a projection that did not solve, ...), each handled by the fallback
+            chain; empty when there were none.
+        budget_cut: The time budget stopped the period before it had tried everything.
+        full_neighbours: Whose data the agent's record keeps in full (None: every
+            neighbour's); the others entered by their closed-form bounds, which `record.params`
+            holds.
+        qp_time_max_s: Wall time of the period's longest QP [s] (halfspace path; 0: none),
+            the yardstick of the hard time budget: a period may overrun it by one QP.
+    """
+
+    command: FloatArray
+    states: FloatArray
+    inputs: FloatArray
+    status: SolveStatus
+    solver_status: str
+    solve_time_s: float
+    iterations: int
+    max_violation: float
+    record: SolveRecord
+    active_neighbours: tuple[int, ...] | None = None
+    pruning_resolves: int = 0
+    certified: bool = False
+    gains: FloatArray | None = None
+    failures: dict[str, int] = field(default_factory=dict)
+    budget_cut: bool = False
+    full_neighbours: tuple[int, ...] | None = None
+    qp_time_max_s: float = 0.0
+
+
+def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:
+    """Diagonals of Q and R of the stage cost (paper eq. stagecost).
+
+    R is scaled by each input's range so that its units do not matter.
+    """
+    q = np.full(dynamics.n_x, mpc.attitude_weight)
+    q[dynamics.position_index] = mpc.position_weight
+    if mpc.altitude_weight is not None:
+        q[dynamics.position_index.start + 2] = mpc.altitude_weight
+    q[dynamics.velocity_index] = mpc.velocity_weight
+    if "psi" in dynamics.state_names:
+        q[dynamics.state_names.index("psi")] = mpc.heading_weight
+    span = dynamics.u_ub - dynamics.u_lb
+    span = np.where(np.isfinite(span), span, 1.0)
+    return q, mpc.input_weight / span**2
 
 
 @runtime_checkable

@@ -17,9 +17,12 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from riskmpc.constraints.base import NeighbourForecast
+from riskmpc.config import MPCConfig
+from riskmpc.constraints.base import CollisionConstraint, NeighbourForecast
 from riskmpc.control.clearance import clearance
-from riskmpc.control.mpc import ControlResult, MPCController
+from riskmpc.control.mpc import MPCController
+from riskmpc.control.protocol import ControlResult
+from riskmpc.dynamics import Dynamics
 from riskmpc.types import FloatArray, SolveStatus
 
 __all__ = ["PrunedController"]
@@ -53,15 +56,15 @@ class PrunedController:
 
     # The model and settings every slot count shares.
     @property
-    def dynamics(self):
+    def dynamics(self) -> Dynamics:
         return self._full.dynamics
 
     @property
-    def config(self):
+    def config(self) -> MPCConfig:
         return self._full.config
 
     @property
-    def constraint(self):
+    def constraint(self) -> CollisionConstraint:
         return self._full.constraint
 
     @property
@@ -80,7 +83,12 @@ class PrunedController:
         self._active = None
 
     def _within_reach(
-        self, x0: FloatArray, neighbours: Sequence[NeighbourForecast], theta, alpha, d_min
+        self,
+        x0: FloatArray,
+        neighbours: Sequence[NeighbourForecast],
+        theta: float,
+        alpha: float,
+        d_min: float,
     ) -> tuple[int, ...]:
         if self.reach_m is None:
             return tuple(range(len(neighbours)))

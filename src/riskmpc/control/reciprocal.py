@@ -30,7 +30,8 @@ __all__ = ["aligned_half", "reciprocal_halfspaces", "restored"]
 
 def aligned_half(rotation: FloatArray, half: FloatArray) -> FloatArray:
     """Half extents of the world-axis-aligned box that holds a box {R q : |q| <= half}, (..., 3)."""
-    return np.einsum("...km,...m->...k", np.abs(rotation), half)
+    aligned: FloatArray = np.einsum("...km,...m->...k", np.abs(rotation), half)
+    return aligned
 
 
 def reciprocal_halfspaces(

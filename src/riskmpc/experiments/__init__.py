@@ -1,14 +1,21 @@
 """Parameter sweeps: grids of overrides times seeds, run locally or on Ray, stored as Parquet."""
 
-from riskmpc.experiments.backends import Backend, LocalBackend, RayBackend
+from riskmpc.experiments.pools import LocalPool, RayPool
 from riskmpc.experiments.store import read_results
-from riskmpc.experiments.sweep import METRIC_COLUMNS, RunSpec, execute, expand_grid, run_sweep
+from riskmpc.experiments.sweep import (
+    METRIC_COLUMNS,
+    Pool,
+    RunSpec,
+    execute,
+    expand_grid,
+    run_sweep,
+)
 
 __all__ = [
     "METRIC_COLUMNS",
-    "Backend",
-    "LocalBackend",
-    "RayBackend",
+    "Pool",
+    "LocalPool",
+    "RayPool",
     "RunSpec",
     "execute",
     "expand_grid",

@@ -26,10 +26,9 @@ from typing import Any
 import pandas as pd
 
 from riskmpc.atomic import atomic_write
-from riskmpc.experiments.backends import Backend
 from riskmpc.experiments.calibration import calibration_table
 from riskmpc.experiments.paper import QUICK_CROSSING
-from riskmpc.experiments.sweep import RunSpec, expand_grid
+from riskmpc.experiments.sweep import Pool, RunSpec, expand_grid
 from riskmpc.experiments.tables import baselines_table
 from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.generators import circle_scenario, forest_scenario, scenario_yaml
@@ -88,7 +87,7 @@ def _scenarios(
 def baselines(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -109,7 +108,7 @@ def baselines(
     Args:
         out_dir, scenarios_dir, command, progress: As in `riskmpc.experiments.paper`.
         quick: The quick version above.
-        backend: Runs the sweep; default a local process pool with one worker per core.
+        pool: Runs the sweep; default a local process pool with one worker per core.
         settings: Settings for every run (section.field -> value), over the experiment's own.
         seeds: Seeds per case (0 .. seeds-1); default 20, or 1 when quick.
         sigmas: The noise stds [m]; default as above.
@@ -163,7 +162,7 @@ def baselines(
                     dataclasses.replace(spec, instances_dir=str(ws.folder / "instances"))
                     for spec in expand_grid(path, {}, case_seeds, base)
                 )
-    frame = ws.sweep(specs, backend)
+    frame = ws.sweep(specs, pool)
     frame["case"] = [cases.get(stem, stem) for stem in frame["scenario"]]
     table = baselines_table(frame)
     steps = _violations_by_step(ws.folder / "instances", frame)

@@ -31,7 +31,7 @@ from scipy.stats import binomtest
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.geometry.polytope import yawed_box_distance
-from riskmpc.record import load_audit, load_summary, save_run
+from riskmpc.records.run_dir import load_audit, load_summary, save_run
 
 __all__ = ["calibration_instances", "calibration_table", "empirical_cvar", "near_active_of_run"]
 

@@ -7,9 +7,9 @@ Every experiment writes into `out_dir/<name>/`:
     *.png, *.svg      the figures
     results.parquet   sweeps only: one row per run; re-running the experiment resumes it
     run/              single runs only: a run directory as `riskmpc run` writes it
-    bench.json        timing only: the full `riskmpc.bench.bench_grid` result
+    bench.json        timing only: the full `riskmpc.bench.benchmarks.bench_grid` result
 
-Every function has the signature `(out_dir, quick=False, backend=None, *, scenarios_dir=None,
+Every function has the signature `(out_dir, quick=False, pool=None, *, scenarios_dir=None,
 command=None, progress=True) -> dict` and returns the content of its experiment.json plus
 `out_dir`. `quick=True` runs a small version (double integrator, short horizon, two seeds)
 that checks the pipeline end to end in well under a minute each; its numbers are not the
@@ -28,10 +28,9 @@ import numpy as np
 import pandas as pd
 
 from riskmpc.atomic import atomic_write
-from riskmpc.bench import bench_grid
+from riskmpc.bench.benchmarks import bench_grid
 from riskmpc.config import load_scenario
-from riskmpc.experiments.backends import Backend
-from riskmpc.experiments.sweep import expand_grid
+from riskmpc.experiments.sweep import Pool, expand_grid
 from riskmpc.experiments.tables import aggregate_runs, error_statistics, timing_table
 from riskmpc.experiments.workspace import Workspace, run_metrics, seed_count, sweep_results
 from riskmpc.plotting import plot_run, save_figure
@@ -41,7 +40,7 @@ from riskmpc.plotting.sweeps import (
     noise_distance_figure,
     timing_figure,
 )
-from riskmpc.record import load_audit
+from riskmpc.records.run_dir import load_audit
 
 __all__ = [
     "EXPERIMENTS",
@@ -77,7 +76,7 @@ _METHOD_LABELS = {"drcvar": "DR-CVaR", "deterministic": "deterministic"}
 def prediction_errors(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -92,7 +91,7 @@ def prediction_errors(
     Args:
         out_dir: Parent folder; the experiment writes `out_dir/prediction-errors/`.
         quick: The double-integrator crossing at T = 10, N_s = 5 instead of the quadrotor.
-        backend: Unused (one run, in this process); accepted so that all experiments share
+        pool: Unused (one run, in this process); accepted so that all experiments share
             one signature.
         scenarios_dir: Folder with crossing.yaml and formation6.yaml; default ./scenarios,
             else the source tree's.
@@ -132,7 +131,7 @@ def prediction_errors(
 def alpha_theta(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -149,7 +148,7 @@ def alpha_theta(
 
     Args:
         out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
-        backend: Runs the sweep; default a local process pool with one worker per core.
+        pool: Runs the sweep; default a local process pool with one worker per core.
         seeds: Seeds per point (0 .. seeds-1); default 50, or 2 when quick. A smaller count
             is a prefix of the full sweep: re-running with more seeds only adds runs.
 
@@ -171,7 +170,7 @@ def alpha_theta(
     base = {"noise.observation_std": _ALPHA_THETA_NOISE_STD, "prediction.setting": "distributed"}
     base.update({**(QUICK_CROSSING if quick else {}), **(settings or {})})
     grid = {"risk.alpha": alphas, "risk.theta": thetas}
-    frame = ws.sweep(expand_grid(ws.scenario("crossing"), grid, seeds, base), backend)
+    frame = ws.sweep(expand_grid(ws.scenario("crossing"), grid, seeds, base), pool)
     table = aggregate_runs(frame, {"risk.alpha": "alpha", "risk.theta": "theta"})
     fig = alpha_theta_figure(table, title=f"Average minimum distance over {seeds} seeds")
     figures = {"alpha_theta": save_figure(fig, ws.folder / "alpha_theta")}
@@ -183,7 +182,7 @@ def alpha_theta(
 def formation6(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -198,7 +197,7 @@ def formation6(
 
     Args:
         out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
-        backend: Unused (one run, in this process).
+        pool: Unused (one run, in this process).
 
     Returns:
         The content of experiment.json plus `out_dir`.
@@ -244,7 +243,7 @@ def formation6(
 def noise(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -263,7 +262,7 @@ def noise(
 
     Args:
         out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
-        backend: Runs the sweep; default a local process pool with one worker per core.
+        pool: Runs the sweep; default a local process pool with one worker per core.
         seeds: Seeds per point (0 .. seeds-1); default 50, or 2 when quick. A smaller count
             is a prefix of the full sweep: re-running with more seeds only adds runs.
         sigmas: The noise stds [m]; default as above.
@@ -307,7 +306,7 @@ def noise(
                 # sample slot per step; a larger error bank would not fit that slot.
                 base["risk.n_samples"] = 1
             specs.extend(expand_grid(path, {}, seeds, base))
-    frame = ws.sweep(specs, backend)
+    frame = ws.sweep(specs, pool)
     by = {"risk.mode": "mode", "prediction.setting": "setting", "noise.observation_std": "sigma"}
     table = aggregate_runs(frame, by)
     methods = [
@@ -332,7 +331,7 @@ def noise(
 def timing(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -347,7 +346,7 @@ def timing(
 
     Args:
         out_dir, quick, scenarios_dir, command, progress, settings: As in `prediction_errors`.
-        backend: Unused (timings must not share the machine with other runs).
+        pool: Unused (timings must not share the machine with other runs).
 
     Returns:
         The content of experiment.json plus `out_dir`.

@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from riskmpc.config import load_scenario
-from riskmpc.experiments.backends import Backend, LocalBackend
 from riskmpc.experiments.paper import QUICK_CROSSING
-from riskmpc.experiments.sweep import expand_grid
+from riskmpc.experiments.pools import LocalPool
+from riskmpc.experiments.sweep import Pool, expand_grid
 from riskmpc.experiments.tables import realtime_table
 from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.plotting import save_figure
@@ -34,7 +34,7 @@ _QUICK_FACTORS = (2.0,)
 def realtime(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     scenarios_dir: str | Path | None = None,
     command: str = "",
     progress: bool = True,
@@ -47,14 +47,14 @@ def realtime(
     Args:
         out_dir: Parent folder; writes `out_dir/realtime/`.
         quick: The crossing (double integrator) at rtf 2, for CI.
-        backend: Ignored but for its type: the runs go one at a time on this machine, since
+        pool: Ignored but for its type: the runs go one at a time on this machine, since
             each takes every core (a process per robot).
         seeds: Runs per rtf (default 10, --quick 2).
         factors: The real-time factors (default 1 and 0.5; each > 0: paced, not barrier).
         settings: Overrides for every run (`--set`).
     """
-    if backend is not None and not isinstance(backend, LocalBackend):
-        raise ValueError("realtime: runs on this machine only (--backend local)")
+    if pool is not None and not isinstance(pool, LocalPool):
+        raise ValueError("realtime: runs on this machine only (--pool local)")
     default = _QUICK_FACTORS if quick else REAL_TIME_FACTORS
     factors = list(default if factors is None else factors)
     if not factors or any(not 0 < f <= 10 for f in factors):
@@ -75,7 +75,7 @@ def realtime(
         ws.scenario(name), {"sim.real_time_factor": factors}, runs, base, runtime="zenoh"
     )
     probe = load_scenario(ws.scenario(name), base)
-    frame = ws.sweep(specs, LocalBackend(workers=1))
+    frame = ws.sweep(specs, LocalPool(workers=1))
     table = realtime_table(frame, probe.world.floor_z + probe.world.floor_clearance)
     figure = realtime_figure(frame, probe.risk.d_min)
     figures = {"realtime": save_figure(figure, ws.folder / "realtime")}

@@ -82,8 +82,8 @@ class _Section:
 
     @property
     def plant(self) -> str:
-        backend = self.meta.get("parameters", {}).get("overrides", {}).get("sim.backend")
-        return "MuJoCo hexacopters" if backend == "mujoco" else "the numerical simulator"
+        plant = self.meta.get("parameters", {}).get("overrides", {}).get("sim.backend")
+        return "MuJoCo hexacopters" if plant == "mujoco" else "the numerical simulator"
 
     def pngs(self) -> list[tuple[str, Path]]:
         """(figure name, PNG file) of every figure, in experiment.json's order."""

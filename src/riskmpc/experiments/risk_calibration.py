@@ -34,19 +34,18 @@ import pandas as pd
 
 from riskmpc.atomic import atomic_write
 from riskmpc.config import load_scenario
-from riskmpc.experiments.backends import Backend
 from riskmpc.experiments.calibration import (
     calibration_table,
     empirical_cvar,
     near_active_of_run,
 )
-from riskmpc.experiments.sweep import RunSpec, expand_grid
+from riskmpc.experiments.sweep import Pool, RunSpec, expand_grid
 from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.generators import circle_scenario, scenario_yaml
 from riskmpc.plotting import save_figure
 from riskmpc.plotting.sweeps import calibration_curves_figure, rate_by_step_figure
-from riskmpc.runner import run_scenario
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
+from riskmpc.runtime.lockstep import run_scenario
 
 __all__ = ["ALPHAS", "NOISES", "THETAS", "calibrated_chain", "calibration"]
 
@@ -219,7 +218,7 @@ def calibrated_chain(
 def calibration(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -238,7 +237,7 @@ def calibration(
     theta 0.001, no noise and Student-t noise, one seed.
 
     Args:
-        out_dir, scenarios_dir, command, progress, backend: As in `riskmpc.experiments.paper`.
+        out_dir, scenarios_dir, command, progress, pool: As in `riskmpc.experiments.paper`.
         quick: The quick version above.
         settings: Settings for every run (section.field -> value), over the experiment's own.
         seeds: Seeds per point (0 .. seeds-1); default 20, or 1 when quick.
@@ -289,7 +288,7 @@ def calibration(
                 )
                 kinds[spec.run_id] = (kind, noise)
                 specs.append(spec)
-    frame = ws.sweep(specs, backend)
+    frame = ws.sweep(specs, pool)
     frame["scenario_kind"] = [kinds[r][0] for r in frame["run_id"]]
     frame["noise"] = [kinds[r][1] for r in frame["run_id"]]
     files = [instances_dir / f"{r}.parquet" for r in frame["run_id"]]

@@ -18,8 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from riskmpc.atomic import atomic_write
-from riskmpc.experiments.backends import Backend
-from riskmpc.experiments.sweep import RunSpec, expand_grid
+from riskmpc.experiments.sweep import Pool, RunSpec, expand_grid
 from riskmpc.experiments.tables import scaling_table
 from riskmpc.experiments.workspace import Workspace, seed_count, sweep_results
 from riskmpc.generators import circle_scenario, forest_scenario, scenario_yaml
@@ -63,7 +62,7 @@ def _cases(
 def scaling(
     out_dir: str | Path,
     quick: bool = False,
-    backend: Backend | None = None,
+    pool: Pool | None = None,
     *,
     scenarios_dir: str | Path | None = None,
     command: str | None = None,
@@ -84,7 +83,7 @@ def scaling(
     Args:
         out_dir, scenarios_dir, command, progress: As in `riskmpc.experiments.paper`.
         quick: The quick version above.
-        backend: Runs the sweep; default a local process pool with one worker per core.
+        pool: Runs the sweep; default a local process pool with one worker per core.
         settings: Settings for every run (section.field -> value), over the experiment's own.
         seeds: Seeds per case (0 .. seeds-1); default 5, or 1 when quick.
         sizes: Circle sizes N to run (each 2..64); default as above.
@@ -120,7 +119,7 @@ def scaling(
         columns[stem] = case
         grid = {"prediction.setting": list(SETTINGS)}
         specs.extend(expand_grid(path, grid, [data["seed"]], base))
-    frame = ws.sweep(specs, backend)
+    frame = ws.sweep(specs, pool)
     for name in ("kind", "agents", "pillars"):
         # The run's own agent count is in the row already; the case's fills runs that failed.
         frame[name] = [columns[stem][name] for stem in frame["scenario"]]

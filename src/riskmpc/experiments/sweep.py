@@ -12,10 +12,10 @@ import itertools
 import json
 import math
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
 import pandas as pd
@@ -35,12 +35,17 @@ from riskmpc.config import ScenarioError, load_scenario
 from riskmpc.experiments.calibration import near_active_of_run
 from riskmpc.experiments.store import finished_ids, write_consolidated, write_row
 from riskmpc.pipeline import RUNTIMES
-from riskmpc.sim.metrics import summarize
+from riskmpc.records.metrics import summarize
 
-if TYPE_CHECKING:
-    from riskmpc.experiments.backends import Backend
-
-__all__ = ["METRIC_COLUMNS", "RUNTIME_COLUMNS", "RunSpec", "execute", "expand_grid", "run_sweep"]
+__all__ = [
+    "METRIC_COLUMNS",
+    "RUNTIME_COLUMNS",
+    "Pool",
+    "RunSpec",
+    "execute",
+    "expand_grid",
+    "run_sweep",
+]
 
 # Result columns every row has besides run_id, scenario, seed and the overrides.
 METRIC_COLUMNS = (
@@ -232,10 +237,22 @@ def keep_instances(result, scenario, summary: dict[str, Any], spec: RunSpec) -> 
     return {"near_active": len(near), "violations": int((near["F_plan"] > 0).sum())}
 
 
+class Pool(Protocol):
+    """Runs specs and yields their rows as they finish.
+
+    Contract: every spec is run once with `execute`, and its row is yielded as soon as that run
+    finishes, in completion order (not spec order). A run that raises still yields its row, with
+    `error` set (`execute` does this). The rows are the same wherever they are computed, except
+    for wall-clock timings. The returned iterator stops the remaining work when closed early.
+    """
+
+    def map_unordered(self, specs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]: ...
+
+
 def run_sweep(
     specs: Iterable[RunSpec],
     results_path: str | Path,
-    backend: Backend,
+    pool: Pool,
     progress: bool = True,
 ) -> pd.DataFrame:
     """Run every spec not yet in the results table, storing each row the moment it finishes.
@@ -243,7 +260,7 @@ def run_sweep(
     Args:
         specs: The sweep, e.g. from `expand_grid`; run ids must be unique.
         results_path: Parquet results file; its parts folder holds one file per finished run.
-        backend: Where the runs execute (`LocalBackend`, `RayBackend`).
+        pool: Where the runs execute (`LocalPool`, `RayPool`).
         progress: Show a progress bar with ETA on stderr (only when stderr is a terminal).
 
     Returns:
@@ -270,7 +287,7 @@ def run_sweep(
         console=console,
         disable=not progress or not console.is_terminal,
     )
-    rows = backend.map_unordered(pending)
+    rows = pool.map_unordered(pending)
     try:
         with bar:
             # Runs found finished count as done; the ETA comes from this session's runs alone.
@@ -283,7 +300,7 @@ def run_sweep(
                 errors += row.get("error") is not None
                 bar.update(task, advance=1, errors=errors)
     finally:
-        # Closing the backend's generator stops its workers if we leave early (error, Ctrl-C).
+        # Closing the pool's generator stops its workers if we leave early (error, Ctrl-C).
         close = getattr(rows, "close", None)
         if close is not None:
             close()

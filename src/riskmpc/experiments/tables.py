@@ -96,7 +96,8 @@ def _share_interval(k: int, n: int) -> tuple[float, float]:
 
 
 def timing_table(grid: Mapping[str, Any]) -> pd.DataFrame:
-    """One row per (T, N_s) cell of a `riskmpc.bench.bench_grid` result, beside paper Table II.
+    """One row per (T, N_s) cell of a `riskmpc.bench.benchmarks.bench_grid` result, beside
+    paper Table II.
 
     Returns:
         Columns horizon, n_samples, median_ms, p95_ms, mean_ms, std_ms (our closed-loop

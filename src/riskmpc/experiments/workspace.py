@@ -19,9 +19,9 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from riskmpc import pipeline
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig
-from riskmpc.experiments.backends import Backend, LocalBackend
-from riskmpc.experiments.sweep import RunSpec, run_sweep
-from riskmpc.record import versions
+from riskmpc.experiments.pools import LocalPool
+from riskmpc.experiments.sweep import Pool, RunSpec, run_sweep
+from riskmpc.records.run_dir import versions
 
 __all__ = ["Workspace", "find_scenarios_dir", "run_metrics", "seed_count", "sweep_results"]
 
@@ -106,13 +106,13 @@ class Workspace:
         summary, _ = pipeline.record(run_dir, scenario, result, self.command, flight=False)
         return run_dir, summary
 
-    def sweep(self, specs: list[RunSpec], backend: Backend | None) -> pd.DataFrame:
+    def sweep(self, specs: list[RunSpec], pool: Pool | None) -> pd.DataFrame:
         """Run a sweep into `<folder>/results.parquet` (resuming it), seed-major; its rows."""
         # Seed-major order: a sweep stopped at any time has covered all points about equally, and
         # `seeds=K` then builds the tables from the K complete rounds without running them again.
         ordered = sorted(specs, key=lambda s: s.seed)
         results = self.folder / "results.parquet"
-        return run_sweep(ordered, results, backend or LocalBackend(), progress=self.progress)
+        return run_sweep(ordered, results, pool or LocalPool(), progress=self.progress)
 
     def finish(
         self,

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from riskmpc.plotting.errors import prediction_error_figure
+from riskmpc.plotting.saving import save_figure
 from riskmpc.plotting.trajectories import formation_figure_3d, trajectory_figure
 from riskmpc.types import FloatArray
 
@@ -23,8 +24,6 @@ def plot_run(run_dir: str | os.PathLike[str]) -> dict[str, list[Path]]:
     Returns:
         Figure name -> written files (PNG and SVG) inside `run_dir`.
     """
-    from riskmpc.plotting import save_figure  # the package imports this module first
-
     run = Path(run_dir)
     summary = json.loads((run / "summary.json").read_text())
     scenario = summary["scenario"]

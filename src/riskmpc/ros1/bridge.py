@@ -2,7 +2,7 @@
 
 Zenoh -> ROS, for every agent a of the scenario (key riskmpc/<run>/a/<topic>):
 - `odom` -> `/riskmpc/a/odom`, nav_msgs/Odometry: frame `world`, child frame `a` (the body);
-  pose from the state, twist in the body frame (`riskmpc.ros1.convert`); stamp t_k.
+  pose from the state, twist in the body frame (`riskmpc.wire.odometry`); stamp t_k.
 - `plan` -> `/riskmpc/a/plan`, nav_msgs/Path: frame `world`, one PoseStamped per row
   z(k+l|k), l = 0..T, stamped t_k + l dt, orientation identity (plans carry positions only).
 - `cmd` -> `/riskmpc/a/cmd`, std_msgs/Float64MultiArray: one dimension labelled with the
@@ -31,7 +31,11 @@ from dataclasses import dataclass, field
 from typing import Any, cast
 
 from riskmpc.config import ScenarioConfig
-from riskmpc.ros1.convert import (
+from riskmpc.runner import make_dynamics
+from riskmpc.runtime.security import check_endpoints
+from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
+from riskmpc.wire.messages import BadMessage, Command, Message, Odometry, Plan, now_ns
+from riskmpc.wire.odometry import (
     OdometryFields,
     command_label,
     odometry_fields,
@@ -39,10 +43,6 @@ from riskmpc.ros1.convert import (
     plan_stamps,
     state_from_odometry,
 )
-from riskmpc.runner import make_dynamics
-from riskmpc.runtime.messages import BadMessage, Command, Message, Odometry, Plan, now_ns
-from riskmpc.runtime.security import check_endpoints
-from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session, session_config
 
 __all__ = ["BridgeReport", "BridgeSpec", "MasterUnreachable", "run_bridge", "run_standalone"]
 

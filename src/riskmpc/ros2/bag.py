@@ -26,7 +26,7 @@ import pandas as pd
 from riskmpc.config import ScenarioConfig
 from riskmpc.dynamics import Dynamics
 from riskmpc.ros2.messages import TYPES, Ros2Messages, typestore
-from riskmpc.runtime.messages import Command, Odometry, Plan
+from riskmpc.wire.messages import Command, Odometry, Plan
 
 __all__ = ["BagReport", "export_rosbag2"]
 

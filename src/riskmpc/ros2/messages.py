@@ -2,7 +2,7 @@
 
 Conventions (the same as the ROS 1 bridge's, docs/runtime.md):
 - odometry -> nav_msgs/msg/Odometry: pose in the world frame `world`, twist in the body frame
-  (child frame = the agent id), stamp t_k (plant time); see `riskmpc.ros1.convert`;
+  (child frame = the agent id), stamp t_k (plant time); see `riskmpc.wire.odometry`;
 - plan -> nav_msgs/msg/Path: one PoseStamped per row z(k+l|k), stamped t_k + l dt, orientation
   identity (plans carry positions only);
 - command -> std_msgs/msg/Float64MultiArray: u(k), one dimension labelled with the model's
@@ -25,7 +25,8 @@ import numpy.typing as npt
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.dynamics import Dynamics
-from riskmpc.ros1.convert import (
+from riskmpc.wire.messages import Command, Odometry, Plan, now_ns
+from riskmpc.wire.odometry import (
     OdometryFields,
     command_label,
     odometry_fields,
@@ -33,7 +34,6 @@ from riskmpc.ros1.convert import (
     plan_stamps,
     state_from_odometry,
 )
-from riskmpc.runtime.messages import Command, Odometry, Plan, now_ns
 
 __all__ = ["DISTRO", "TYPES", "WORLD_FRAME", "Ros2Messages", "typestore"]
 

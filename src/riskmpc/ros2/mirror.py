@@ -19,7 +19,7 @@ from riskmpc.config import ScenarioConfig
 from riskmpc.dynamics import Dynamics
 from riskmpc.ros2.messages import TYPES, Ros2Messages
 from riskmpc.ros2.rmw_zenoh import Attachment, Ros2Node
-from riskmpc.runtime.messages import Command, Message, Odometry, Plan, now_ns
+from riskmpc.wire.messages import Command, Message, Odometry, Plan, now_ns
 
 __all__ = ["NAMESPACE", "WORLD_NODE", "Ros2Mirror", "check_ros2", "mirror_for", "ros2_record"]
 

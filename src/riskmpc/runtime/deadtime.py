@@ -21,8 +21,8 @@ import math
 import numpy as np
 
 from riskmpc.dynamics import Dynamics, rk4_step
-from riskmpc.runtime.messages import Command
 from riskmpc.types import FloatArray
+from riskmpc.wire.messages import Command
 
 __all__ = ["DeadTime", "played_input"]
 

@@ -21,20 +21,19 @@ from typing import Any
 
 import numpy as np
 
-from riskmpc.agent import Agent
 from riskmpc.config import ScenarioConfig
 from riskmpc.lifetime import die_with_parent
 from riskmpc.ros2.mirror import check_ros2, ros2_record
-from riskmpc.runner import build_agents, describe, make_dynamics
+from riskmpc.runner import build_agents, make_dynamics
 from riskmpc.runtime.faults import Faults, ProcessFault
 from riskmpc.runtime.node import NodeReport, NodeSpec, StepReport, node_main
+from riskmpc.runtime.result import PeriodHook, Rollout, RunResult, describe
 from riskmpc.runtime.security import WORLD, check_security
 from riskmpc.runtime.transport import free_ports
 from riskmpc.runtime.world import WorldReport, WorldSpec, WorldTick, world_main
-from riskmpc.sim.loop import PeriodHook, Rollout
 from riskmpc.types import ExitStatus
 
-__all__ = ["ZenohRun", "run_zenoh"]
+__all__ = ["run_zenoh"]
 
 _JOIN_S = 20.0  # wall time a child gets to exit after the run before it is killed
 
@@ -62,21 +61,6 @@ class _Child:
 
         self.reader = threading.Thread(target=read, daemon=True)
         self.reader.start()
-
-
-@dataclass
-class ZenohRun:
-    """A finished multi-process run: the rollout as the world saw it, agents, runtime record."""
-
-    scenario: ScenarioConfig
-    rollout: Rollout
-    agents: dict[str, Agent]
-    runtime: dict[str, Any]
-    wall_time_s: float
-
-    @property
-    def controllers(self) -> dict[str, Any]:
-        return {a: agent.controller for a, agent in self.agents.items()}
 
 
 class _Launcher:
@@ -202,7 +186,7 @@ def run_zenoh(
     remote: tuple[str, ...] = (),
     stop: Callable[[], bool] | None = None,
     on_period: PeriodHook | None = None,
-) -> ZenohRun:
+) -> RunResult:
     """Run a scenario with the world and every agent in its own process, over Zenoh.
 
     Args:
@@ -274,7 +258,7 @@ def run_zenoh(
     agents, _ = build_agents(scenario, make_dynamics(scenario.model))
     rollout = _rollout(report, launcher)
     runtime = _runtime_record(scenario, faults, launcher, world, report, rollout)
-    return ZenohRun(scenario, rollout, agents, runtime, time.perf_counter() - start)
+    return RunResult(scenario, rollout, agents, time.perf_counter() - start, runtime)
 
 
 def _rollout(report: WorldReport, launcher: _Launcher) -> Rollout:

@@ -19,17 +19,17 @@ from typing import Any, cast
 
 import numpy as np
 
-from riskmpc.agent import AgentStep, NeighbourObservation, Observation
+from riskmpc.agent import AgentStep, Observation, Sighting
 from riskmpc.config import ScenarioConfig, Vector3
 from riskmpc.prediction import SharedPlan
 from riskmpc.ros2.mirror import mirror_for
 from riskmpc.runner import build_agent, make_dynamics
 from riskmpc.runtime.deadtime import DeadTime
 from riskmpc.runtime.faults import Faults
-from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, Plan, now_ns
 from riskmpc.runtime.security import run_session_config
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session
 from riskmpc.types import Setting, SolveStatus
+from riskmpc.wire.messages import BadMessage, Command, Heartbeat, Odometry, Plan, now_ns
 
 __all__ = ["NodeReport", "NodeSpec", "StepReport", "node_main", "run_standalone"]
 
@@ -227,7 +227,7 @@ class _Node:
         # Barrier mode sees what lockstep shows: the plans of period k-1, even when a faster
         # neighbour has already sent its plan of period k.
         newest_plan = k - 1 if self.barrier else k
-        neighbours, stale = [], []
+        sightings, stale = [], []
         for a in self.neighbours:
             odom = self.odom.latest(a.id, max_seq=k)
             if odom is None:  # nothing heard yet: at rest at its start, as the scenario says
@@ -247,13 +247,10 @@ class _Node:
             if np.isfinite(age) and (is_stale or ahead):  # constant velocity from its odometry
                 position = position + (age + ahead * self.dt) * velocity
             shared = None if plan is None else SharedPlan(plan.seq, np.asarray(plan.positions))
-            neighbours.append(
-                NeighbourObservation.perceived(
-                    a.id, x, dyn, a.shape_size, self.noise, shared, position, step=k + ahead
-                )
-            )
+            sightings.append(Sighting(a.id, x, a.shape_size, shared, position))
         state = self.dead_time.predict(np.asarray(mine.state, float), k, ahead)
-        return Observation(k + ahead, state, tuple(neighbours)), tuple(stale)
+        observation = Observation.perceived(k + ahead, state, sightings, dyn, self.noise)
+        return observation, tuple(stale)
 
     def step(self, mine: Odometry) -> StepReport:
         started = time.perf_counter()

@@ -21,7 +21,7 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from riskmpc.runtime.messages import BadMessage, Message, decode, encode, now_ns
+from riskmpc.wire.messages import BadMessage, Message, decode, encode, now_ns
 
 __all__ = [
     "Inbox",

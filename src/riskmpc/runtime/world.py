@@ -28,11 +28,11 @@ from riskmpc.ros2.mirror import WORLD_NODE, mirror_for
 from riskmpc.runner import make_dynamics, make_plant
 from riskmpc.runtime.deadtime import played_input
 from riskmpc.runtime.faults import Faults
-from riskmpc.runtime.messages import BadMessage, Command, Heartbeat, Odometry, now_ns
 from riskmpc.runtime.security import WORLD, run_session_config
 from riskmpc.runtime.transport import Inbox, Keys, Outbox, open_session
 from riskmpc.sim.simulator import PairMetrics
 from riskmpc.types import ExitStatus, FloatArray
+from riskmpc.wire.messages import BadMessage, Command, Heartbeat, Odometry, now_ns
 
 __all__ = ["AgentClock", "WorldReport", "WorldSpec", "WorldTick", "world_main"]
 

@@ -1,7 +1,7 @@
-"""Plants (the numerical simulator behind the `Plant` seam) and the lockstep closed loop."""
+"""The plants behind the `Plant` seam: the numerical simulator, the MuJoCo hexacopters, and the
+collision metric and exit status they share (`monitor`)."""
 
-from riskmpc.sim.loop import Rollout, run_closed_loop
 from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator, PairMetrics, StepInfo
 
-__all__ = ["NumericalSimulator", "PairMetrics", "Plant", "Rollout", "StepInfo", "run_closed_loop"]
+__all__ = ["NumericalSimulator", "PairMetrics", "Plant", "StepInfo"]

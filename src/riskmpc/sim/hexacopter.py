@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from riskmpc.control.qp import DaqpQP
+from riskmpc.solvers.qp import DaqpQP
 from riskmpc.types import FloatArray
 
 __all__ = [

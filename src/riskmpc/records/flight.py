@@ -4,7 +4,7 @@ Channels (JSON messages with JSON schemas, times in plant nanoseconds):
 - `/tf` (foxglove.FrameTransform): world -> <agent> at every control instant;
 - `/scene` (foxglove.SceneUpdate): each robot's shape as a cube and its plan as a line;
 - `/riskmpc/<agent>/odom`, `/plan`, `/cmd`: the runtime's own messages (the msgspec structs of
-  `riskmpc.runtime.messages`, JSON-encoded; schemas generated from them; in the log their
+  `riskmpc.wire.messages`, JSON-encoded; schemas generated from them; in the log their
   `sent_ns` is the plant time, like the log times).
 
 Both runtimes write it from the run's `Rollout`, so a lockstep run and a Zenoh run of the same
@@ -23,7 +23,7 @@ import numpy as np
 from riskmpc.atomic import atomic_write
 from riskmpc.config import ScenarioConfig, Vector3
 from riskmpc.dynamics import Dynamics
-from riskmpc.sim.loop import Rollout
+from riskmpc.runtime.result import Rollout
 
 __all__ = ["write_flight"]
 
@@ -202,7 +202,7 @@ def write_flight(
     """
     import msgspec
 
-    from riskmpc.runtime.messages import Command, Odometry, Plan
+    from riskmpc.wire.messages import Command, Odometry, Plan
 
     schemas = {kind: _struct_schema(kind) for kind in (Odometry, Plan, Command)}
     encode = msgspec.json.encode

@@ -1,4 +1,4 @@
-"""Reference backend: the MPC of `riskmpc.control.mpc` written the way the paper's authors did.
+"""The paper's stack: the MPC of `riskmpc.control.mpc` written the way the paper's authors did.
 
 do-mpc on CasADi + IPOPT (MUMPS here; the paper's MA27 needs an HSL licence). It exists only so a
 benchmark can time the paper's software stack next to `MPCController` on the same problem; it is
@@ -35,7 +35,8 @@ import numpy as np
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import NeighbourData, NeighbourForecast
 from riskmpc.constraints.dr_cvar import DRCVaRConstraint
-from riskmpc.control.mpc import ipopt_options, stage_weights
+from riskmpc.control.mpc import ipopt_options
+from riskmpc.control.protocol import stage_weights
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.types import FloatArray
 

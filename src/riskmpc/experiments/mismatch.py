@@ -1,6 +1,6 @@
 """Model mismatch: one recorded input sequence through the numerical model and the MuJoCo plant.
 
-    python -m riskmpc.sim.mismatch RUN_DIR [--duration 0.5] [--low-level rate|direct]
+    python -m riskmpc.experiments.mismatch RUN_DIR [--duration 0.5] [--low-level rate|direct]
 
 reads a run directory's steps.parquet (the commands every agent applied), feeds the first
 `duration` seconds of them open loop to both plants from the scenario's start, and prints the
@@ -26,7 +26,7 @@ __all__ = ["replay_commands"]
 def replay_commands(
     run_dir: str | Path, duration: float, low_level: str = "rate"
 ) -> dict[str, dict[str, FloatArray]]:
-    """Positions (n+1, 3) per backend and agent under the run's first `duration` s of commands.
+    """Positions (n+1, 3) per plant kind and agent under the run's first `duration` s of commands.
 
     Args:
         run_dir: A run directory written by `riskmpc run`.
@@ -37,8 +37,8 @@ def replay_commands(
     raw = json.loads((run_dir / "summary.json").read_text())["scenario"]
     steps = pd.read_parquet(run_dir / "steps.parquet")
     out: dict[str, dict[str, FloatArray]] = {}
-    for backend in ("numerical", "mujoco"):
-        scenario = scenario_from_dict(raw, {"sim.backend": backend, "sim.low_level": low_level})
+    for kind in ("numerical", "mujoco"):
+        scenario = scenario_from_dict(raw, {"sim.backend": kind, "sim.low_level": low_level})
         dyn = make_dynamics(scenario.model)
         plant = make_plant(scenario, dyn)
         n = round(duration / plant.control_dt)
@@ -50,7 +50,7 @@ def replay_commands(
             states = plant.step(commands)[0]
             for a in states:
                 track[a].append(states[a][:3])
-        out[backend] = {a: np.array(v) for a, v in track.items()}
+        out[kind] = {a: np.array(v) for a, v in track.items()}
     return out
 
 

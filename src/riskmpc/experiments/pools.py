@@ -7,28 +7,16 @@ import os
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 from riskmpc.experiments.sweep import RunSpec, execute
 from riskmpc.lifetime import die_with_parent
 
-__all__ = ["Backend", "LocalBackend", "RayBackend"]
-
-
-class Backend(Protocol):
-    """Runs specs and yields their rows as they finish.
-
-    Contract: every spec is run once with `execute`, and its row is yielded as soon as that run
-    finishes, in completion order (not spec order). A run that raises still yields its row, with
-    `error` set (`execute` does this). The rows are the same wherever they are computed, except
-    for wall-clock timings. The returned iterator stops the remaining work when closed early.
-    """
-
-    def map_unordered(self, specs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]: ...
+__all__ = ["LocalPool", "RayPool"]
 
 
 @dataclass(frozen=True)
-class LocalBackend:
+class LocalPool:
     """A pool of worker processes on this machine.
 
     A worker that dies (killed, out of memory, a crash in native code) breaks the pool, and
@@ -47,7 +35,7 @@ class LocalBackend:
             raise ValueError(f"workers: must be None or an integer >= 1, got {self.workers!r}")
 
     def map_unordered(self, specs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:
-        """Run the specs in the pool; see `Backend`."""
+        """Run the specs in the pool; see `Pool`."""
         if not specs:
             return
         workers = min(self.workers or os.cpu_count() or 1, len(specs))
@@ -68,7 +56,7 @@ class LocalBackend:
 
 
 @dataclass(frozen=True)
-class RayBackend:
+class RayPool:
     """Ray tasks, one CPU each, on a local instance or an existing cluster.
 
     Each task reads its spec's scenario file, so on a cluster the file (and riskmpc itself) must
@@ -89,7 +77,7 @@ class RayBackend:
             raise ValueError("num_cpus: only for a local instance (address None), not a cluster")
 
     def map_unordered(self, specs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:
-        """Run the specs as Ray tasks; see `Backend`."""
+        """Run the specs as Ray tasks; see `Pool`."""
         if not specs:
             return
         ray = _import_ray()
@@ -117,6 +105,6 @@ def _import_ray() -> Any:
         import ray
     except ImportError:
         raise ImportError(
-            "RayBackend needs Ray: install riskmpc[ray] (pip install 'riskmpc[ray]')"
+            "RayPool needs Ray: install riskmpc[ray] (pip install 'riskmpc[ray]')"
         ) from None
     return ray

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 
 from riskmpc.config import ScenarioConfig
-from riskmpc.record import load_audit, load_summary
+from riskmpc.records.run_dir import load_audit, load_summary
 from riskmpc.runner import make_agent_controller, make_controller, make_dynamics
 
 if TYPE_CHECKING:

@@ -21,9 +21,10 @@ from riskmpc.config import ScenarioConfig, scenario_from_dict, solver_path
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.protocol import Controller
 from riskmpc.geometry import box
-from riskmpc.record import versions
-from riskmpc.runner import make_agent_controller, make_dynamics, run_scenario
-from riskmpc.sim.metrics import solve_time_stats
+from riskmpc.records.metrics import solve_time_stats
+from riskmpc.records.run_dir import versions
+from riskmpc.runner import make_agent_controller, make_dynamics
+from riskmpc.runtime.lockstep import run_scenario
 from riskmpc.types import SolveStatus
 
 __all__ = [
@@ -85,7 +86,7 @@ def _resolve(path: str, scenario: ScenarioConfig, agent, problems) -> list:
     theta, alpha, d_min = scenario.risk.theta, scenario.risk.alpha, scenario.risk.d_min
     dynamics = agent.controller.dynamics
     if path == "paper-stack":
-        from riskmpc.paper_stack import PaperStackController
+        from riskmpc.bench.paper_stack import PaperStackController
 
         controller: PaperStackController | Controller = PaperStackController(
             dynamics,

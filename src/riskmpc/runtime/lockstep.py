@@ -1,69 +1,21 @@
-"""The closed loop: observe (with noise) -> agents step -> simulator steps -> record."""
+"""The lockstep runtime: in one process, observe (with noise) -> agents step -> plant steps ->
+record, every agent solving synchronously."""
 
 from __future__ import annotations
 
 import gc
+import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import Any
 
-import numpy as np
-
-from riskmpc.agent import Agent, AgentStep, NeighbourObservation, Observation
-from riskmpc.prediction import NoNoise, SharedPlan
+from riskmpc.agent import Agent, Observation, Sighting
+from riskmpc.config import ScenarioConfig
+from riskmpc.prediction import Noise, NoNoise, SharedPlan
+from riskmpc.runner import build_agents, make_dynamics, make_plant
+from riskmpc.runtime.result import PeriodHook, Rollout, RunResult, describe
 from riskmpc.sim.plant import Plant
-from riskmpc.sim.simulator import PairMetrics
 from riskmpc.types import ExitStatus, FloatArray, Setting
 
-__all__ = ["PeriodHook", "Rollout", "run_closed_loop"]
-
-# (k, t_k [s], every agent's state at t_k, the step each took there)
-PeriodHook = Callable[[int, float, Mapping[str, FloatArray], Mapping[str, AgentStep]], None]
-
-
-@dataclass
-class Rollout:
-    """Everything a closed-loop run produced, in memory.
-
-    Attributes:
-        times: Control instants [s], (n_steps+1,).
-        states: Per agent, true states at the control instants, (n_steps+1, n_x).
-        steps: Per agent, the AgentStep of every control period (n_steps entries).
-        exit_status: Why the run ended.
-        pairs: Closest approach per unordered pair (1 ms resolution).
-        goal_times: Per agent, time the goal was reached [s] (None if never).
-        path_length: Per agent, travelled distance [m].
-        plant_report: What the plant reports beyond the contract (a physics backend's contact
-            counts and instability; see `MujocoSimulator.report`), JSON-ready; {} if nothing.
-        error: With exit status ERROR, the exception that ended the run ("Type: message").
-        goals: Per agent, its goal position [m], (3,) (for the deadlock metric; {}: unknown).
-        goal_tolerance: The distance [m] within which a goal counts as reached (None: unknown).
-        time_budget_s: The controllers' time budget per period [s] (None: unknown).
-    """
-
-    times: list[float] = field(default_factory=list)
-    states: dict[str, list[FloatArray]] = field(default_factory=dict)
-    steps: dict[str, list[AgentStep]] = field(default_factory=dict)
-    exit_status: ExitStatus = ExitStatus.RUNNING
-    pairs: dict[tuple[str, str], PairMetrics] = field(default_factory=dict)
-    goal_times: dict[str, float | None] = field(default_factory=dict)
-    path_length: dict[str, float] = field(default_factory=dict)
-    plant_report: dict[str, Any] = field(default_factory=dict)
-    error: str | None = None
-    goals: dict[str, FloatArray] = field(default_factory=dict)
-    goal_tolerance: float | None = None
-    time_budget_s: float | None = None
-
-    @property
-    def collided(self) -> bool:
-        return self.exit_status is ExitStatus.COLLISION
-
-    def min_pairwise_distance(self) -> float:
-        """Smallest point-to-shape distance over all pairs [m]."""
-        return min(p.point_to_shape for p in self.pairs.values())
-
-    def state_array(self, agent_id: str) -> FloatArray:
-        return np.asarray(self.states[agent_id])
+__all__ = ["run_closed_loop", "run_scenario"]
 
 
 def _observe(
@@ -73,27 +25,22 @@ def _observe(
     sim: Plant,
     plans: Mapping[str, SharedPlan],
     setting: Setting,
-    noise,
+    noise: Noise,
 ) -> Observation:
-    dyn = sim.dynamics
-    neighbours = []
-    for a in sim.agents:
-        if a.id == me:
-            continue
-        plan = plans.get(a.id) if setting is Setting.DISTRIBUTED else None
-        neighbours.append(
-            NeighbourObservation.perceived(
-                a.id, states[a.id], dyn, a.shape_size, noise, plan, step=k
-            )
-        )
-    return Observation(k, states[me].copy(), tuple(neighbours))
+    shared = setting is Setting.DISTRIBUTED
+    sightings = (
+        Sighting(a.id, states[a.id], a.shape_size, plans.get(a.id) if shared else None)
+        for a in sim.agents
+        if a.id != me
+    )
+    return Observation.perceived(k, states[me].copy(), sightings, sim.dynamics, noise)
 
 
 def run_closed_loop(
     sim: Plant,
     agents: Mapping[str, Agent],
     setting: Setting,
-    observation_noise: Mapping[str, object] | None = None,
+    observation_noise: Mapping[str, Noise] | None = None,
     seed: int = 0,
     on_step: Callable[[int, float], None] | None = None,
     stop: Callable[[], bool] | None = None,
@@ -118,7 +65,7 @@ def run_closed_loop(
         on_step: Called with (step, time) after every period (progress bars).
         stop: Asked after every period whether to end the run there (see above).
         on_period: Called after every period with (k, t_k, the states at t_k, the steps taken
-            there), e.g. `riskmpc.journal.Journal.period`.
+            there), e.g. `riskmpc.records.journal.Journal.period`.
     """
     noise = {a: (observation_noise or {}).get(a, NoNoise()) for a in agents}
     states = sim.reset(seed=seed)
@@ -169,3 +116,29 @@ def run_closed_loop(
     report = getattr(sim, "report", None)
     rollout.plant_report = report() if callable(report) else {}
     return rollout
+
+
+def run_scenario(
+    scenario: ScenarioConfig,
+    on_step: Callable[[int, float], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+    on_period: PeriodHook | None = None,
+) -> RunResult:
+    """Build everything a scenario describes and run it in closed loop (`stop`, `on_period`:
+    `run_closed_loop`'s)."""
+    start = time.perf_counter()
+    dynamics = make_dynamics(scenario.model)
+    agents, observation_noise = build_agents(scenario, dynamics)
+    sim = make_plant(scenario, dynamics)
+    rollout = run_closed_loop(
+        sim,
+        agents,
+        scenario.prediction.setting,
+        observation_noise,
+        seed=scenario.seed,
+        on_step=on_step,
+        stop=stop,
+        on_period=on_period,
+    )
+    describe(rollout, scenario)
+    return RunResult(scenario, rollout, agents, time.perf_counter() - start)

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from riskmpc.sim.loop import Rollout
+from riskmpc.runtime.result import Rollout
 
 __all__ = ["deadlock_times", "solve_time_stats", "summarize"]
 

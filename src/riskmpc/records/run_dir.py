@@ -26,8 +26,8 @@ from riskmpc.config import ScenarioConfig
 from riskmpc.constraints.base import effective_arrays
 from riskmpc.control.protocol import Controller
 from riskmpc.dynamics import codegen
-from riskmpc.journal import step_row
-from riskmpc.sim.loop import Rollout
+from riskmpc.records.journal import step_row
+from riskmpc.runtime.result import Rollout
 from riskmpc.types import FloatArray
 
 __all__ = [
@@ -80,7 +80,7 @@ def source_revision() -> str:
     "unknown" when the package is not run from a git checkout (an installed wheel) or git is
     missing; the package version then identifies the code.
     """
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # the riskmpc package, not only records/
 
     def git(*args: str) -> str:
         done = subprocess.run(

@@ -79,7 +79,7 @@ class Journal:
         scenario: The validated scenario (kept with the segments for `recover`).
         command: The command line that started the run.
         dynamics: The robots' model (state and input names of the rows).
-        versions: `riskmpc.record.versions()` of the run.
+        versions: `riskmpc.records.run_dir.versions()` of the run.
         flush_s: Wall time between segments [s]; what a kill can lose at most.
     """
 
