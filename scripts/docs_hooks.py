@@ -41,6 +41,7 @@ _BOUNDS = {
 
 
 def on_files(files: Files, config) -> Files:
+    """MkDocs hook: add the generated pages (home, scenario and CLI references)."""
     for path, content in (
         ("index.md", readme_page()),
         ("reference/scenario.md", scenario_reference()),
@@ -51,6 +52,7 @@ def on_files(files: Files, config) -> Files:
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
+    """MkDocs hook: point README links at the site's pages."""
     markdown = _README.sub(lambda m: f"](index.md{m.group(1) or ''})", markdown)
     return _OUTSIDE.sub(lambda m: m.group(1), markdown)
 
@@ -124,6 +126,7 @@ def _section(model: type[BaseModel], path: str, out: list[str]) -> None:
 
 
 def scenario_reference() -> str:
+    """The scenario file reference page, from the settings' schema."""
     out = [
         "# Scenario reference",
         "",
@@ -138,6 +141,7 @@ def scenario_reference() -> str:
 
 
 def cli_reference() -> str:
+    """The command-line reference page, from the commands' help."""
     command = typer.main.get_command(app)
     out = ["# Command-line reference", "", "Every command's `--help`, generated from the app.", ""]
     root = Context(command, info_name="riskmpc")

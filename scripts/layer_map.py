@@ -166,6 +166,7 @@ def draw(graph: dict[str, set[str]], out: Path) -> list[Path]:
 
 
 def main() -> int:
+    """The command line (see the module docstring); the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only check the layering")
     args = parser.parse_args()

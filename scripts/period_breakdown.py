@@ -39,6 +39,7 @@ FUNCTIONS = ["certify", "split_neighbours", "reciprocal_halfspaces", "_condense"
 
 
 def main() -> None:
+    """The command line (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--horizon", type=int, default=5)
     parser.add_argument("--samples", type=int, default=10)

@@ -30,6 +30,7 @@ _ASKED = ("cycling", "iteration_limit", "time_limit")
 
 
 def main() -> None:
+    """The command line (see the module docstring): the output JSON, then `riskmpc` arguments."""
     out, args = Path(sys.argv[1]), sys.argv[2:]
     counts: collections.Counter = collections.Counter()
     solve = qp_module.DaqpQP.solve

@@ -42,6 +42,7 @@ def audit_digest(run_dir: Path) -> str:
 
 
 def main() -> int:
+    """The command line (see the module docstring); the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dirs", nargs="+", type=Path)
     args = parser.parse_args()

@@ -79,6 +79,7 @@ def _least_violation(A, lba, uba, lbx, ubx, paper) -> np.ndarray | None:
 
 
 def main() -> None:
+    """The command line (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path)
     parser.add_argument("--out", type=Path, required=True)
@@ -142,7 +143,7 @@ def main() -> None:
             if label == "certified":
                 continue
             captured.clear()
-            c.replay(params, guess[~np.isnan(guess)])
+            c.replan(params, guess[~np.isnan(guess)])
             n_b, n_r = len(c._bounded), len(c._rest)
             n_f = T if c._floor is not None else 0
             for q, (A, lba, uba, lbx, ubx, sizes, recip) in enumerate(captured):

@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from riskmpc.types import LambdaSharing, Mode, Setting
+from riskmpc.types import LambdaSharing, Mode, Setting, SolverPath
 
 if TYPE_CHECKING:
     from pydantic_core import ErrorDetails
@@ -473,13 +473,13 @@ class ScenarioConfig(_Settings):
         exact = self.risk.mode in (Mode.DETERMINISTIC, Mode.CHANCE) or (
             self.risk.support is None and self.risk.lambda_sharing is LambdaSharing.SHARED
         )
-        if self.risk.mode is Mode.CHANCE and solver_path(self) != "halfspace":
+        if self.risk.mode is Mode.CHANCE and solver_path(self) is not SolverPath.HALFSPACE:
             raise ValueError(
                 "risk.mode: chance runs on the halfspace path only (solver.nlp_solver: "
                 f"halfspace or auto, got {self.solver.nlp_solver})"
             )
         if self.risk.calibration != "off" and (
-            self.risk.mode is not Mode.DRCVAR or solver_path(self) != "halfspace"
+            self.risk.mode is not Mode.DRCVAR or solver_path(self) is not SolverPath.HALFSPACE
         ):
             raise ValueError(
                 "risk.calibration: adaptive needs risk.mode: drcvar on the halfspace path "
@@ -529,19 +529,19 @@ class ScenarioConfig(_Settings):
         return self
 
 
-def solver_path(scenario: ScenarioConfig) -> str:
+def solver_path(scenario: ScenarioConfig) -> SolverPath:
     """The solver path a scenario runs: halfspace, ipopt or fatrop (`auto` resolved), or orca
     (risk.mode orca, whatever the solver)."""
     if scenario.risk.mode is Mode.ORCA:
-        return "orca"
+        return SolverPath.ORCA
     chosen = scenario.solver.nlp_solver
     if chosen != "auto":
-        return chosen
+        return SolverPath(chosen)
     risk = scenario.risk
     exact = risk.mode in (Mode.DETERMINISTIC, Mode.CHANCE) or (
         risk.support is None and risk.lambda_sharing is LambdaSharing.SHARED
     )
-    return "halfspace" if exact else "ipopt"
+    return SolverPath.HALFSPACE if exact else SolverPath.IPOPT
 
 
 class ScenarioError(ValueError):

@@ -35,7 +35,7 @@ from riskmpc.prediction import (
 )
 from riskmpc.sim.plant import Plant
 from riskmpc.sim.simulator import NumericalSimulator
-from riskmpc.types import Mode, Setting
+from riskmpc.types import Mode, Setting, SolverPath
 
 __all__ = [
     "build_agent",
@@ -80,9 +80,9 @@ def make_plant(
     """
     dt = scenario.mpc.dt if control_dt is None else control_dt
     if scenario.sim.backend == "mujoco":
-        from riskmpc.sim.mujoco_plant import MujocoSimulator
+        from riskmpc.sim.mujoco_plant import MujocoPlant
 
-        return MujocoSimulator(dynamics, scenario.agents, scenario.sim, dt, scenario.world)
+        return MujocoPlant(dynamics, scenario.agents, scenario.sim, dt, scenario.world)
     return NumericalSimulator(dynamics, scenario.agents, scenario.sim, dt, scenario.world)
 
 
@@ -137,7 +137,7 @@ def make_agent_controller(
     mpc = scenario.mpc
     spec = next((a for a in scenario.agents if a.id == agent_id), scenario.agents[0])
     world = scenario.world
-    if solver_path(scenario) == "orca":
+    if solver_path(scenario) is SolverPath.ORCA:
         return OrcaController(
             dynamics,
             mpc,
@@ -147,7 +147,7 @@ def make_agent_controller(
             world.obstacles,
             max_speed=scenario.model.max_speed,
         )
-    if solver_path(scenario) == "halfspace":
+    if solver_path(scenario) is SolverPath.HALFSPACE:
         basis = "plans" if scenario.prediction.setting is Setting.DISTRIBUTED else "positions"
         return HalfspaceController(
             dynamics,

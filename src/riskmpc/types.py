@@ -38,6 +38,15 @@ class LambdaSharing(StrEnum):
     PER_SAMPLE = "per_sample"
 
 
+class SolverPath(StrEnum):
+    """The solver path a controller runs, as the run record names it."""
+
+    HALFSPACE = "halfspace"  # certified half-space QPs (DAQP), the default
+    IPOPT = "ipopt"  # the NLP of paper eq. OCP through IPOPT
+    FATROP = "fatrop"  # the same NLP through FATROP
+    ORCA = "orca"  # the ORCA baseline (risk.mode orca), no solve
+
+
 class SolveStatus(StrEnum):
     """Outcome of one MPC solve, after our own feasibility check of the returned point."""
 

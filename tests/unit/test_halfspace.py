@@ -199,7 +199,7 @@ def test_replay_of_a_recorded_period_gives_the_same_plan():
     for _ in range(5):
         r = c.step(x0, goal, [nbr], THETA, ALPHA, DMIN)
         x0 = r.states[1]
-    again = _controller(Quadrotor()).replay(r.record.params, r.record.initial_guess)
+    again = _controller(Quadrotor()).replan(r.record.params, r.record.initial_guess)
     assert again.status is r.status and again.solver_status == r.solver_status
     np.testing.assert_array_equal(again.inputs, r.inputs)
 

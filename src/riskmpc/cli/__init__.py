@@ -8,7 +8,7 @@ from __future__ import annotations
 import typer
 
 from riskmpc.cli import bench, experiments, records, run, scenario, zenoh
-from riskmpc.cli.experiments import ExperimentName
+from riskmpc.cli.experiment_options import ExperimentName
 
 __all__ = ["ExperimentName", "app"]
 

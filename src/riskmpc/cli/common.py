@@ -27,6 +27,7 @@ def number(value: Any) -> Any:
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
+    """`--set section.field=value` items as overrides (values parsed as YAML)."""
     out = {}
     for item in items:
         if "=" not in item:
@@ -37,6 +38,7 @@ def parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def fail(exc: Exception) -> typer.Exit:
+    """Print `exc` as one error line and give the exit (code 2) to raise."""
     # Escaped: messages hold brackets ("riskmpc[mujoco]", "world.obstacles[0]") rich would eat.
     err_console.print(f"[bold red]error:[/] {escape(str(exc))}")
     return typer.Exit(code=2)
@@ -62,6 +64,7 @@ WorkersOption = Annotated[
 
 
 def parse_grid(items: list[str]) -> dict[str, list[Any]]:
+    """`--grid section.field=v1,v2,...` items as sweep axes (values parsed as YAML)."""
     out: dict[str, list[Any]] = {}
     for item in items:
         key, sep, raw = item.partition("=")
@@ -81,6 +84,7 @@ def parse_grid(items: list[str]) -> dict[str, list[Any]]:
 
 
 def ints(text: str, name: str, minimum: int = 1) -> list[int]:
+    """A comma-separated option `name` as integers >= `minimum` (ValueError names it)."""
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -91,6 +95,7 @@ def ints(text: str, name: str, minimum: int = 1) -> list[int]:
 
 
 def floats(text: str, name: str) -> list[float]:
+    """A comma-separated option `name` as numbers (ValueError names it)."""
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:

@@ -3,9 +3,7 @@ experiments (and ours) with their figures and tables."""
 
 from __future__ import annotations
 
-import shlex
 from collections.abc import Callable
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -18,10 +16,14 @@ from riskmpc.cli.common import (
     WorkersOption,
     console,
     fail,
-    floats,
-    ints,
     parse_grid,
     parse_set,
+)
+from riskmpc.cli.experiment_options import (
+    ExperimentName,
+    checked_arguments,
+    experiment_command,
+    pool_of,
 )
 from riskmpc.cli.printers import print_sweep
 
@@ -48,108 +50,17 @@ def sweep(
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
 ) -> None:
     """Run every grid point with every seed in parallel; re-running resumes an interrupted sweep."""
-    from riskmpc.experiments import LocalPool, RayPool, expand_grid, run_sweep
+    from riskmpc.experiments import expand_grid, run_sweep
 
     try:
-        if pool is SweepPool.LOCAL and address is not None:
-            raise ValueError("--address: only with --pool ray")
-        if pool is SweepPool.RAY and workers is not None:
-            raise ValueError("--workers: only with --pool local (Ray uses the cluster's CPUs)")
+        runner = pool_of(pool, address, workers)
         axes = parse_grid(grid or [])
         specs = expand_grid(scenario, axes, seeds, parse_set(set_ or []))
-        runner = LocalPool(workers) if pool is SweepPool.LOCAL else RayPool(address)
         frame = run_sweep(specs, out / "results.parquet", runner, progress=progress)
     except (ValueError, ImportError) as exc:  # ScenarioError is a ValueError
         raise fail(exc) from None
     print_sweep(scenario.stem, frame, list(axes))
     console.print(f"wrote {out / 'results.parquet'} ({len(frame)} runs)")
-
-
-class ExperimentName(StrEnum):
-    """The paper's experiments, as `riskmpc experiment NAME` names them."""
-
-    PREDICTION_ERRORS = "prediction-errors"
-    ALPHA_THETA = "alpha-theta"
-    FORMATION6 = "formation6"
-    NOISE = "noise"
-    TIMING = "timing"
-    SCALING = "scaling"
-    CALIBRATION = "calibration"
-    REALTIME = "realtime"
-    BASELINES = "baselines"
-
-
-_E = ExperimentName
-_SWEEPS = (_E.ALPHA_THETA, _E.NOISE, _E.SCALING, _E.CALIBRATION, _E.REALTIME, _E.BASELINES)
-
-
-def _pillars(text: str, flag: str) -> list[int]:
-    return [] if text.strip() == "none" else ints(text, flag, minimum=0)
-
-
-def _names(text: str, flag: str) -> list[str]:
-    return [n.strip() for n in text.split(",") if n.strip()]
-
-
-def _same(value: Any, flag: str) -> Any:
-    return value
-
-
-# The experiment-specific options: which experiments take each, the keyword it becomes, and how
-# its text is read.
-_OPTIONS: dict[str, tuple[tuple[ExperimentName, ...], str, Callable[[Any, str], Any]]] = {
-    "seeds": (_SWEEPS, "seeds", _same),
-    "sizes": ((_E.SCALING, _E.BASELINES), "sizes", ints),
-    "pillars": ((_E.SCALING, _E.BASELINES), "pillars", _pillars),
-    "sigmas": ((_E.NOISE, _E.BASELINES), "sigmas", floats),
-    "alphas": ((_E.CALIBRATION,), "alphas", floats),
-    "thetas": ((_E.CALIBRATION,), "thetas", floats),
-    "noises": ((_E.CALIBRATION,), "noises", _names),
-    "chain": ((_E.CALIBRATION,), "chain", _same),
-    "rtfs": ((_E.REALTIME,), "factors", floats),
-}
-
-
-def _experiment_arguments(name: ExperimentName, given: dict[str, Any]) -> dict[str, Any]:
-    """The experiment's keyword arguments from its options (None: not given), each checked."""
-    extra = {}
-    for flag, value in given.items():
-        if value is None:
-            continue
-        takers, keyword, read = _OPTIONS[flag]
-        if name not in takers:
-            which = " and ".join(t.value for t in takers)
-            if len(takers) > 2:
-                which = f"the sweeps ({', '.join(t.value for t in takers)})"
-            raise ValueError(f"--{flag}: only for {which}")
-        extra[keyword] = read(value, f"--{flag}")
-    return extra
-
-
-def _experiment_command(
-    name: str,
-    quick: bool,
-    out: Path,
-    pool: SweepPool,
-    address: str | None,
-    workers: int | None,
-    scenarios: Path | None,
-    given: dict[str, Any],
-    set_: list[str],
-) -> str:
-    """The canonical command line that reproduces an experiment (recorded in experiment.json)."""
-    args = ["riskmpc", "experiment", name, *(["--quick"] if quick else []), "--out", str(out)]
-    if pool is not SweepPool.LOCAL:
-        args += ["--pool", pool.value]
-    for flag, value in {"address": address, "workers": workers, "scenarios": scenarios}.items():
-        if value is not None:
-            args += [f"--{flag}", str(value)]
-    for flag, value in given.items():
-        if value is not None:
-            args += [f"--{flag}", str(value)]
-    for item in set_:
-        args += ["--set", item]
-    return shlex.join(args)
 
 
 def experiment(
@@ -264,11 +175,11 @@ def experiment(
         "chain": chain,
         "rtfs": rtfs,
     }
-    command = _experiment_command(
+    command = experiment_command(
         name.value, quick, out, pool, address, workers, scenarios, given, set_ or []
     )
     try:
-        extra, runner = _checked(name, given, pool, address, workers, set_ or [])
+        extra, runner = checked_arguments(name, given, pool, address, workers, set_ or [])
         others: dict[str, Callable[..., dict[str, Any]]] = {
             "scaling": scaling,
             "calibration": calibration,
@@ -287,33 +198,6 @@ def experiment(
     except (ValueError, ImportError, FileNotFoundError) as exc:
         raise fail(exc) from None
     _print_experiment(meta)
-
-
-def _checked(
-    name: ExperimentName,
-    given: dict[str, Any],
-    pool: SweepPool,
-    address: str | None,
-    workers: int | None,
-    set_: list[str],
-) -> tuple[dict[str, Any], Any]:
-    """The experiment's keyword arguments and the pool that runs it, every option checked
-    against the experiment and the pool (ValueError names the option)."""
-    from riskmpc.experiments import LocalPool, RayPool
-
-    extra = _experiment_arguments(name, given)
-    if name is ExperimentName.REALTIME and (workers or 1) > 1:
-        raise ValueError("--workers: realtime runs one run at a time (each uses every core)")
-    if set_ and name is ExperimentName.TIMING:
-        raise ValueError("--set: not for timing (use riskmpc bench)")
-    if set_:
-        extra["settings"] = parse_set(set_)
-    if pool is SweepPool.LOCAL and address is not None:
-        raise ValueError("--address: only with --pool ray")
-    if pool is SweepPool.RAY and workers is not None:
-        raise ValueError("--workers: only with --pool local (Ray uses the cluster's CPUs)")
-    runner = LocalPool(workers) if pool is SweepPool.LOCAL else RayPool(address)
-    return extra, runner
 
 
 def _print_experiment(meta: dict[str, Any]) -> None:

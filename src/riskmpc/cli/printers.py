@@ -11,6 +11,7 @@ from riskmpc.cli.common import console
 
 
 def print_summary(name: str, summary: dict[str, Any]) -> None:
+    """A run's per-agent table and its collision, distance and altitude lines."""
     table = Table(title=f"{name}: {summary['exit_status']}", show_header=True)
     for column in ("agent", "time to goal [s]", "path [m]", "solve median / p95 [ms]", "fallbacks"):
         table.add_column(column)
@@ -56,6 +57,7 @@ def print_counters(report: dict[str, Any], topics: dict[str, Any]) -> None:
 
 
 def print_sweep(name: str, frame: Any, axes: list[str]) -> None:
+    """A sweep's results, one row per grid point (means over seeds)."""
     failed = int(frame["error"].notna().sum())
     table = Table(title=f"{name}: {len(frame)} runs, {failed} failed")
     for column in (
@@ -82,6 +84,7 @@ def print_sweep(name: str, frame: Any, axes: list[str]) -> None:
 
 
 def print_projections(found: dict[str, Any]) -> None:
+    """The exact check's projection benchmark: failures and time per call."""
     table = Table(
         title=f"Exact check: {found['cases']} projections ({found['recorded']} recorded, "
         f"{found['generated']} generated; {found['outside']} outside K)"
@@ -102,6 +105,7 @@ def print_projections(found: dict[str, Any]) -> None:
 
 
 def print_grid(grid: dict[str, Any], paths: list[str]) -> None:
+    """The solve-time grid beside paper Table II, per solver path."""
     table = Table(title="Solve time per MPC step [ms]")
     for column in (
         "T",
@@ -144,6 +148,7 @@ def print_grid(grid: dict[str, Any], paths: list[str]) -> None:
 
 
 def print_scaling(scaling: dict[str, Any]) -> None:
+    """Solve time per agent against the number of neighbours."""
     table = Table(title="Solve time per agent vs neighbours (T, N_s of the scenario)")
     for column in ("neighbours", "path", "constrained", "median", "p95", "max", "certified"):
         table.add_column(column)

@@ -16,6 +16,7 @@ from riskmpc.config import ScenarioError, load_scenario
 
 
 def runtime_extra() -> None:
+    """Raise ImportError with the install hint when the `runtime` extra is missing."""
     try:
         import msgspec  # noqa: F401
         import zenoh  # noqa: F401

@@ -70,6 +70,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TypeAlias, cast
 
@@ -90,7 +91,7 @@ from riskmpc.dynamics.codegen import NumpyFunction, compiled
 from riskmpc.geometry.inflated import BoxFrame
 from riskmpc.geometry.polytope import yaw_matrix
 from riskmpc.solvers.qp import DaqpQP
-from riskmpc.types import BoolArray, FloatArray, Mode, SolveStatus
+from riskmpc.types import BoolArray, FloatArray, Mode, SolverPath, SolveStatus
 
 __all__ = ["HalfspaceController", "Policy", "RECIPROCAL_BASES"]
 
@@ -401,9 +402,9 @@ class HalfspaceController:
         self._hold: dict[float, FloatArray] = {}  # `_hold_gain` by heading
 
     @property
-    def solver_path(self) -> str:
+    def solver_path(self) -> SolverPath:
         """What the run record names this path."""
-        return "halfspace"
+        return SolverPath.HALFSPACE
 
     @property
     def constraint(self) -> _ConstraintName:
@@ -541,7 +542,12 @@ class HalfspaceController:
         self._shared = result.states[:, self.dynamics.position_index].copy()
         return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
 
-    def replay(self, params: FloatArray, initial_guess: FloatArray) -> ControlResult:
+    def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
+        """Plan recorded period `step` again (see `Controller.replay`; `replan`)."""
+        params, guess = audit["params"][step], audit["initial_guess"][step]
+        return self.replan(params[~np.isnan(params)], guess[~np.isnan(guess)])
+
+    def replan(self, params: FloatArray, initial_guess: FloatArray) -> ControlResult:
         """Plan again from a recorded period (`SolveRecord.params`, `.initial_guess`).
 
         Without a time budget: a period the budget cut short plans more candidates here.

@@ -6,6 +6,7 @@ import dataclasses
 import functools
 import re
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
@@ -17,7 +18,7 @@ from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.control.protocol import ControlResult, SolveRecord, stage_weights
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.solvers.nlp import Layout, ProblemBuilder
-from riskmpc.types import FloatArray, Mode, SolveStatus
+from riskmpc.types import FloatArray, Mode, SolverPath, SolveStatus
 
 __all__ = ["MPCController", "ipopt_options"]
 
@@ -26,6 +27,7 @@ _NEIGHBOUR_BLOCK = re.compile(r"n(\d+)\.")
 
 
 def ipopt_options(cfg: SolverConfig) -> dict[str, Any]:
+    """CasADi `nlpsol` options for IPOPT from the solver settings."""
     opts: dict[str, Any] = {
         "print_time": False,
         "error_on_fail": False,
@@ -250,9 +252,17 @@ class MPCController:
         return self._builder.x_layout
 
     @property
-    def solver_path(self) -> str:
-        """What the run record names this path: the NLP solver, "ipopt" or "fatrop"."""
-        return "fatrop" if self.solver_config.nlp_solver == "fatrop" else "ipopt"
+    def solver_path(self) -> SolverPath:
+        """What the run record names this path: the NLP solver, IPOPT or FATROP."""
+        if self.solver_config.nlp_solver == "fatrop":
+            return SolverPath.FATROP
+        return SolverPath.IPOPT
+
+    def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
+        """Solve recorded period `step` again (see `Controller.replay`): the recorded
+        parameters and initial guess, cut to this controller's layouts."""
+        n_p, n_x = self.parameter_layout.size, self.variable_layout.size
+        return self.solve(audit["params"][step, :n_p], audit["initial_guess"][step, :n_x])
 
     def reset(self) -> None:
         """Forget the previous plan and warm start."""

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -34,7 +34,7 @@ from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.control.protocol import ControlResult, SolveRecord
 from riskmpc.dynamics import Dynamics, rk4_step
-from riskmpc.types import FloatArray, Mode, SolveStatus
+from riskmpc.types import FloatArray, Mode, SolverPath, SolveStatus
 
 __all__ = ["OrcaController"]
 
@@ -65,7 +65,7 @@ class OrcaController:
         max_neighbours: The most neighbours ORCA considers, nearest first.
     """
 
-    solver_path = "orca"
+    solver_path = SolverPath.ORCA
     n_neighbours = None
 
     def __init__(
@@ -102,6 +102,13 @@ class OrcaController:
 
     def reset(self) -> None:
         """ORCA keeps nothing from period to period."""
+
+    def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
+        """ORCA has nothing to solve again: always a ValueError (see `Controller.replay`)."""
+        raise ValueError(
+            "replay: an ORCA run has no solve to repeat (its record holds the state and the "
+            "velocity set-point of each period)"
+        )
 
     def step(
         self,

@@ -9,6 +9,7 @@ needs nothing else to fly.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -17,7 +18,7 @@ import numpy as np
 from riskmpc.config import MPCConfig
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.dynamics import Dynamics
-from riskmpc.types import FloatArray, SolveStatus
+from riskmpc.types import FloatArray, SolverPath, SolveStatus
 
 __all__ = ["ControlResult", "Controller", "SolveRecord", "stage_weights"]
 
@@ -109,7 +110,7 @@ class Controller(Protocol):
         dynamics: The model it plans with.
         config: Its MPC settings (horizon T, dt, weights, time budget).
         n_neighbours: The neighbours it has slots for (None: any number).
-        solver_path: "halfspace", "ipopt" or "fatrop": what the run record names it.
+        solver_path: The path it runs, as the run record names it.
         constraint: The collision constraint, by `.name` ("drcvar", "deterministic").
     """
 
@@ -123,7 +124,7 @@ class Controller(Protocol):
     def config(self) -> MPCConfig: ...
 
     @property
-    def solver_path(self) -> str: ...
+    def solver_path(self) -> SolverPath: ...
 
     @property
     def constraint(self) -> Any: ...
@@ -140,6 +141,16 @@ class Controller(Protocol):
         """Plan from state x0 (n_x,) towards goal_state (n_x,) around the neighbours' forecasts,
         with Wasserstein radius theta [m] (a number, or one per step l where the path takes
         it), CVaR level alpha and margin d_min [m]."""
+        ...
+
+    def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
+        """Solve recorded period `step` again from this controller's audit record
+        (`riskmpc.records.run_dir.load_audit`), without a time budget; the result's
+        `record.solution` compares with the first entries of `audit["solution"][step]`.
+
+        Raises:
+            ValueError: The path has no solve to repeat (ORCA).
+        """
         ...
 
     def reset(self) -> None:

@@ -13,7 +13,7 @@ The check is `riskmpc.control.clearance.clearance`.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from riskmpc.control.clearance import clearance
 from riskmpc.control.mpc import MPCController
 from riskmpc.control.protocol import ControlResult
 from riskmpc.dynamics import Dynamics
-from riskmpc.types import FloatArray, SolveStatus
+from riskmpc.types import FloatArray, SolverPath, SolveStatus
 
 __all__ = ["PrunedController"]
 
@@ -68,8 +68,13 @@ class PrunedController:
         return self._full.constraint
 
     @property
-    def solver_path(self) -> str:
+    def solver_path(self) -> SolverPath:
         return self._full.solver_path
+
+    def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
+        """Solve recorded period `step` again on the NLP with slots for the neighbours that
+        were not pruned there (`audit["active"]`; see `Controller.replay`)."""
+        return self.controller_for(int(audit["active"][step].sum())).replay(audit, step)
 
     def controller_for(self, k: int) -> MPCController:
         """The controller with slots for k neighbours (built on first use)."""

@@ -8,16 +8,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.records.run_dir import load_audit, load_summary
-from riskmpc.runner import make_agent_controller, make_controller, make_dynamics
+from riskmpc.runner import make_agent_controller, make_dynamics
 
 if TYPE_CHECKING:
-    from riskmpc.control.halfspace import HalfspaceController
+    pass
 
 __all__ = ["ReplayResult", "replay_step"]
 
@@ -52,29 +52,9 @@ def replay_step(run_dir: str | os.PathLike[str], agent_id: str, step: int) -> Re
     if not 0 <= step < n_steps:
         raise ValueError(f"step must be in [0, {n_steps - 1}] for agent '{agent_id}', got {step}")
     dynamics = make_dynamics(scenario.model)
-    if str(audit["solver_path"]) == "orca":
-        raise ValueError(
-            "replay: an ORCA run has no solve to repeat (its record holds the state and the "
-            "velocity set-point of each period)"
-        )
-    if str(audit["solver_path"]) == "halfspace":
-        # The record holds the period's data and the reference it continued: plan again.
-        controller = make_agent_controller(scenario, dynamics)
-        params, guess = audit["params"][step], audit["initial_guess"][step]
-        # The scenario's solver path is the recorded one: make_agent_controller built a
-        # HalfspaceController.
-        result = cast("HalfspaceController", controller).replay(
-            params[~np.isnan(params)], guess[~np.isnan(guess)]
-        )
-        solution = audit["solution"][step]
-        recorded_solution = solution[~np.isnan(solution)]
-    else:
-        # The NLP had slots for the neighbours that were not pruned at this step.
-        n_active = int(audit["active"][step].sum())
-        controller = make_controller(scenario, dynamics, n_active)
-        n_p, n_x = controller.parameter_layout.size, controller.variable_layout.size
-        result = controller.solve(audit["params"][step, :n_p], audit["initial_guess"][step, :n_x])
-        recorded_solution = audit["solution"][step, :n_x]
+    controller = make_agent_controller(scenario, dynamics, agent_id)
+    result = controller.replay(audit, step)
+    recorded_solution = audit["solution"][step, : result.record.solution.size]
     solution_diff = float(np.max(np.abs(result.record.solution - recorded_solution)))
     recorded = str(audit["status"][step])
     both_ok = recorded == "ok" and result.status.value == "ok"

@@ -37,7 +37,7 @@ class Rollout:
         goal_times: Per agent, time the goal was reached [s] (None if never).
         path_length: Per agent, travelled distance [m].
         plant_report: What the plant reports beyond the contract (a physics backend's contact
-            counts and instability; see `MujocoSimulator.report`), JSON-ready; {} if nothing.
+            counts and instability; see `MujocoPlant.report`), JSON-ready; {} if nothing.
         error: With exit status ERROR, the exception that ended the run ("Type: message").
         goals: Per agent, its goal position [m], (3,) (for the deadlock metric; {}: unknown).
         goal_tolerance: The distance [m] within which a goal counts as reached (None: unknown).

@@ -38,7 +38,7 @@ from riskmpc.sim.mujoco_model import FLOOR_GEOM, scene_mjcf
 from riskmpc.sim.mujoco_state import quadrotor_state
 from riskmpc.types import ExitStatus, FloatArray
 
-__all__ = ["MujocoSimulator", "import_mujoco"]
+__all__ = ["MujocoPlant", "import_mujoco"]
 
 # Body-rate loop gain K [1/s] (sim.low_level "rate"). On the crossing (T = 8, N_s = 5) the lowest
 # altitude over 3 s was 0.78 m at K = 20, 0.85 m at 50, 0.95 m at 100 and 0.96 m at 200
@@ -57,7 +57,7 @@ def import_mujoco() -> Any:
     return mujoco
 
 
-class MujocoSimulator(MonitoredPlant):
+class MujocoPlant(MonitoredPlant):
     """Multi-robot MuJoCo plant stepped at the control period under zero-order-hold commands.
 
     Args:
