@@ -437,6 +437,36 @@ def test_the_braking_qps_leave_the_last_resort_its_time():
     assert slow.calls == 3  # the candidates' QPs only
 
 
+def test_no_qp_starts_without_time_for_its_set_up_and_checks():
+    """A QP whose set-up and checks were measured to take longer than the budget left would
+    end the period more than one QP late: none starts, and the budget is said to have cut it."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    mpc = MPCConfig(horizon=T, time_budget_s=0.2)
+    c = HalfspaceController(dyn, mpc, SolverConfig())
+    c._qp = slow = _SlowQP(0.0)
+    x0, goal = dyn.hover_state([0, 0, 1.0]), dyn.hover_state([5, 0, 1.0])
+    c._before_qp.seconds = 0.5
+    r = c.step(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN)
+    assert slow.calls == 0 and r.iterations == 0
+    assert r.budget_cut and r.solver_status.endswith("(time budget)")
+    c.reset()
+    c._before_qp.seconds = 1e-4  # with time for them, the same period solves QPs
+    r = c.step(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN)
+    assert slow.calls > 0 and not r.budget_cut
+
+
+def test_a_stage_cost_takes_a_longer_duration_at_once_and_a_shorter_one_slowly():
+    from riskmpc.control.halfspace import _COST_MEMORY, _Cost
+
+    cost = _Cost()
+    cost.add(0.004)
+    assert cost.seconds == 0.004
+    cost.add(0.001)
+    assert cost.seconds == pytest.approx(_COST_MEMORY * 0.004 + (1 - _COST_MEMORY) * 0.001)
+    cost.add(0.01)
+    assert cost.seconds == 0.01
+
+
 class _LimitSpyQP(DaqpQP):
     """DAQP, recording the time limit of every solve."""
 

@@ -141,10 +141,12 @@ _ROW_ROUNDS = 4
 # QPs after a candidate's first, each linearised along the previous one's rollout, while that
 # rollout is not accepted (sequential quadratic programming, within the time budget).
 _SQP_STEPS = 6
-# The cost of what must follow a stage [s], measured as an exponential average (the earlier
-# samples weigh _COST_MEMORY): a QP's rollout and checks, and the braking law's (the last
-# resort). A QP's time limit and the braking QPs' deadline leave that much of the budget, so
-# that a period ends within its budget plus about one QP.
+# The cost of a stage [s], measured as an upper envelope of its durations (a longer one is
+# taken at once, a shorter one by an exponential average whose earlier samples weigh
+# _COST_MEMORY): a QP's set-up (condensing, rows), its rollout and checks, and the braking
+# law's (the last resort). No QP starts without time for its set-up and checks, a QP's time
+# limit leaves its checks' time, and the braking QPs' deadline the last resort's, so that a
+# period ends within its budget plus one QP.
 _COST_MEMORY = 0.8
 _FIRST_COST_S = 1e-3
 # What the reciprocal half-spaces are built from: the plans the robots last shared (distributed
@@ -153,13 +155,14 @@ RECIPROCAL_BASES = ("plans", "positions")
 
 
 class _Cost:
-    """A stage's measured cost [s]: an exponential average of its durations."""
+    """A stage's measured cost [s]: the upper envelope of its durations (`_COST_MEMORY`), so
+    that the time kept for it covers its recent worst case, not its average."""
 
     def __init__(self) -> None:
         self.seconds = _FIRST_COST_S
 
     def add(self, seconds: float) -> None:
-        self.seconds = _COST_MEMORY * self.seconds + (1.0 - _COST_MEMORY) * seconds
+        self.seconds = max(seconds, _COST_MEMORY * self.seconds + (1.0 - _COST_MEMORY) * seconds)
 
 
 @dataclass(frozen=True)
@@ -395,7 +398,7 @@ class HalfspaceController:
         velocity = set(range(dynamics.velocity_index.start, dynamics.velocity_index.stop))
         self._rest_tol = np.array([_REST_MPS if k in velocity else _REST_RAD for k in self._rest])
         self._qp = DaqpQP()
-        self._after_qp, self._last_resort = _Cost(), _Cost()
+        self._before_qp, self._after_qp, self._last_resort = _Cost(), _Cost(), _Cost()
         self._committed: Policy | None = None
         self._age = 0  # periods since it was committed
         self._shared: FloatArray | None = None  # the positions of the plan applied last period
@@ -658,7 +661,7 @@ class HalfspaceController:
             settled = [c for c in found if c.accepted and not (c.name == "committed" and c.blocked)]
             if name != "committed" and settled:
                 break
-            if time.perf_counter() >= period.deadline:
+            if self._no_time(period):
                 cut = True
                 break
             candidate, n = self._candidate(name, period, lin, gains)
@@ -814,7 +817,7 @@ class HalfspaceController:
         for attempt in range(1 + _SQP_STEPS):
             if lin is None or gains is None:  # `_model_along` gives both or neither
                 return None, qps, False
-            if time.perf_counter() >= period.deadline:
+            if self._no_time(period):
                 return None, qps, True
             normals = period.inflated.directions(along.states[1:, pos])
             stop = self._solve(
@@ -839,7 +842,7 @@ class HalfspaceController:
             # the deadline, would only add to the overrun (a few ms, in the last resort's time).
             if attempt == _SQP_STEPS:
                 break
-            if time.perf_counter() >= period.deadline:
+            if self._no_time(period):
                 return None, qps, True
             along = stop.policy
             lin, gains = self._model_along(along, period.failures)
@@ -1059,13 +1062,13 @@ class HalfspaceController:
         found = self._solve(name, period, target, reference, lin, gains, normals, pull)
         qps = 1
         if found is None and pull is not None and len(inflated):
-            if time.perf_counter() >= period.deadline:
+            if self._no_time(period):
                 return None, qps
             normals = inflated.directions(reference.states[1:, pos])
             found = self._solve(name, period, target, reference, lin, gains, normals, pull)
             qps += 1
         for _ in range(_SQP_STEPS):
-            if found is None or found.accepted or time.perf_counter() >= period.deadline:
+            if found is None or found.accepted or self._no_time(period):
                 break
             along = found.policy
             lin, gains = self._model_along(along, period.failures)
@@ -1080,6 +1083,12 @@ class HalfspaceController:
             period.failures[f"rejected:{found.rejection}"] += 1
             found = None
         return found, qps
+
+    def _no_time(self, period: _Period) -> bool:
+        """Whether a QP started now would end the period later than its deadline plus the
+        QP itself: too little time left for its set-up and its rollout and checks."""
+        needed = self._before_qp.seconds + self._after_qp.seconds
+        return time.perf_counter() + needed >= period.deadline
 
     def _solve(
         self,
@@ -1106,6 +1115,7 @@ class HalfspaceController:
         priority level of each family of half-spaces (0: hard): the braking plans' soft rows
         (`_BRAKE_LEVELS`: as little inside the other robots' shapes as it can be).
         """
+        entered = time.perf_counter()
         dyn, cfg, sc = self.dynamics, self.config, self.solver_config
         T, nu = cfg.horizon, dyn.n_u
         x0, inflated = period.problem.x0, period.inflated
@@ -1215,6 +1225,8 @@ class HalfspaceController:
                 ]
             )
             started = time.perf_counter()
+            if round_ == 0:
+                self._before_qp.add(started - entered)
             solution = self._qp.solve(
                 H,
                 g,
