@@ -8,16 +8,12 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.records.run_dir import load_audit, load_summary
 from riskmpc.runner import make_agent_controller, make_dynamics
-
-if TYPE_CHECKING:
-    pass
 
 __all__ = ["ReplayResult", "replay_step"]
 
