@@ -65,8 +65,8 @@ mutate: $(STAMP)
 	$(BIN)/mutmut results
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests
-	$(BIN)/ruff format --check src tests
+	$(BIN)/ruff check src tests scripts
+	$(BIN)/ruff format --check src tests scripts
 
 clean:
 	rm -rf $(VENV) .venv-ros runs mutants site
