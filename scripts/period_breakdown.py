@@ -31,7 +31,7 @@ METHODS = {
         "_fallback", "brake_rollout",
     ],
     certificate.InflatedForecasts: ["halfspace_offsets", "directions", "from_forecasts"],
-    halfspace.PeriodProblem: ["pack", "unpack"],
+    halfspace.HalfspaceProblem: ["pack", "unpack"],
     halfspace.DaqpQP: ["solve"],
     agent_module.Agent: ["step", "_forecast"],
 }  # fmt: skip

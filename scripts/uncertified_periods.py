@@ -29,7 +29,7 @@ from scipy.optimize import linprog
 
 from riskmpc.config import ScenarioConfig
 from riskmpc.control.certificate import InflatedForecasts
-from riskmpc.control.problem import PeriodProblem
+from riskmpc.control.halfspace_problem import HalfspaceProblem
 from riskmpc.records.run_dir import load_audit, load_summary, versions
 from riskmpc.risk import tail_mean
 from riskmpc.runner import make_agent_controller, make_dynamics
@@ -126,7 +126,7 @@ def main() -> None:
             T = c.config.horizon
             params, guess = audit["params"][step], audit["initial_guess"][step]
             params = params[~np.isnan(params)]
-            problem = PeriodProblem.unpack(params, dynamics.n_x, T)
+            problem = HalfspaceProblem.unpack(params, dynamics.n_x, T)
             shapes = InflatedForecasts.from_forecasts(
                 list(problem.neighbours), problem.theta, problem.alpha, problem.d_min, c.mode, T
             )

@@ -10,7 +10,7 @@ import numpy as np
 from riskmpc.calibrated import CalibratedRadius
 from riskmpc.config import RiskConfig
 from riskmpc.constraints import NeighbourForecast
-from riskmpc.control.protocol import Controller, ControlResult
+from riskmpc.control.protocol import Controller, ControlResult, PeriodProblem
 from riskmpc.dynamics import Dynamics
 from riskmpc.prediction import (
     ErrorBank,
@@ -216,12 +216,14 @@ class Agent:
             self.calibrated.update(obs.step, seen)
             theta = self.calibrated.theta.copy()
         result = self.controller.step(
-            obs.state,
-            self.goal_state,
-            [forecasts[j] for j in self.neighbour_ids],
-            theta=theta,
-            alpha=self.risk.alpha,
-            d_min=self.risk.d_min,
+            PeriodProblem(
+                obs.state,
+                self.goal_state,
+                [forecasts[j] for j in self.neighbour_ids],
+                theta=theta,
+                alpha=self.risk.alpha,
+                d_min=self.risk.d_min,
+            )
         )
         positions = result.states[:, self.controller.dynamics.position_index]
         if self.calibrated is not None:

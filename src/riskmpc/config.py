@@ -279,7 +279,7 @@ class ModelConfig(_Settings):
         gt=0,
         allow_inf_nan=False,
         description=(
-            "Quadrotor: |u_4| bound [N m]. The Firefly-like hexacopter of the physics backend "
+            "Quadrotor: |u_4| bound [N m]. The Firefly-like hexacopter of the physics plant "
             "delivers about 0.1 N m at every thrust up to 2 m g (formation6 sets that)."
         ),
     )
@@ -318,7 +318,7 @@ class AgentConfig(_Settings):
 
 
 class SimConfig(_Settings):
-    """Numerical simulator."""
+    """The plant the robots fly in, and the run's time limit and collision metric."""
 
     t_final: float = Field(30.0, gt=0, le=3600, description="Time limit [s].")
     plant_dt: float = Field(1e-3, gt=0, le=0.1, description="Plant integration step [s].")
@@ -326,11 +326,23 @@ class SimConfig(_Settings):
     collision: Literal["point", "shapes"] = Field(
         "point", description="point: a centre enters another's shape; shapes: boxes intersect."
     )
-    backend: Literal["numerical", "mujoco"] = Field(
+    plant: Literal["numerical", "mujoco"] = Field(
         "numerical",
         description="Plant: numerical (the MPC's own model at plant_dt) or mujoco (a Firefly-like "
         "hexacopter with rotors, motor lag, a floor and contacts; the riskmpc[mujoco] extra).",
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _renamed(cls, data: Any) -> Any:
+        """Read sim.backend, the name of sim.plant until 2026-12, as sim.plant: scenarios and
+        the records of runs written before still load."""
+        if isinstance(data, dict) and "backend" in data:
+            if "plant" in data:
+                raise ValueError("backend is the old name of plant: give sim.plant only")
+            data = {("plant" if k == "backend" else k): v for k, v in data.items()}
+        return data
+
     low_level: Literal["rate", "direct"] = Field(
         "rate",
         description="mujoco: how the MPC's thrust and moments reach the rotors. rate: a 1 kHz "
@@ -348,7 +360,7 @@ class SimConfig(_Settings):
 
 
 class ObstacleConfig(_Settings):
-    """A static box: a geom in the physics backend, a shape in the collision metric."""
+    """A static box: a geom in the physics plant, a shape in the collision metric."""
 
     center: Vector3 = Field(description="Box centre [m].")
     size: Vector3 = Field(description="Box side lengths [m].")
@@ -373,7 +385,7 @@ class ObstacleConfig(_Settings):
 
 
 class WorldConfig(_Settings):
-    """What surrounds the robots: the floor (a ground plane in the physics backend), obstacles."""
+    """What surrounds the robots: the floor (a ground plane in the physics plant), obstacles."""
 
     floor_z: float = Field(0.0, allow_inf_nan=False, description="Floor height z_floor [m].")
     floor_clearance: float = Field(
@@ -513,9 +525,9 @@ class ScenarioConfig(_Settings):
 
     @model_validator(mode="after")
     def _physics_consistent(self) -> ScenarioConfig:
-        if self.sim.backend == "mujoco" and self.model.kind != "quadrotor":
+        if self.sim.plant == "mujoco" and self.model.kind != "quadrotor":
             raise ValueError(
-                "sim.backend 'mujoco' flies hexacopters commanded by thrust and moments; it needs "
+                "sim.plant 'mujoco' flies hexacopters commanded by thrust and moments; it needs "
                 f"model.kind 'quadrotor' (got '{self.model.kind}')"
             )
         for a in self.agents:
@@ -592,10 +604,16 @@ def _validate(data: Any, source: str) -> ScenarioConfig:
         raise ScenarioError(source, [_format_error(e) for e in exc.errors()]) from None
 
 
+# Settings renamed since, old dotted name -> new: an override by the old name sets the new one
+# (recorded command lines still reproduce their runs).
+RENAMED_SETTINGS = {"sim.backend": "sim.plant"}
+
+
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
     """Return a copy of raw scenario data with dotted-path overrides set ("risk.alpha": 0.05)."""
     out = yaml.safe_load(yaml.safe_dump(data))
     for dotted, value in overrides.items():
+        dotted = RENAMED_SETTINGS.get(dotted, dotted)
         node = out
         *parents, leaf = dotted.split(".")
         for key in parents:
@@ -603,6 +621,8 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
             if not isinstance(node, dict):
                 raise ScenarioError("override", [f"{dotted}: '{key}' is not a section"])
         node[leaf] = value
+        for renamed in (o for o, n in RENAMED_SETTINGS.items() if n == dotted):
+            node.pop(renamed.rpartition(".")[2], None)  # the override replaces it
     return out
 
 

@@ -72,14 +72,14 @@ def make_constraint(risk: RiskConfig) -> CollisionConstraint:
 def make_plant(
     scenario: ScenarioConfig, dynamics: Dynamics, control_dt: float | None = None
 ) -> Plant:
-    """The plant `sim.backend` names: the numerical model or MuJoCo hexacopters (an extra).
+    """The plant `sim.plant` names: the numerical model or MuJoCo hexacopters (an extra).
 
     Args:
         control_dt: How long each `step` holds its commands [s]; default the MPC's dt (the
             paced runtime steps in shorter ticks).
     """
     dt = scenario.mpc.dt if control_dt is None else control_dt
-    if scenario.sim.backend == "mujoco":
+    if scenario.sim.plant == "mujoco":
         from riskmpc.sim.mujoco_plant import MujocoPlant
 
         return MujocoPlant(dynamics, scenario.agents, scenario.sim, dt, scenario.world)

@@ -15,18 +15,18 @@ from riskmpc.types import ExitStatus
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 
 
-def _plants(backend: str):
-    if backend == "numerical":
+def _plants(kind: str):
+    if kind == "numerical":
         scenario = load_scenario(CROSSING, {"model.kind": "double_integrator"})
         dyn = make_dynamics(scenario.model)
         yield NumericalSimulator(dyn, scenario.agents, scenario.sim, scenario.mpc.dt), scenario
-    scenario = load_scenario(CROSSING, {"sim.backend": backend})
+    scenario = load_scenario(CROSSING, {"sim.plant": kind})
     yield make_plant(scenario, make_dynamics(scenario.model)), scenario
 
 
-@pytest.mark.parametrize("backend", ["numerical", pytest.param("mujoco", marks=pytest.mark.mujoco)])
-def test_builtin_plants_follow_the_contract(backend):
-    for plant, scenario in _plants(backend):
+@pytest.mark.parametrize("kind", ["numerical", pytest.param("mujoco", marks=pytest.mark.mujoco)])
+def test_builtin_plants_follow_the_contract(kind):
+    for plant, scenario in _plants(kind):
         assert isinstance(plant, Plant)
         first = plant.reset(seed=0)
         assert set(first) == {a.id for a in scenario.agents}

@@ -24,6 +24,7 @@ from riskmpc.cli import ExperimentName, app
 from riskmpc.config import load_scenario
 from riskmpc.experiments.paper import EXPERIMENTS
 from riskmpc.experiments.pools import LocalPool
+from riskmpc.experiments.registry import experiment_names, run_experiment
 from riskmpc.experiments.report import build_report
 from riskmpc.experiments.tables import timing_table
 from riskmpc.experiments.workspace import find_scenarios_dir
@@ -309,7 +310,7 @@ def test_report_puts_table_ii_numbers_beside_ours(tmp_path):
     assert "Not in these results: prediction-errors, alpha-theta, formation6, noise." in page
 
 
-def test_unknown_experiment_exits_2_and_lists_the_names():
+def test_unknown_experiment_exits_2_and_lists_the_names(tmp_path):
     result = CliRunner().invoke(app, ["experiment", "fig9", "--quick"])
     assert result.exit_code == 2
     for name in EXPERIMENTS:
@@ -318,6 +319,13 @@ def test_unknown_experiment_exits_2_and_lists_the_names():
     others = {"scaling", "calibration", "realtime", "baselines"}
     assert all(name in result.output for name in others)
     assert {e.value for e in ExperimentName} == set(EXPERIMENTS) | others
+    # What the command line offers is what the registry runs, the paper's first.
+    names = experiment_names()
+    assert (
+        names[: len(EXPERIMENTS)] == tuple(EXPERIMENTS) and set(names) == set(EXPERIMENTS) | others
+    )
+    with pytest.raises(ValueError, match="'fig9' is none of prediction-errors, alpha-theta"):
+        run_experiment("fig9", tmp_path, True, None)
 
 
 def test_report_without_experiments_exits_2_naming_the_argument(tmp_path):
@@ -393,7 +401,7 @@ def test_experiment_settings_and_sigmas_reach_every_run(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["timing", "--set", "sim.backend=mujoco"], "--set: not for timing"),
+        (["timing", "--set", "sim.plant=mujoco"], "--set: not for timing"),
         (["alpha-theta", "--sigmas", "0.1"], "--sigmas: only for noise"),
         (["noise", "--sigmas", "0.1,-1"], "--sigmas"),
     ],

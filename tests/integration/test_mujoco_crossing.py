@@ -20,7 +20,7 @@ CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 def test_short_crossing_holds_altitude_without_contact():
     scenario = load_scenario(
         CROSSING,
-        {"sim.backend": "mujoco", "mpc.horizon": 8, "risk.n_samples": 5, "sim.t_final": 3.0},
+        {"sim.plant": "mujoco", "mpc.horizon": 8, "risk.n_samples": 5, "sim.t_final": 3.0},
     )
     result = run_scenario(scenario)
     summary = summarize(result.rollout)

@@ -84,10 +84,10 @@ def test_barrier_mode_reproduces_lockstep_across_processes(lockstep, tmp_path):
     assert runtime["topics"]["cmd"]["received"] == runtime["topics"]["cmd"]["sent"]
 
 
-def test_the_world_process_runs_the_physics_backend_as_lockstep_does(tmp_path):
-    """The world owns whichever plant `sim.backend` names: MuJoCo here, barrier = lockstep."""
+def test_the_world_process_runs_the_physics_plant_as_lockstep_does(tmp_path):
+    """The world owns whichever plant `sim.plant` names: MuJoCo here, barrier = lockstep."""
     require("mujoco")
-    physics = ["--set=sim.backend=mujoco", "--set=mpc.horizon=8", "--set=risk.n_samples=5"]
+    physics = ["--set=sim.plant=mujoco", "--set=mpc.horizon=8", "--set=risk.n_samples=5"]
     physics += ["--set=sim.t_final=1.5", "--set=mpc.time_budget_s=10", "--no-progress"]
     runs = {}
     for name, extra in (("lockstep", []), ("zenoh", ["--runtime", "zenoh"])):
@@ -102,7 +102,7 @@ def test_the_world_process_runs_the_physics_backend_as_lockstep_does(tmp_path):
     (steps, summary), (zsteps, zsummary) = runs["lockstep"], runs["zenoh"]
     assert len(steps) == len(zsteps) == 2 * 16
     np.testing.assert_allclose(zsteps[STATE], steps[STATE], rtol=0, atol=1e-9)
-    assert zsummary["plant"]["backend"] == summary["plant"]["backend"] == "mujoco"
+    assert zsummary["plant"]["kind"] == summary["plant"]["kind"] == "mujoco"
     assert zsummary["plant"]["contacts"] == summary["plant"]["contacts"]
     assert zsummary["runtime"]["runtime"] == "zenoh"
 

@@ -181,3 +181,18 @@ def test_cli_reports_bad_values_without_a_traceback(tmp_path):
     assert "risk.alpha" in result.output
     assert "Traceback" not in result.output
     assert not (tmp_path / "r").exists()
+
+
+def test_sim_backend_the_old_name_of_sim_plant_still_loads(tmp_path):
+    """Scenarios and run records written before the rename load; an override by the old name
+    replaces the file's setting; a file that gives both names is refused, naming them."""
+    old = _base()
+    old.setdefault("sim", {})["backend"] = "mujoco"
+    assert load_scenario(_write(tmp_path, old)).sim.plant == "mujoco"
+    path = _write(tmp_path, old)
+    assert load_scenario(path, {"sim.backend": "numerical"}).sim.plant == "numerical"
+    assert load_scenario(path, {"sim.plant": "numerical"}).sim.plant == "numerical"
+    old["sim"]["plant"] = "numerical"
+    with pytest.raises(ScenarioError, match=r"sim: backend is the old name of plant"):
+        load_scenario(_write(tmp_path, old))
+    assert "backend" not in load_scenario(SCENARIOS / "crossing.yaml").model_dump()["sim"]

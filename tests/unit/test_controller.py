@@ -11,6 +11,7 @@ import pytest
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import DeterministicConstraint, DRCVaRConstraint, NeighbourForecast
 from riskmpc.control.mpc import MPCController
+from riskmpc.control.protocol import PeriodProblem
 from riskmpc.dynamics import DoubleIntegrator
 from riskmpc.geometry import Polytope, box, point_distance
 from riskmpc.risk import worst_case_cvar
@@ -51,7 +52,7 @@ def _goal():
 def test_solved_plans_satisfy_the_worst_case_cvar_bound_independently(sharing):
     controller = _controller(DRCVaRConstraint(NS, sharing))
     forecast = _forecast(np.array([2.0, 0.6, 0.0]))
-    result = controller.step(_start(), _goal(), [forecast], THETA, ALPHA, DMIN)
+    result = controller.step(PeriodProblem(_start(), _goal(), [forecast], THETA, ALPHA, DMIN))
     assert result.status is SolveStatus.OK
     shape = Polytope(forecast.A, forecast.b)
     for l in range(1, T + 1):
@@ -69,7 +70,9 @@ def test_solved_plans_satisfy_the_worst_case_cvar_bound_independently(sharing):
         assert bound <= 1e-5, (l, bound)
     # The obstacle actually bends the path (the test is not vacuous).
     free = _controller(DRCVaRConstraint(NS, sharing)).step(
-        _start(), _goal(), [_forecast(np.array([50.0, 50.0, 0.0]))], THETA, ALPHA, DMIN
+        PeriodProblem(
+            _start(), _goal(), [_forecast(np.array([50.0, 50.0, 0.0]))], THETA, ALPHA, DMIN
+        )
     )
     assert np.max(np.abs(result.states[:, :3] - free.states[:, :3])) > 0.05
 
@@ -77,7 +80,7 @@ def test_solved_plans_satisfy_the_worst_case_cvar_bound_independently(sharing):
 def test_deterministic_plan_keeps_d_min_from_the_predicted_shape():
     controller = _controller(DeterministicConstraint(), n_samples=1)
     forecast = _forecast(np.array([2.0, 0.6, 0.0]), n_samples=1)
-    result = controller.step(_start(), _goal(), [forecast], 0.0, ALPHA, DMIN)
+    result = controller.step(PeriodProblem(_start(), _goal(), [forecast], 0.0, ALPHA, DMIN))
     assert result.status is SolveStatus.OK
     shape = Polytope(forecast.A, forecast.b)
     distances = [
@@ -91,7 +94,7 @@ def test_deterministic_plan_keeps_d_min_from_the_predicted_shape():
 def test_plan_follows_the_exact_double_integrator_discretisation():
     controller = _controller(DRCVaRConstraint(NS))
     result = controller.step(
-        _start(), _goal(), [_forecast(np.array([2.0, 0.6, 0.0]))], THETA, ALPHA, DMIN
+        PeriodProblem(_start(), _goal(), [_forecast(np.array([2.0, 0.6, 0.0]))], THETA, ALPHA, DMIN)
     )
     x, u = result.states, result.inputs
     # Exact zero-order-hold solution of p'' = a (RK4 happens to be exact here too).
@@ -110,7 +113,7 @@ def test_the_nlp_is_built_once_and_only_re_solved(monkeypatch):
     x = _start()
     for _ in range(3):
         forecast = _forecast(np.array([2.0, 0.6, 0.0]))
-        result = controller.step(x, _goal(), [forecast], THETA, ALPHA, DMIN)
+        result = controller.step(PeriodProblem(x, _goal(), [forecast], THETA, ALPHA, DMIN))
         assert result.status is SolveStatus.OK
         x = result.states[1]
     assert calls == []
@@ -119,8 +122,10 @@ def test_the_nlp_is_built_once_and_only_re_solved(monkeypatch):
 def test_warm_start_is_the_previous_solution_shifted_by_one_step():
     controller = _controller(DRCVaRConstraint(NS))
     forecast = _forecast(np.array([2.0, 0.6, 0.0]))
-    first = controller.step(_start(), _goal(), [forecast], THETA, ALPHA, DMIN)
-    second = controller.step(first.states[1], _goal(), [forecast], THETA, ALPHA, DMIN)
+    first = controller.step(PeriodProblem(_start(), _goal(), [forecast], THETA, ALPHA, DMIN))
+    second = controller.step(
+        PeriodProblem(first.states[1], _goal(), [forecast], THETA, ALPHA, DMIN)
+    )
     layout = controller.variable_layout
     guess = second.record.initial_guess
     for l in range(1, T):
@@ -137,14 +142,14 @@ def test_failed_solves_fall_back_to_the_shifted_plan_then_to_braking():
     fine = _forecast(np.array([2.0, 0.6, 0.0]))
     x0 = _start()
 
-    brake = controller.step(x0, _goal(), [trapped], THETA, ALPHA, DMIN)
+    brake = controller.step(PeriodProblem(x0, _goal(), [trapped], THETA, ALPHA, DMIN))
     assert brake.status is SolveStatus.FALLBACK_BRAKE
     assert brake.solver_status != "Solve_Succeeded"
     np.testing.assert_allclose(brake.command, controller.dynamics.brake_input(x0))
 
-    ok = controller.step(x0, _goal(), [fine], THETA, ALPHA, DMIN)
+    ok = controller.step(PeriodProblem(x0, _goal(), [fine], THETA, ALPHA, DMIN))
     assert ok.status is SolveStatus.OK
-    shifted = controller.step(ok.states[1], _goal(), [trapped], THETA, ALPHA, DMIN)
+    shifted = controller.step(PeriodProblem(ok.states[1], _goal(), [trapped], THETA, ALPHA, DMIN))
     assert shifted.status is SolveStatus.FALLBACK_SHIFTED
     np.testing.assert_allclose(shifted.command, ok.inputs[1])
     np.testing.assert_allclose(shifted.states[1:T], ok.states[2:])
@@ -165,7 +170,7 @@ def test_an_unavailable_linear_solver_is_reported_at_construction():
 def test_wrong_neighbour_count_is_rejected():
     controller = _controller(DRCVaRConstraint(NS))
     with pytest.raises(ValueError, match="expected 1 neighbours, got 0"):
-        controller.step(_start(), _goal(), [], THETA, ALPHA, DMIN)
+        controller.step(PeriodProblem(_start(), _goal(), [], THETA, ALPHA, DMIN))
 
 
 def _failing(controller, monkeypatch):
@@ -182,12 +187,12 @@ def _failing(controller, monkeypatch):
 def test_checked_fallback_brakes_once_the_shifted_plan_meets_a_predicted_shape(mode, monkeypatch):
     controller = _controller(DRCVaRConstraint(NS), fallback=mode)
     far = _forecast(np.array([30.0, 30.0, 0.0]))
-    ok = controller.step(_start(), _goal(), [far], THETA, ALPHA, DMIN)
+    ok = controller.step(PeriodProblem(_start(), _goal(), [far], THETA, ALPHA, DMIN))
     assert ok.status is SolveStatus.OK
     _failing(controller, monkeypatch)
 
     # Nothing near the plan: both modes follow it.
-    first = controller.step(ok.states[1], _goal(), [far], THETA, ALPHA, DMIN)
+    first = controller.step(PeriodProblem(ok.states[1], _goal(), [far], THETA, ALPHA, DMIN))
     assert first.status is SolveStatus.FALLBACK_SHIFTED
     np.testing.assert_allclose(first.command, ok.inputs[1])
 
@@ -199,7 +204,9 @@ def test_checked_fallback_brakes_once_the_shifted_plan_meets_a_predicted_shape(m
         < DMIN
     )
     x = first.states[1]
-    second = controller.step(x, _goal(), [far], THETA, ALPHA, DMIN, fallback_check=[far, on_path])
+    second = controller.step(
+        PeriodProblem(x, _goal(), [far], THETA, ALPHA, DMIN), fallback_check=[far, on_path]
+    )
     if mode == "shifted":
         assert second.status is SolveStatus.FALLBACK_SHIFTED
         np.testing.assert_allclose(second.command, ok.inputs[2])

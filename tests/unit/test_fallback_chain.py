@@ -20,6 +20,7 @@ from riskmpc.cli import app
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.halfspace import HalfspaceController, Policy
+from riskmpc.control.protocol import PeriodProblem
 from riskmpc.control.reciprocal import reciprocal_halfspaces
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor, simulate_zoh
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
@@ -59,7 +60,7 @@ def _fly(controller, x, neighbour_at, periods):
     dyn, lowest, texts = controller.dynamics, np.inf, []
     goal = dyn.hover_state([0.0, 0.0, 0.5])
     for k in range(periods):
-        r = controller.step(x, goal, [neighbour_at(k)], THETA, ALPHA, DMIN)
+        r = controller.step(PeriodProblem(x, goal, [neighbour_at(k)], THETA, ALPHA, DMIN))
         texts.append(r.solver_status)
         trajectory = simulate_zoh(dyn, x, r.command, 0.1, 1e-3)
         lowest = min(lowest, float(trajectory[:, 2].min()))
@@ -134,7 +135,7 @@ def test_a_braking_plan_never_trades_a_static_obstacle_for_a_neighbour(speed_y, 
     )
     x0 = dyn.hover_state(np.zeros(3))
     x0[4] = speed_y
-    r = c.step(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN))
     assert r.solver_status == branch and not r.certified
     gaps = _gap_to_box(r.states[1:, :3], wall_center, wall_size)
     assert gaps.min() >= DMIN - 1e-6
@@ -187,7 +188,7 @@ def test_with_no_time_for_a_qp_the_braking_law_never_carries_a_robot_into_an_obs
     law_gap = _gap_to_box(law, wall_center, wall_size).min()
     assert law_gap < DMIN - 0.1
 
-    r = c.step(x0, dyn.hover_state([5.0, 0.0, 0.0]), [beside], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, dyn.hover_state([5.0, 0.0, 0.0]), [beside], THETA, ALPHA, DMIN))
     assert r.solver_status == "fallback:committed-last (time budget)" and not r.certified
     gap = _gap_to_box(r.states[1:, :3], wall_center, wall_size).min()
     assert gap == pytest.approx(face_x - 0.54, abs=1e-6) and gap > law_gap + 0.1
@@ -231,7 +232,7 @@ def test_where_the_braking_law_enters_an_obstacles_margin_the_robot_backs_off_it
     law = _velocity_loop(x0, np.zeros(3))
     escape = _velocity_loop(x0, np.array([-0.5, 0.0, 0.0]), gain=4.0)
     assert _gap_to_box(law, center, size).min() < DMIN - 0.1
-    r = c.step(x0, c.dynamics.hover_state([0.0, 0.0, 0.0]), [], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, c.dynamics.hover_state([0.0, 0.0, 0.0]), [], THETA, ALPHA, DMIN))
     assert r.solver_status == "fallback:escape-input (time budget)" and r.gains is None
     np.testing.assert_allclose(r.states[1:, :3], escape, atol=1e-9)
     assert _gap_to_box(r.states[1:, :3], center, size).min() >= DMIN
@@ -262,7 +263,7 @@ def test_a_quadrotor_on_the_braking_law_towards_a_pillar_backs_off_instead_of_en
         x, gaps = x0.copy(), []
         for _ in range(25):
             if chain:
-                r = c.step(x, goal, [], THETA, ALPHA, DMIN)
+                r = c.step(PeriodProblem(x, goal, [], THETA, ALPHA, DMIN))
                 u = r.command
                 texts.add(r.solver_status)
             else:
@@ -279,7 +280,7 @@ def test_the_braking_law_stays_the_last_resort_where_it_keeps_clear():
     """The same, at 1.0 m/s: the law stops about 0.5 m on, clear of the margin, and is applied."""
     c, x0, center, size = _di_towards_wall(1.0)
     assert _gap_to_box(_velocity_loop(x0, np.zeros(3)), center, size).min() >= DMIN
-    r = c.step(x0, c.dynamics.hover_state([0.0, 0.0, 0.0]), [], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, c.dynamics.hover_state([0.0, 0.0, 0.0]), [], THETA, ALPHA, DMIN))
     assert r.solver_status == "fallback:brake-input (time budget)"
 
 
@@ -290,7 +291,7 @@ def _hovering_plan():
     dyn = c.dynamics
     x0, goal = dyn.hover_state([0.0, 0.0, 1.0]), dyn.hover_state([3.0, 0.0, 1.0])
     far = _forecast([[40.0, 40.0, 1.0]])
-    c.step(x0, goal, [far], THETA, ALPHA, DMIN)
+    c.step(PeriodProblem(x0, goal, [far], THETA, ALPHA, DMIN))
     committed, _, shared = c.snapshot()
     return dyn, x0, goal, far, committed, shared
 
@@ -303,7 +304,7 @@ def test_a_continued_plan_that_leaves_the_floor_is_not_applied():
     diving = Policy(committed.inputs, states, committed.gains)
     broke = _quadrotor(time_budget_s=1e-9)
     broke.restore((diving, 0, shared))
-    r = broke.step(x0, goal, [far], THETA, ALPHA, DMIN)
+    r = broke.step(PeriodProblem(x0, goal, [far], THETA, ALPHA, DMIN))
     assert r.solver_status.startswith("fallback:brake-input")
     assert r.failures["bounds:floor"] >= 1
     np.testing.assert_allclose(r.command, dyn.brake_input(x0, floor_z=FLOOR))
@@ -338,7 +339,7 @@ def test_a_plan_that_dives_to_pull_up_late_is_not_applied():
         states[1:, 5] = np.where(steps <= 2, -drop / 0.1, 0.0)
         broke = _quadrotor(time_budget_s=1e-9)
         broke.restore((Policy(committed.inputs, states, committed.gains), 0, shared))
-        r = broke.step(x0, goal, [far], THETA, ALPHA, DMIN)
+        r = broke.step(PeriodProblem(x0, goal, [far], THETA, ALPHA, DMIN))
         assert r.solver_status.startswith("fallback:shifted") is accepted
         # The floor is checked first and would say "floor": it alone would not refuse it.
         assert r.failures == ({} if accepted else {"bounds:descent": 1})
@@ -349,7 +350,7 @@ def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
     x0, goal = c.dynamics.hover_state([0.0, 0.0, 1.0]), c.dynamics.hover_state([3.0, 0.0, 1.0])
     blown = lambda policy: (np.full((T, 12, 12), np.inf), np.full((T, 12, 4), np.inf))  # noqa: E731
     monkeypatch.setattr(c, "_linearisation", blown)
-    r = c.step(x0, goal, [_forecast([[40.0, 40.0, 1.0]])], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, [_forecast([[40.0, 40.0, 1.0]])], THETA, ALPHA, DMIN))
     assert r.failures == {"linearisation": 1} and r.iterations == 0
     assert r.status is SolveStatus.FALLBACK_BRAKE and np.all(np.isfinite(r.command))
 
@@ -377,7 +378,7 @@ def test_nothing_starts_after_the_time_budget():
     c._qp = slow = _SlowFailingQP(0.05)
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
     blocking = _forecast([[2.5, 0.0, 1.0]], size=(1.0, 1.0, 1.0))
-    r = c.step(x0, goal, [blocking], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, [blocking], THETA, ALPHA, DMIN))
     assert slow.calls == 1 and r.iterations == 1 and r.failures == {"qp:time_limit": 1}
     assert r.budget_cut and r.solver_status == "fallback:brake-input (time budget)"
 
@@ -411,7 +412,7 @@ def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch
     c._qp = slow = _SlowQP(0.05)
     x0 = dyn.hover_state(np.zeros(3))
     x0[4] = 1.0
-    r = c.step(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN))
     assert r.solver_status == f"{branch} (time budget)" and r.budget_cut
     # The candidates' QPs, all failed: the robot is inside the slab's shape at every step.
     assert r.failures.get("qp:infeasible") == (3 if share else 4)
@@ -432,7 +433,7 @@ def test_the_braking_qps_leave_the_last_resort_its_time():
     c._last_resort.seconds = 1.0
     x0 = dyn.hover_state(np.zeros(3))
     x0[4] = 1.0
-    r = c.step(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN))
     assert r.solver_status == "fallback:brake-input (time budget)" and r.budget_cut
     assert slow.calls == 3  # the candidates' QPs only
 
@@ -446,12 +447,12 @@ def test_no_qp_starts_without_time_for_its_set_up_and_checks():
     c._qp = slow = _SlowQP(0.0)
     x0, goal = dyn.hover_state([0, 0, 1.0]), dyn.hover_state([5, 0, 1.0])
     c._before_qp.seconds = 0.5
-    r = c.step(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN))
     assert slow.calls == 0 and r.iterations == 0
     assert r.budget_cut and r.solver_status.endswith("(time budget)")
     c.reset()
     c._before_qp.seconds = 1e-4  # with time for them, the same period solves QPs
-    r = c.step(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN))
     assert slow.calls > 0 and not r.budget_cut
 
 
@@ -489,7 +490,7 @@ def test_a_qp_leaves_the_time_its_rollout_and_checks_take():
     c._qp = spy = _LimitSpyQP()
     c._after_qp.seconds = 0.1
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
-    c.step(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN)
+    c.step(PeriodProblem(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN))
     assert spy.limits[0] is not None
     assert spy.limits[0] <= mpc.time_budget_s * (1 - mpc.fallback_share) - 0.1
     # Each QP's measured rollout and checks update the estimate (towards their real cost).
@@ -509,7 +510,7 @@ def test_far_neighbours_get_no_rows_and_the_nearest_are_capped():
         _forecast([[2.0, -2.5, 1.0]], seed=3),
         _forecast([[4.0, 5.0, 1.0]], seed=4),  # near, but beyond the cap of two
     ]
-    r = c.step(x0, goal, neighbours, THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, neighbours, THETA, ALPHA, DMIN))
     assert r.active_neighbours == (2, 0)  # the two nearest, nearest first
     assert r.certified
     # Certified against every neighbour, by an exact projection (DAQP) for each one.
@@ -630,13 +631,13 @@ def test_on_planes_from_present_positions_a_plan_gets_back_to_its_side_by_mid_ho
     x0[3] = 1.0  # 1 m/s along x
     away = _forecast([[0.0, 20.0, 1.0]])
     away = NeighbourForecast(away.centers, away.A, away.b, away.samples, away.weights, away.centers)
-    first = c.step(x0, goal, [away], THETA, ALPHA, DMIN)
+    first = c.step(PeriodProblem(x0, goal, [away], THETA, ALPHA, DMIN))
     x1 = first.states[1]
     ahead = _forecast([[1.6, 0.0, 1.0]])
     ahead = NeighbourForecast(
         ahead.centers, ahead.A, ahead.b, ahead.samples, ahead.weights, ahead.centers
     )
-    r = c.step(x1, goal, [ahead], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x1, goal, [ahead], THETA, ALPHA, DMIN))
     half = np.full(3, 0.5)
     normals, offsets, short = reciprocal_halfspaces(
         np.tile(x1[:3], (T, 1)), half, ahead.centers[None], half[None], DMIN

@@ -9,6 +9,7 @@ from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.control.halfspace import HalfspaceController
+from riskmpc.control.protocol import PeriodProblem
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor
 from riskmpc.geometry import box, point_distance
 from riskmpc.geometry.inflated import project_inflated
@@ -67,7 +68,7 @@ FAR = _forecast([50.0, 50.0, 0.0])
 def test_free_flight_heads_for_the_goal_and_is_certified():
     c = _controller()
     x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
-    r = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, [FAR], THETA, ALPHA, DMIN))
     assert r.status is SolveStatus.OK and r.certified
     assert r.solver_status == "certified:committed"
     assert r.states[-1, 0] > 0.5  # it moves towards the goal (and stops within 1 s) ...
@@ -82,7 +83,7 @@ def test_a_neighbour_in_the_way_is_passed_on_the_right_with_the_exact_margin():
     nbr = _forecast([0.0, 0.0, 0.0])
     lateral = []
     for _ in range(25):
-        r = c.step(x0, goal, [nbr], THETA, ALPHA, DMIN)
+        r = c.step(PeriodProblem(x0, goal, [nbr], THETA, ALPHA, DMIN))
         assert r.certified
         if r.status is SolveStatus.OK:
             assert _exact_margin(r.states, nbr) >= -1e-6
@@ -96,7 +97,7 @@ def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
     c = _controller()
     x0, goal = _state(c, [0, 0, 0], [1.0, 0, 0]), _state(c, [5, 0, 0])
     trapped = _forecast([0.0, 0.0, 0.0], size=(40.0, 40.0, 40.0))
-    r = c.step(x0, goal, [trapped], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, [trapped], THETA, ALPHA, DMIN))
     assert r.status is SolveStatus.FALLBACK_BRAKE and not r.certified
     assert r.solver_status == "fallback:brake"  # the braking QP, half-spaces softened
     assert r.max_violation > 10.0  # how far the braking plan is from being certified [m]
@@ -108,7 +109,9 @@ def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
         > certify(braking.states[1:, :3], inflated).slack.sum() + 1.0
     )
     # Without time left for that QP, the braking input itself.
-    spent = _controller(time_budget_s=1e-9).step(x0, goal, [trapped], THETA, ALPHA, DMIN)
+    spent = _controller(time_budget_s=1e-9).step(
+        PeriodProblem(x0, goal, [trapped], THETA, ALPHA, DMIN)
+    )
     assert spent.solver_status.startswith("fallback:brake-input")
     np.testing.assert_allclose(spent.command, c.dynamics.brake_input(x0))
 
@@ -116,11 +119,11 @@ def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
 def test_no_qp_within_the_budget_follows_the_committed_plan_while_it_passes_then_brakes():
     c = _controller()
     x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
-    ok = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    ok = c.step(PeriodProblem(x0, goal, [FAR], THETA, ALPHA, DMIN))
     assert ok.status is SolveStatus.OK
     broke = _controller(time_budget_s=1e-9)
     broke.restore(c.snapshot())
-    shifted = broke.step(ok.states[1], goal, [FAR], THETA, ALPHA, DMIN)
+    shifted = broke.step(PeriodProblem(ok.states[1], goal, [FAR], THETA, ALPHA, DMIN))
     assert shifted.status is SolveStatus.FALLBACK_SHIFTED and shifted.certified
     assert shifted.iterations == 0 and "(time budget)" in shifted.solver_status
     # The plant followed the plan exactly, so the feedback adds nothing to its next input.
@@ -128,7 +131,7 @@ def test_no_qp_within_the_budget_follows_the_committed_plan_while_it_passes_then
     np.testing.assert_allclose(shifted.states[: T - 1], ok.states[1:T], atol=1e-9)
     # A neighbour now predicted on that plan: the plan no longer passes, so it brakes.
     ahead = _forecast(ok.states[T // 2, :3] + [1.2, 0.0, 0.0])
-    blocked = broke.step(shifted.states[1], goal, [ahead], THETA, ALPHA, DMIN)
+    blocked = broke.step(PeriodProblem(shifted.states[1], goal, [ahead], THETA, ALPHA, DMIN))
     assert blocked.status is SolveStatus.FALLBACK_BRAKE and not blocked.certified
     assert blocked.solver_status.startswith("fallback:brake-input")  # no time for a QP
     np.testing.assert_allclose(blocked.command, c.dynamics.brake_input(shifted.states[1]))
@@ -139,13 +142,13 @@ def test_the_committed_plan_continued_past_its_horizon_holds_its_end_at_rest():
     the plan the neighbours planned around never runs out."""
     c = _controller()
     x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
-    ok = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    ok = c.step(PeriodProblem(x0, goal, [FAR], THETA, ALPHA, DMIN))
     assert np.abs(ok.states[-1, 3:6]).max() <= 0.05 + 1e-6  # at rest at step T
     broke = _controller(time_budget_s=1e-9)
     broke.restore(c.snapshot())
     x, results = ok.states[1], []
     for _ in range(2 * T):
-        r = broke.step(x, goal, [FAR], THETA, ALPHA, DMIN)
+        r = broke.step(PeriodProblem(x, goal, [FAR], THETA, ALPHA, DMIN))
         results.append(r)
         x = r.states[1]
     assert [r.solver_status for r in results] == ["fallback:shifted (time budget)"] * (2 * T)
@@ -163,7 +166,7 @@ def test_a_qp_solution_with_a_nan_is_refused():
     c = _controller()
     c._qp = NaNSolver()
     x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
-    r = c.step(x0, goal, [FAR], THETA, ALPHA, DMIN)
+    r = c.step(PeriodProblem(x0, goal, [FAR], THETA, ALPHA, DMIN))
     assert r.status is SolveStatus.FALLBACK_BRAKE
     assert np.all(np.isfinite(r.command))
 
@@ -179,7 +182,7 @@ def test_the_deterministic_mode_ignores_the_samples_and_drcvar_keeps_its_margin(
             nbr = _forecast([0.0, 0.0, 0.0], samples=samples)
             x = x0
             for _ in range(8):
-                r = c.step(x, goal, [nbr], THETA, ALPHA, DMIN)
+                r = c.step(PeriodProblem(x, goal, [nbr], THETA, ALPHA, DMIN))
                 x = r.states[1]
             plans[robust, name] = r.states
             assert r.certified
@@ -197,7 +200,7 @@ def test_replay_of_a_recorded_period_gives_the_same_plan():
     x0, goal = _state(c, [-3.0, 0.2, 1.0]), _state(c, [6.0, 0.2, 1.0])
     nbr = _forecast([1.0, 0.0, 1.0])
     for _ in range(5):
-        r = c.step(x0, goal, [nbr], THETA, ALPHA, DMIN)
+        r = c.step(PeriodProblem(x0, goal, [nbr], THETA, ALPHA, DMIN))
         x0 = r.states[1]
     again = _controller(Quadrotor()).replan(r.record.params, r.record.initial_guess)
     assert again.status is r.status and again.solver_status == r.solver_status
@@ -214,7 +217,9 @@ def test_a_shape_that_is_not_a_box_is_refused_with_a_clear_error():
         np.zeros((T, NS)),
     )
     with pytest.raises(ValueError, match="needs box shapes"):
-        c.step(_state(c, [5, 5, 5]), _state(c, [6, 6, 6]), [tetra], THETA, ALPHA, DMIN)
+        c.step(
+            PeriodProblem(_state(c, [5, 5, 5]), _state(c, [6, 6, 6]), [tetra], THETA, ALPHA, DMIN)
+        )
 
 
 def test_a_robot_turned_by_whole_turns_plans_the_same_flight():
@@ -231,7 +236,7 @@ def test_a_robot_turned_by_whole_turns_plans_the_same_flight():
     for turns in (0, 1, -2):
         controller.reset()
         x0 = dynamics.hover_state(np.array([0.0, 0.0, 1.5]), 0.3 + 2 * np.pi * turns)
-        result = controller.step(x0, goal, [far], THETA, ALPHA, DMIN)
+        result = controller.step(PeriodProblem(x0, goal, [far], THETA, ALPHA, DMIN))
         assert result.status is SolveStatus.OK and result.certified
         plans[turns] = result.states
     for turns in (1, -2):

@@ -25,7 +25,7 @@ def _plant(agents, **sim):
         {
             "agents": agents,
             "mpc": {"dt": 0.1},
-            "sim": {"backend": "mujoco", "t_final": 10.0, **sim},
+            "sim": {"plant": "mujoco", "t_final": 10.0, **sim},
         }
     )
     return make_plant(scenario, make_dynamics(scenario.model))
@@ -145,7 +145,7 @@ def test_mujoco_needs_the_quadrotor_model():
             {
                 "agents": [_agent("a1", [0.0, 0.0, 1.0])],
                 "model": {"kind": "double_integrator"},
-                "sim": {"backend": "mujoco"},
+                "sim": {"plant": "mujoco"},
             }
         )
 
@@ -174,7 +174,7 @@ def test_without_mujoco_the_cli_says_which_extra_to_install(monkeypatch, tmp_pat
     monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
     crossing = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
     result = CliRunner().invoke(
-        app, ["run", str(crossing), "--set", "sim.backend=mujoco", "--out", str(tmp_path)]
+        app, ["run", str(crossing), "--set", "sim.plant=mujoco", "--out", str(tmp_path)]
     )
     assert result.exit_code == 2
     assert "riskmpc[mujoco]" in result.output

@@ -12,10 +12,10 @@ from riskmpc.runner import make_dynamics, make_plant
 from riskmpc.types import ExitStatus
 
 
-def _scenario(obstacle, backend="numerical", start=(0.0, 0.0, 1.0)):
+def _scenario(obstacle, plant="numerical", start=(0.0, 0.0, 1.0)):
     return scenario_from_dict(
         {
-            "model": {"kind": "double_integrator" if backend == "numerical" else "quadrotor"},
+            "model": {"kind": "double_integrator" if plant == "numerical" else "quadrotor"},
             "agents": [
                 {
                     "id": "a1",
@@ -24,7 +24,7 @@ def _scenario(obstacle, backend="numerical", start=(0.0, 0.0, 1.0)):
                     "shape_size": [1, 1, 1],
                 }
             ],
-            "sim": {"backend": backend, "t_final": 5.0},
+            "sim": {"plant": plant, "t_final": 5.0},
             "world": {"obstacles": [obstacle]},
         }
     )

@@ -12,6 +12,7 @@ from conftest import require
 from riskmpc.config import MPCConfig, load_scenario
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.orca import OrcaController
+from riskmpc.control.protocol import PeriodProblem
 from riskmpc.dynamics import DoubleIntegrator
 from riskmpc.records.metrics import summarize
 from riskmpc.runtime.lockstep import run_scenario
@@ -76,13 +77,13 @@ def test_the_controller_flies_orcas_velocity_and_counts_what_the_robot_cannot_re
     assert controller.radius == pytest.approx(np.sqrt(0.5) + 0.15)
     x0 = np.array([-2.0, 0.0, 1.0, 1.9, 0.0, 0.0])
     goal = np.array([4.0, 0.0, 1.0, 0, 0, 0])
-    free = controller.step(x0, goal, [], 0.0, 0.1, 0.3)
+    free = controller.step(PeriodProblem(x0, goal, [], 0.0, 0.1, 0.3))
     assert free.solver_status == "orca" and not free.failures
     # Alone, ORCA keeps the preferred 2 m/s; the loop closes the 0.1 m/s at 2.5 /s.
     np.testing.assert_allclose(free.command, [0.25, 0.0, 0.0], atol=1e-9)
     x0[3] = 1.0
     head_on = _neighbour([2.0, 0.1, 1.0], [-1.0, 0.0, 0.0], T, dt)
-    result = controller.step(x0, goal, [head_on], 0.0, 0.1, 0.3)
+    result = controller.step(PeriodProblem(x0, goal, [head_on], 0.0, 0.1, 0.3))
     assert result.failures.get("orca_unreachable") == 1
     assert result.solver_status.startswith("orca:") and "unreachable" in result.solver_status
     assert result.states.shape == (T + 1, 6) and result.command[1] < 0  # it turns away (-y)

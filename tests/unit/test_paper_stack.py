@@ -1,4 +1,4 @@
-"""The do-mpc reference backend against our own controller, a second independent formulation."""
+"""The do-mpc reference formulation against our own controller, a second independent formulation."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from riskmpc.config import MPCConfig, SolverConfig  # noqa: E402
 from riskmpc.constraints import DRCVaRConstraint  # noqa: E402
 from riskmpc.constraints.base import NeighbourForecast  # noqa: E402
 from riskmpc.control.mpc import MPCController  # noqa: E402
+from riskmpc.control.protocol import PeriodProblem  # noqa: E402
 from riskmpc.dynamics import DoubleIntegrator, rk4_step  # noqa: E402
 from riskmpc.geometry import box  # noqa: E402
 from riskmpc.risk import worst_case_cvar  # noqa: E402
@@ -53,8 +54,8 @@ def controllers() -> tuple[PaperStackController, MPCController]:
 
 
 def _assert_same_plan(paper, ours, x0, forecast) -> np.ndarray:
-    got = paper.step(x0, GOAL, [forecast], THETA, ALPHA, D_MIN)
-    ref = ours.step(x0, GOAL, [forecast], THETA, ALPHA, D_MIN)
+    got = paper.step(PeriodProblem(x0, GOAL, [forecast], THETA, ALPHA, D_MIN))
+    ref = ours.step(PeriodProblem(x0, GOAL, [forecast], THETA, ALPHA, D_MIN))
     assert got.success, got.solver_status
     assert ref.status.value == "ok", ref.solver_status
     np.testing.assert_allclose(got.command, ref.command, atol=1e-4)
@@ -98,7 +99,7 @@ def test_warm_started_second_solve_sees_the_new_forecast(controllers):
 def test_wrong_neighbour_count_is_rejected(controllers):
     paper, _ = controllers
     with pytest.raises(ValueError, match="neighbours"):
-        paper.step(X0, GOAL, [], THETA, ALPHA, D_MIN)
+        paper.step(PeriodProblem(X0, GOAL, [], THETA, ALPHA, D_MIN))
 
 
 def test_bad_sizes_are_rejected():

@@ -11,6 +11,7 @@ from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import DRCVaRConstraint, NeighbourForecast
 from riskmpc.control.clearance import clearance
 from riskmpc.control.mpc import MPCController
+from riskmpc.control.protocol import PeriodProblem
 from riskmpc.control.pruning import PrunedController
 from riskmpc.dynamics import DoubleIntegrator
 from riskmpc.geometry import Polytope, box, point_distance
@@ -114,7 +115,7 @@ def test_a_pruned_neighbour_the_plan_approaches_is_constrained_and_the_period_so
     # more) runs into it. reach 0 prunes every neighbour the agent is not already close to.
     ahead = _forecast([2.6, 0.3, 0.0], rng, spread=0.05, size=(1.0, 1.0, 1.0))
     controller = PrunedController(_controllers(), 1, reach_m=0.0)
-    result = controller.step(START, GOAL, [ahead], THETA, ALPHA, DMIN)
+    result = controller.step(PeriodProblem(START, GOAL, [ahead], THETA, ALPHA, DMIN))
     assert result.status is SolveStatus.OK
     assert result.pruning_resolves == 1 and result.active_neighbours == (0,)
     shape = Polytope(ahead.A, ahead.b)
@@ -125,7 +126,7 @@ def test_a_pruned_neighbour_the_plan_approaches_is_constrained_and_the_period_so
         )
         assert value <= 1e-5
     # The unconstrained plan of the same period would have violated the check.
-    alone = _controllers()(0).step(START, GOAL, [], THETA, ALPHA, DMIN)
+    alone = _controllers()(0).step(PeriodProblem(START, GOAL, [], THETA, ALPHA, DMIN))
     assert clearance(alone.states[1:, :3], ahead, THETA, ALPHA, DMIN).min() < 0
 
 
@@ -137,8 +138,8 @@ def test_far_neighbours_are_pruned_without_changing_the_plan():
     full = PrunedController(_controllers(), 3, reach_m=None)
     x_pruned = x_full = START
     for _ in range(3):
-        a = pruned.step(x_pruned, GOAL, [far[0], near, far[1]], THETA, ALPHA, DMIN)
-        b = full.step(x_full, GOAL, [far[0], near, far[1]], THETA, ALPHA, DMIN)
+        a = pruned.step(PeriodProblem(x_pruned, GOAL, [far[0], near, far[1]], THETA, ALPHA, DMIN))
+        b = full.step(PeriodProblem(x_full, GOAL, [far[0], near, far[1]], THETA, ALPHA, DMIN))
         assert a.status is b.status is SolveStatus.OK
         assert a.active_neighbours == (1,) and b.active_neighbours == (0, 1, 2)
         # The far constraints are slack; only the tiny dual regularisation differs.
@@ -150,10 +151,10 @@ def test_the_active_set_may_change_between_periods_and_keeps_the_warm_start():
     rng = np.random.default_rng(6)
     neighbour = _forecast([3.5, 2.2, 0.0], rng)
     controller = PrunedController(_controllers(), 1, reach_m=1.5)
-    first = controller.step(START, GOAL, [neighbour], THETA, ALPHA, DMIN)
+    first = controller.step(PeriodProblem(START, GOAL, [neighbour], THETA, ALPHA, DMIN))
     assert first.active_neighbours == ()
     closer = np.array([1.5, 0.0, 0.0, 2.0, 0.0, 0.0])
-    second = controller.step(closer, GOAL, [neighbour], THETA, ALPHA, DMIN)
+    second = controller.step(PeriodProblem(closer, GOAL, [neighbour], THETA, ALPHA, DMIN))
     assert second.active_neighbours == (0,) and second.status is SolveStatus.OK
     # The states of the new NLP's start came from the first plan, shifted by one step.
     lay = controller.controller_for(1).variable_layout
@@ -169,7 +170,7 @@ def test_a_fallback_plan_is_checked_against_the_pruned_neighbours_too(monkeypatc
     rng = np.random.default_rng(6)
     far = _forecast([4.0, 30.0, 0.0], rng)
     controller = PrunedController(_controllers(fallback="checked"), 1, reach_m=0.0)
-    ok = controller.step(START, GOAL, [far], THETA, ALPHA, DMIN)
+    ok = controller.step(PeriodProblem(START, GOAL, [far], THETA, ALPHA, DMIN))
     assert ok.status is SolveStatus.OK and ok.active_neighbours == ()
     inner = controller.controller_for(0)
     solve = inner.solve
@@ -184,7 +185,7 @@ def test_a_fallback_plan_is_checked_against_the_pruned_neighbours_too(monkeypatc
     # only the check of the fallback plan sees it.
     ahead = _forecast(ok.states[4, :3], rng, spread=0.05, size=(0.5, 0.5, 0.5))
     x = ok.states[1]
-    result = controller.step(x, GOAL, [ahead], THETA, ALPHA, DMIN)
+    result = controller.step(PeriodProblem(x, GOAL, [ahead], THETA, ALPHA, DMIN))
     assert result.active_neighbours == ()
     assert result.status is SolveStatus.FALLBACK_BRAKE
     np.testing.assert_allclose(result.command, inner.dynamics.brake_input(x))

@@ -12,8 +12,8 @@ from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from riskmpc.constraints import NeighbourForecast
+from riskmpc.control.halfspace_problem import FarNeighbours, HalfspaceProblem
 from riskmpc.control.neighbourhood import split_neighbours
-from riskmpc.control.problem import FarNeighbours, PeriodProblem
 from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.geometry import Polytope, box, box_point_distance, point_distance
 from riskmpc.geometry.inflated import box_frame, inflated_distance
@@ -277,7 +277,7 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
     T = 4
     near = tuple(_forecast(rng, rng.normal(size=3), T=T) for _ in range(3))
     far = _far(rng, 2, T)
-    problem = PeriodProblem(
+    problem = HalfspaceProblem(
         rng.normal(size=12),
         rng.normal(size=12),
         1e-3,
@@ -292,7 +292,7 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
         far,
         np.array([0.0, 2.0, 1.0]),
     )
-    back = PeriodProblem.unpack(problem.pack(), 12, T)
+    back = HalfspaceProblem.unpack(problem.pack(), 12, T)
     for name in ("x0", "goal", "own_plan", "own_half", "near_index"):
         np.testing.assert_array_equal(getattr(back, name), getattr(problem, name))
     for name in ("pair_plans", "pair_halves", "pair_index"):
@@ -307,14 +307,14 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
     per_step = dataclasses.replace(problem, theta=np.array([0.0, 0.01, 0.02, 0.05]))
     data = per_step.pack()
     assert data[0] == 7 and data.size == problem.pack().size + T - 1
-    np.testing.assert_array_equal(PeriodProblem.unpack(data, 12, T).theta, per_step.theta)
-    assert PeriodProblem.unpack(data, 12, T).alpha == 0.1
+    np.testing.assert_array_equal(HalfspaceProblem.unpack(data, 12, T).theta, per_step.theta)
+    assert HalfspaceProblem.unpack(data, 12, T).alpha == 0.1
     old = problem.pack()
     old[0] = 3
     with pytest.raises(ValueError, match="layout 3"):
-        PeriodProblem.unpack(old, 12, T)
+        HalfspaceProblem.unpack(old, 12, T)
     with pytest.raises(ValueError, match="cut short"):
-        PeriodProblem.unpack(problem.pack()[:-5], 12, T)
+        HalfspaceProblem.unpack(problem.pack()[:-5], 12, T)
 
 
 @pytest.mark.parametrize("layout", [4, 5])
@@ -324,7 +324,7 @@ def test_a_record_of_bounding_balls_replays_with_the_same_bound(layout):
     rng = np.random.default_rng(10)
     T, F = 4, 2
     far = _far(rng, F, T)
-    problem = PeriodProblem(
+    problem = HalfspaceProblem(
         rng.normal(size=12),
         rng.normal(size=12),
         np.array([0.0, 0.01, 0.02, 0.05]) if layout == 5 else 1e-3,
@@ -345,7 +345,7 @@ def test_a_record_of_bounding_balls_replays_with_the_same_bound(layout):
     balls = [far.centers.ravel(), radius.ravel(), far.margin.ravel(), far.index]
     old = np.concatenate([head, *balls])
     old[0] = layout
-    back = PeriodProblem.unpack(old, 12, T).far
+    back = HalfspaceProblem.unpack(old, 12, T).far
     points = rng.normal(scale=3.0, size=(T, 3))
     expected = np.linalg.norm(points[None] - far.centers, axis=-1) - radius - far.margin
     np.testing.assert_allclose(back.slack(points), expected, atol=1e-12)

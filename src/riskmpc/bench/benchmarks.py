@@ -19,7 +19,7 @@ import numpy as np
 
 from riskmpc.config import ScenarioConfig, scenario_from_dict, solver_path
 from riskmpc.constraints import NeighbourForecast
-from riskmpc.control.protocol import Controller
+from riskmpc.control.protocol import Controller, PeriodProblem
 from riskmpc.geometry import box
 from riskmpc.records.metrics import solve_time_stats
 from riskmpc.records.run_dir import versions
@@ -98,7 +98,10 @@ def _resolve(path: str, scenario: ScenarioConfig, agent, problems) -> list:
     else:
         nlp = _with(scenario, {"solver.nlp_solver": path, "mpc.prune_neighbours": False})
         controller = make_agent_controller(nlp, dynamics)
-    return [controller.step(x0, agent.goal_state, f, theta, alpha, d_min) for x0, f in problems]
+    return [
+        controller.step(PeriodProblem(x0, agent.goal_state, f, theta, alpha, d_min))
+        for x0, f in problems
+    ]
 
 
 def bench_grid(
@@ -294,7 +297,10 @@ def bench_neighbours(
             controller = make_agent_controller(_with(sc, overrides), dyn)
             x, results = start, []
             for _ in range(solves):
-                r = controller.step(x, goal, forecasts, sc.risk.theta, sc.risk.alpha, sc.risk.d_min)
+                risk = sc.risk
+                r = controller.step(
+                    PeriodProblem(x, goal, forecasts, risk.theta, risk.alpha, risk.d_min)
+                )
                 results.append(r)
                 x = r.states[1]
             active = [

@@ -33,10 +33,10 @@ import casadi as ca
 import numpy as np
 
 from riskmpc.config import MPCConfig, SolverConfig
-from riskmpc.constraints.base import NeighbourData, NeighbourForecast
+from riskmpc.constraints.base import NeighbourData
 from riskmpc.constraints.dr_cvar import DRCVaRConstraint
 from riskmpc.control.mpc import ipopt_options
-from riskmpc.control.protocol import stage_weights
+from riskmpc.control.protocol import PeriodProblem, stage_weights
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.types import FloatArray
 
@@ -238,16 +238,10 @@ class PaperStackController:
                 for name in ("lam", "lam_theta", "t", "s"):
                     mpc.opt_x_num["_u", k, 0, f"{name}_{j}"] = guess[f"g.{name}"].ravel()
 
-    def step(
-        self,
-        x0: FloatArray,
-        goal_state: FloatArray,
-        neighbours: list[NeighbourForecast],
-        theta: float,
-        alpha: float,
-        d_min: float,
-    ) -> PaperStackResult:
-        """Solve once from state x0 (n_x,) towards goal_state (n_x,); theta, d_min in m."""
+    def step(self, problem: PeriodProblem) -> PaperStackResult:
+        """Solve the period once, as the paper's stack does (`Controller.step`'s problem)."""
+        x0, goal_state, neighbours = problem.x0, problem.goal_state, problem.neighbours
+        theta, alpha, d_min = problem.scalar_theta("paper stack's"), problem.alpha, problem.d_min
         if len(neighbours) != self.n_neighbours:
             raise ValueError(
                 f"neighbours must have {self.n_neighbours} entries, got {len(neighbours)}"

@@ -14,44 +14,52 @@ from riskmpc.cli.common import console, fail, ints
 from riskmpc.cli.printers import print_grid, print_projections, print_scaling
 from riskmpc.config import ScenarioError, load_scenario
 
+BenchScenarioOption = Annotated[Path, typer.Option("--scenario", help="Two-agent scenario.")]
+HorizonsOption = Annotated[
+    str, typer.Option(help="Horizons T, comma-separated ('' to skip the grid).")
+]
+SampleSizesOption = Annotated[str, typer.Option(help="Sample sizes N_s, comma-separated.")]
+VsPaperStackOption = Annotated[
+    bool, typer.Option("--vs-paper-stack", help="Also solve with do-mpc as the paper did.")
+]
+VsIpoptOption = Annotated[
+    bool, typer.Option("--vs-ipopt", help="Also solve with our IPOPT (NLP) path.")
+]
+FatropOption = Annotated[bool, typer.Option("--fatrop", help="Also solve with FATROP.")]
+NeighboursOption = Annotated[
+    str, typer.Option(help="Neighbour counts for the scaling run ('' to skip).")
+]
+RunsOption = Annotated[
+    list[Path] | None,
+    typer.Option("--run", help="Also run this scenario once and time it (repeatable)."),
+]
+ProjectionsOption = Annotated[
+    int,
+    typer.Option(
+        min=0,
+        help="Also bench the exact check's projections on a corpus of this many cases "
+        "(0: no); it is written beside --out as .npz.",
+    ),
+]
+ProjectionRunOption = Annotated[
+    list[Path] | None,
+    typer.Option(help="Record the corpus's first cases from this scenario's run (repeatable)."),
+]
+BenchOutOption = Annotated[Path, typer.Option("--out", help="JSON file to write.")]
+
 
 def bench(
-    scenario: Annotated[Path, typer.Option(help="Two-agent scenario.")] = Path(
-        "scenarios/crossing.yaml"
-    ),
-    horizons: Annotated[
-        str, typer.Option(help="Horizons T, comma-separated ('' to skip the grid).")
-    ] = "5,10,20",
-    samples: Annotated[str, typer.Option(help="Sample sizes N_s, comma-separated.")] = "10,20,30",
-    vs_paper_stack: Annotated[
-        bool, typer.Option("--vs-paper-stack", help="Also solve with do-mpc as the paper did.")
-    ] = False,
-    vs_ipopt: Annotated[
-        bool, typer.Option("--vs-ipopt", help="Also solve with our IPOPT (NLP) path.")
-    ] = False,
-    fatrop: Annotated[bool, typer.Option("--fatrop", help="Also solve with FATROP.")] = False,
-    neighbours: Annotated[
-        str, typer.Option(help="Neighbour counts for the scaling run ('' to skip).")
-    ] = "1,3,7,15",
-    run: Annotated[
-        list[Path] | None,
-        typer.Option("--run", help="Also run this scenario once and time it (repeatable)."),
-    ] = None,
-    projections: Annotated[
-        int,
-        typer.Option(
-            min=0,
-            help="Also bench the exact check's projections on a corpus of this many cases "
-            "(0: no); it is written beside --out as .npz.",
-        ),
-    ] = 0,
-    projection_run: Annotated[
-        list[Path] | None,
-        typer.Option(help="Record the corpus's first cases from this scenario's run (repeatable)."),
-    ] = None,
-    out: Annotated[Path, typer.Option("--out", help="JSON file to write.")] = Path(
-        "runs/bench.json"
-    ),
+    scenario: BenchScenarioOption = Path("scenarios/crossing.yaml"),
+    horizons: HorizonsOption = "5,10,20",
+    samples: SampleSizesOption = "10,20,30",
+    vs_paper_stack: VsPaperStackOption = False,
+    vs_ipopt: VsIpoptOption = False,
+    fatrop: FatropOption = False,
+    neighbours: NeighboursOption = "1,3,7,15",
+    run: RunsOption = None,
+    projections: ProjectionsOption = 0,
+    projection_run: ProjectionRunOption = None,
+    out: BenchOutOption = Path("runs/bench.json"),
 ) -> None:
     """Time the paper's Table II grid, neighbour scaling, whole runs and the exact check's
     projections; JSON to --out."""

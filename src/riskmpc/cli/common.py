@@ -52,9 +52,7 @@ class SweepPool(StrEnum):
 
 
 # Options shared by `sweep` and `experiment`.
-PoolOption = Annotated[
-    SweepPool, typer.Option("--pool", "--backend", help="Where the runs execute.")
-]
+PoolOption = Annotated[SweepPool, typer.Option("--pool", help="Where the runs execute.")]
 AddressOption = Annotated[
     str | None, typer.Option(help="Ray cluster address; default: a new local instance.")
 ]

@@ -1,4 +1,4 @@
-"""The options of `riskmpc experiment` and `riskmpc sweep` beyond the CLI's types: which
+"""The options of `riskmpc experiment` and `riskmpc sweep`: their declarations, which
 experiment takes which option, the pool that runs them, and the command line that reproduces
 an experiment."""
 
@@ -8,11 +8,19 @@ import shlex
 from collections.abc import Callable
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+import typer
 
 from riskmpc.cli.common import SweepPool, floats, ints, parse_set
 
-__all__ = ["ExperimentName", "checked_arguments", "experiment_command", "pool_of"]
+__all__ = [
+    "ExperimentArgument",
+    "ExperimentName",
+    "checked_arguments",
+    "experiment_command",
+    "pool_of",
+]
 
 
 class ExperimentName(StrEnum):
@@ -28,6 +36,91 @@ class ExperimentName(StrEnum):
     REALTIME = "realtime"
     BASELINES = "baselines"
 
+
+# The arguments and options of `riskmpc experiment`.
+ExperimentArgument = Annotated[
+    ExperimentName,
+    typer.Argument(
+        help="One of the paper's experiments, or scaling (swarms), calibration (does "
+        "alpha mean what it says), realtime (formation6 over Zenoh on the real clock, "
+        "repeated) or baselines (against chance-constrained MPC and ORCA), which are not "
+        "the paper's."
+    ),
+]
+QuickOption = Annotated[
+    bool, typer.Option("--quick", help="Small version (double integrator, 2 seeds).")
+]
+ExperimentOutOption = Annotated[
+    Path, typer.Option("--out", help="Parent folder; writes OUT/NAME/.")
+]
+ScenariosOption = Annotated[
+    Path | None,
+    typer.Option(help="Folder with crossing.yaml and formation6.yaml; default ./scenarios."),
+]
+SeedsOption = Annotated[
+    int | None,
+    typer.Option(
+        min=1,
+        help="Seeds per point for alpha-theta and noise (default 50, --quick 2), "
+        "scaling (default 5, --quick 1), calibration and baselines (default 20, --quick 1), "
+        "runs per "
+        "rtf for realtime (default 10, --quick 2); a smaller count is a prefix of the "
+        "full sweep.",
+    ),
+]
+SizesOption = Annotated[
+    str | None,
+    typer.Option(
+        help="scaling and baselines: circle sizes N, e.g. 8,16,32 (default 2..64, "
+        "baselines 8,16,32)."
+    ),
+]
+PillarsOption = Annotated[
+    str | None,
+    typer.Option(
+        help="scaling and baselines: pillar counts of the 16-robot forests, e.g. 40 "
+        "(default 20,40,60, baselines 40; none for no forest)."
+    ),
+]
+SigmasOption = Annotated[
+    str | None,
+    typer.Option(help="noise and baselines: the noise stds [m], e.g. 0,0.1,0.3 (default 0..0.3)."),
+]
+AlphasOption = Annotated[
+    str | None,
+    typer.Option(help="calibration only: the alphas, e.g. 0.1,0.3 (default 0.05..0.5)."),
+]
+ThetasOption = Annotated[
+    str | None,
+    typer.Option(help="calibration only: the thetas [m], e.g. 0,0.01 (default 0..0.1)."),
+]
+NoisesOption = Annotated[
+    str | None,
+    typer.Option(
+        help="calibration only: error distributions from none, gaussian, student_t, "
+        "biased, shift (default all)."
+    ),
+]
+ChainOption = Annotated[
+    int | None,
+    typer.Option(
+        min=0,
+        help="calibration only: runs of the calibrated radius carried over, each against "
+        "fixed theta (default 5, --quick 2; 0: none).",
+    ),
+]
+RtfsOption = Annotated[
+    str | None,
+    typer.Option(help="realtime only: the real-time factors, e.g. 1,0.5 (default 1,0.5)."),
+]
+ExperimentSetOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        help="Setting for every run, section.field=value (repeatable), e.g. "
+        "sim.plant=mujoco; not for timing.",
+    ),
+]
 
 _E = ExperimentName
 _SWEEPS = (_E.ALPHA_THETA, _E.NOISE, _E.SCALING, _E.CALIBRATION, _E.REALTIME, _E.BASELINES)

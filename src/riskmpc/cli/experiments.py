@@ -3,7 +3,6 @@ experiments (and ours) with their figures and tables."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -20,7 +19,20 @@ from riskmpc.cli.common import (
     parse_set,
 )
 from riskmpc.cli.experiment_options import (
-    ExperimentName,
+    AlphasOption,
+    ChainOption,
+    ExperimentArgument,
+    ExperimentOutOption,
+    ExperimentSetOption,
+    NoisesOption,
+    PillarsOption,
+    QuickOption,
+    RtfsOption,
+    ScenariosOption,
+    SeedsOption,
+    SigmasOption,
+    SizesOption,
+    ThetasOption,
     checked_arguments,
     experiment_command,
     pool_of,
@@ -64,105 +76,30 @@ def sweep(
 
 
 def experiment(
-    name: Annotated[
-        ExperimentName,
-        typer.Argument(
-            help="One of the paper's experiments, or scaling (swarms), calibration (does "
-            "alpha mean what it says), realtime (formation6 over Zenoh on the real clock, "
-            "repeated) or baselines (against chance-constrained MPC and ORCA), which are not "
-            "the paper's."
-        ),
-    ],
-    quick: Annotated[
-        bool, typer.Option("--quick", help="Small version (double integrator, 2 seeds).")
-    ] = False,
-    out: Annotated[Path, typer.Option("--out", help="Parent folder; writes OUT/NAME/.")] = Path(
-        "runs/experiments"
-    ),
+    name: ExperimentArgument,
+    quick: QuickOption = False,
+    out: ExperimentOutOption = Path("runs/experiments"),
     pool: PoolOption = SweepPool.LOCAL,
     address: AddressOption = None,
     workers: WorkersOption = None,
-    scenarios: Annotated[
-        Path | None,
-        typer.Option(help="Folder with crossing.yaml and formation6.yaml; default ./scenarios."),
-    ] = None,
+    scenarios: ScenariosOption = None,
     progress: Annotated[bool, typer.Option(help="Show progress bars.")] = True,
-    seeds: Annotated[
-        int | None,
-        typer.Option(
-            min=1,
-            help="Seeds per point for alpha-theta and noise (default 50, --quick 2), "
-            "scaling (default 5, --quick 1), calibration and baselines (default 20, --quick 1), "
-            "runs per "
-            "rtf for realtime (default 10, --quick 2); a smaller count is a prefix of the "
-            "full sweep.",
-        ),
-    ] = None,
-    sizes: Annotated[
-        str | None,
-        typer.Option(
-            help="scaling and baselines: circle sizes N, e.g. 8,16,32 (default 2..64, "
-            "baselines 8,16,32)."
-        ),
-    ] = None,
-    pillars: Annotated[
-        str | None,
-        typer.Option(
-            help="scaling and baselines: pillar counts of the 16-robot forests, e.g. 40 "
-            "(default 20,40,60, baselines 40; none for no forest)."
-        ),
-    ] = None,
-    sigmas: Annotated[
-        str | None,
-        typer.Option(
-            help="noise and baselines: the noise stds [m], e.g. 0,0.1,0.3 (default 0..0.3)."
-        ),
-    ] = None,
-    alphas: Annotated[
-        str | None,
-        typer.Option(help="calibration only: the alphas, e.g. 0.1,0.3 (default 0.05..0.5)."),
-    ] = None,
-    thetas: Annotated[
-        str | None,
-        typer.Option(help="calibration only: the thetas [m], e.g. 0,0.01 (default 0..0.1)."),
-    ] = None,
-    noises: Annotated[
-        str | None,
-        typer.Option(
-            help="calibration only: error distributions from none, gaussian, student_t, "
-            "biased, shift (default all)."
-        ),
-    ] = None,
-    chain: Annotated[
-        int | None,
-        typer.Option(
-            min=0,
-            help="calibration only: runs of the calibrated radius carried over, each against "
-            "fixed theta (default 5, --quick 2; 0: none).",
-        ),
-    ] = None,
-    rtfs: Annotated[
-        str | None,
-        typer.Option(help="realtime only: the real-time factors, e.g. 1,0.5 (default 1,0.5)."),
-    ] = None,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            help="Setting for every run, section.field=value (repeatable), e.g. "
-            "sim.backend=mujoco; not for timing.",
-        ),
-    ] = None,
+    seeds: SeedsOption = None,
+    sizes: SizesOption = None,
+    pillars: PillarsOption = None,
+    sigmas: SigmasOption = None,
+    alphas: AlphasOption = None,
+    thetas: ThetasOption = None,
+    noises: NoisesOption = None,
+    chain: ChainOption = None,
+    rtfs: RtfsOption = None,
+    set_: ExperimentSetOption = None,
 ) -> None:
     """Run one of the paper's experiments; writes figures, tables and experiment.json.
 
     Re-running a sweep experiment (alpha-theta, noise) into the same folder resumes it.
     """
-    from riskmpc.experiments.baselines import baselines
-    from riskmpc.experiments.paper import EXPERIMENTS
-    from riskmpc.experiments.realtime import realtime
-    from riskmpc.experiments.risk_calibration import calibration
-    from riskmpc.experiments.scaling import scaling
+    from riskmpc.experiments.registry import run_experiment
 
     given = {
         "seeds": seeds,
@@ -180,13 +117,8 @@ def experiment(
     )
     try:
         extra, runner = checked_arguments(name, given, pool, address, workers, set_ or [])
-        others: dict[str, Callable[..., dict[str, Any]]] = {
-            "scaling": scaling,
-            "calibration": calibration,
-            "realtime": realtime,
-            "baselines": baselines,
-        }
-        meta = {**EXPERIMENTS, **others}[name.value](
+        meta = run_experiment(
+            name.value,
             out,
             quick,
             runner,

@@ -8,78 +8,61 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator
-from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 import typer
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from riskmpc.cli.common import console, err_console, fail, parse_set
+from riskmpc.cli.options import (
+    AlphaOption,
+    AuditOption,
+    FaultOption,
+    HorizonOption,
+    InsecureOption,
+    ModeOption,
+    NoiseOption,
+    ProgressOption,
+    RemoteOption,
+    Ros2Option,
+    RunOutOption,
+    RuntimeKind,
+    RuntimeOption,
+    SamplesOption,
+    ScenarioArgument,
+    SeedOption,
+    SetOption,
+    SettingOption,
+    ThetaOption,
+    TlsDirOption,
+)
 from riskmpc.cli.printers import print_summary
-from riskmpc.cli.zenoh import InsecureOption, TlsDirOption, runtime_extra
+from riskmpc.cli.zenoh import runtime_extra
 from riskmpc.config import ScenarioConfig, ScenarioError, load_scenario
 from riskmpc.memory import check_fits
-from riskmpc.types import ExitStatus, Mode, Setting
-
-
-class RuntimeKind(StrEnum):
-    """Who carries observations and commands in `riskmpc run`."""
-
-    LOCKSTEP = "lockstep"
-    ZENOH = "zenoh"
+from riskmpc.types import ExitStatus
 
 
 def run(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
-    out: Annotated[Path, typer.Option("--out", help="Run directory to write.")] = Path("runs/run"),
-    mode: Annotated[Mode | None, typer.Option(help="Collision constraint.")] = None,
-    setting: Annotated[Setting | None, typer.Option(help="Prediction setting.")] = None,
-    alpha: Annotated[float | None, typer.Option(help="CVaR level alpha in (0, 1).")] = None,
-    theta: Annotated[float | None, typer.Option(help="Wasserstein radius theta >= 0 [m].")] = None,
-    samples: Annotated[int | None, typer.Option(help="Error samples N_s >= 1.")] = None,
-    horizon: Annotated[int | None, typer.Option(help="Horizon T >= 1 [steps].")] = None,
-    noise: Annotated[
-        float | None, typer.Option(help="Std of perception and prediction noise [m].")
-    ] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of every random stream.")] = None,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
-    ] = None,
-    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
-    runtime: Annotated[
-        RuntimeKind, typer.Option(help="lockstep (in-process) or zenoh (a process per agent).")
-    ] = RuntimeKind.LOCKSTEP,
-    fault: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--fault",
-            help="zenoh only, repeatable: drop:0.3, delay:80ms, kill:a2@3.0, restart:a2@4.0.",
-        ),
-    ] = None,
-    remote: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--remote",
-            help="zenoh only, repeatable: an agent started elsewhere with `riskmpc agent`.",
-        ),
-    ] = None,
-    audit: Annotated[
-        bool,
-        typer.Option(
-            help="Write the audit record (audit_<agent>.npz, for replay and the prediction "
-            "error figure); about 25 MB per robot-minute at 64 robots."
-        ),
-    ] = True,
-    ros2: Annotated[
-        bool,
-        typer.Option(
-            "--ros2",
-            help="zenoh only: also publish as ROS 2 topics over rmw_zenoh (runtime.ros2).",
-        ),
-    ] = False,
+    scenario: ScenarioArgument,
+    out: RunOutOption = Path("runs/run"),
+    mode: ModeOption = None,
+    setting: SettingOption = None,
+    alpha: AlphaOption = None,
+    theta: ThetaOption = None,
+    samples: SamplesOption = None,
+    horizon: HorizonOption = None,
+    noise: NoiseOption = None,
+    seed: SeedOption = None,
+    set_: SetOption = None,
+    progress: ProgressOption = True,
+    runtime: RuntimeOption = RuntimeKind.LOCKSTEP,
+    fault: FaultOption = None,
+    remote: RemoteOption = None,
+    audit: AuditOption = True,
+    ros2: Ros2Option = False,
     tls_dir: TlsDirOption = None,
     insecure: InsecureOption = False,
 ) -> None:

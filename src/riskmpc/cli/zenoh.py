@@ -11,6 +11,7 @@ from typing import Annotated, Any
 import typer
 
 from riskmpc.cli.common import console, fail, parse_set
+from riskmpc.cli.options import InsecureOption, SetOption, TlsDirOption
 from riskmpc.cli.printers import print_counters
 from riskmpc.config import ScenarioError, load_scenario
 
@@ -24,29 +25,6 @@ def runtime_extra() -> None:
         raise ImportError(
             f"the zenoh runtime needs its extra: pip install 'riskmpc[runtime]' ({exc})"
         ) from None
-
-
-# Security of a zenoh run (`run`, `agent`): runtime.tls_dir and runtime.insecure.
-TlsDirOption = Annotated[
-    Path | None,
-    typer.Option(
-        "--tls-dir",
-        help="zenoh: a folder of `riskmpc certs`; mutual TLS and an access-control list "
-        "between every process (runtime.tls_dir).",
-    ),
-]
-InsecureOption = Annotated[
-    bool,
-    typer.Option(
-        "--insecure",
-        help="zenoh: allow listening off loopback without TLS (runtime.insecure).",
-    ),
-]
-# `--set` of the commands that join a zenoh run (`agent`, `ros1-bridge`).
-SetOption = Annotated[
-    list[str] | None,
-    typer.Option("--set", help="Any setting as section.field=value (repeatable)."),
-]
 
 
 def _security_settings(tls_dir: Path | None, insecure: bool) -> list[str]:

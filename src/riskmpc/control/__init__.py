@@ -4,7 +4,7 @@
 from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
 from riskmpc.control.halfspace import HalfspaceController, Policy
 from riskmpc.control.mpc import MPCController
-from riskmpc.control.protocol import Controller, ControlResult, SolveRecord
+from riskmpc.control.protocol import Controller, ControlResult, PeriodProblem, SolveRecord
 from riskmpc.control.pruning import PrunedController
 
 __all__ = [
@@ -14,6 +14,7 @@ __all__ = [
     "HalfspaceController",
     "InflatedForecasts",
     "MPCController",
+    "PeriodProblem",
     "Policy",
     "PrunedController",
     "SolveRecord",

@@ -81,9 +81,9 @@ from threadpoolctl import threadpool_limits
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.certificate import Certificate, InflatedForecasts, certify
+from riskmpc.control.halfspace_problem import HalfspaceProblem
 from riskmpc.control.neighbourhood import split_neighbours
-from riskmpc.control.problem import PeriodProblem
-from riskmpc.control.protocol import ControlResult, SolveRecord, stage_weights
+from riskmpc.control.protocol import ControlResult, PeriodProblem, SolveRecord, stage_weights
 from riskmpc.control.reciprocal import aligned_half, reciprocal_halfspaces, restored
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
@@ -289,7 +289,7 @@ class _Fallback:
 class _Period:
     """What every QP of a period shares: the problem, the neighbours' shapes and the rows."""
 
-    problem: PeriodProblem
+    problem: HalfspaceProblem
     reference: Policy
     inflated: InflatedForecasts
     # The reciprocal rows n^T z_l >= offset, relaxed where the reference does not meet them.
@@ -438,9 +438,11 @@ class HalfspaceController:
         """The state that `step` changes: the committed policy, its age, the last shared plan."""
         return self._committed, self._age, self._shared
 
-    def restore(self, state: tuple[Policy | None, int, FloatArray | None]) -> None:
+    def restore(self, state: object) -> None:
         """Continue from a `snapshot` (of this controller or one with the same settings)."""
-        self._committed, self._age, self._shared = state
+        self._committed, self._age, self._shared = cast(
+            "tuple[Policy | None, int, FloatArray | None]", state
+        )
 
     # ----------------------------------------------------------------- rollouts
     def track(self, x0: FloatArray, policy: Policy) -> Policy:
@@ -505,24 +507,17 @@ class HalfspaceController:
         return self._hold[key]
 
     # ----------------------------------------------------------------- solve
-    def step(
-        self,
-        x0: FloatArray,
-        goal_state: FloatArray,
-        neighbours: list[NeighbourForecast],
-        theta: float | FloatArray,
-        alpha: float,
-        d_min: float,
-    ) -> ControlResult:
+    def step(self, problem: PeriodProblem) -> ControlResult:
         """One period: continue the committed policy, plan within the time budget, commit.
 
-        `neighbours[j].plan` (when given) is the side of neighbour j's reciprocal half-spaces.
-        `theta` is the Wasserstein radius [m], one number or one per step l = 1..T, (T,).
+        `problem.neighbours[j].plan` (when given) is the side of neighbour j's reciprocal
+        half-spaces; `problem.theta` is one number or one per step l = 1..T, (T,).
         """
         start = time.perf_counter()
+        neighbours = problem.neighbours
         if self.n_neighbours is not None and len(neighbours) != self.n_neighbours:
             raise ValueError(f"expected {self.n_neighbours} neighbours, got {len(neighbours)}")
-        x0 = np.asarray(x0, float)
+        x0 = np.asarray(problem.x0, float)
         if self._committed is not None:
             self._age += 1
         has_plan = self._committed is not None
@@ -531,8 +526,15 @@ class HalfspaceController:
             reference, has_plan = self.brake_rollout(x0), False
         # The period is planned from the very vectors the record keeps (not from the objects):
         # arrays unpacked from them sum in the same order, so `replay` repeats it bit for bit.
-        problem = self._problem(x0, goal_state, theta, alpha, d_min, list(neighbours), reference)
-        data = problem.pack()
+        data = self._problem(
+            x0,
+            problem.goal_state,
+            problem.theta,
+            problem.alpha,
+            problem.d_min,
+            list(neighbours),
+            reference,
+        ).pack()
         guess = np.concatenate([[float(has_plan)], _pack_policy(reference)])
         budget = self.config.time_budget_s
         result, commit = self._plan(
@@ -559,7 +561,7 @@ class HalfspaceController:
         result, _ = self._plan(np.asarray(params), np.asarray(initial_guess), np.inf)
         return dataclasses.replace(result, solve_time_s=time.perf_counter() - start)
 
-    def _kept(self, problem: PeriodProblem) -> tuple[int, ...] | None:
+    def _kept(self, problem: HalfspaceProblem) -> tuple[int, ...] | None:
         """Whose data the agent's record keeps in full: every neighbour's (None) while they are
         no more than the cap, so that the record of a small fleet covers far ones too; beyond
         it the near ones' only, so that a swarm's record stays bounded."""
@@ -576,7 +578,7 @@ class HalfspaceController:
         d_min: float,
         neighbours: list[NeighbourForecast],
         reference: Policy,
-    ) -> PeriodProblem:
+    ) -> HalfspaceProblem:
         """The period's data: near neighbours in full, far ones by bounds, the reciprocal sides."""
         T, dt = self.config.horizon, self.config.dt
         pos = self.dynamics.position_index
@@ -607,7 +609,7 @@ class HalfspaceController:
             assert self.own_size is not None
             own_half = aligned_half(yaw_matrix(self.dynamics.yaw(x0)), self.own_size / 2)
             paired = [j for j, f in enumerate(given) if f.plan is not None]
-        return PeriodProblem(
+        return HalfspaceProblem(
             x0,
             np.asarray(goal, float),
             float(theta) if np.ndim(theta) == 0 else np.asarray(theta, float).reshape(T),
@@ -635,7 +637,7 @@ class HalfspaceController:
         """The candidates, the choice and the fallback chain of one period, from recorded data.
 
         Args:
-            data: `PeriodProblem.pack()` of the period.
+            data: `HalfspaceProblem.pack()` of the period.
             guess: 1.0 if the reference continues a committed plan (else it brakes), then
                 `_pack_policy` of the reference.
             deadline: `time.perf_counter()` value after which nothing that takes time starts.
@@ -647,7 +649,7 @@ class HalfspaceController:
             The result, and what to commit: a policy, None (the braking law) or `_KEEP`.
         """
         T, dyn = self.config.horizon, self.dynamics
-        problem = PeriodProblem.unpack(data, dyn.n_x, T)
+        problem = HalfspaceProblem.unpack(data, dyn.n_x, T)
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
         period = self._period(problem, reference, deadline - reserve_s)
@@ -848,7 +850,7 @@ class HalfspaceController:
             lin, gains = self._model_along(along, period.failures)
         return None, qps, False
 
-    def _period(self, problem: PeriodProblem, reference: Policy, deadline: float) -> _Period:
+    def _period(self, problem: HalfspaceProblem, reference: Policy, deadline: float) -> _Period:
         """The inflated shapes and the reciprocal rows of a period (relaxed to the reference)."""
         T, pos = self.config.horizon, self.dynamics.position_index
         inflated = InflatedForecasts.from_forecasts(

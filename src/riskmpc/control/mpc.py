@@ -6,8 +6,8 @@ import dataclasses
 import functools
 import re
 import time
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import Any, cast
 
 import casadi as ca
 import numpy as np
@@ -15,7 +15,7 @@ import numpy as np
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import CollisionConstraint, NeighbourForecast, NeighbourSymbols
 from riskmpc.control.certificate import InflatedForecasts, certify
-from riskmpc.control.protocol import ControlResult, SolveRecord, stage_weights
+from riskmpc.control.protocol import ControlResult, PeriodProblem, SolveRecord, stage_weights
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.solvers.nlp import Layout, ProblemBuilder
 from riskmpc.types import FloatArray, Mode, SolverPath, SolveStatus
@@ -334,9 +334,11 @@ class MPCController:
         """The state that `step` changes (last accepted plan, its age, the warm start)."""
         return self._last_ok, self._age, self._warm
 
-    def restore(self, state: tuple[ControlResult | None, int, FloatArray | None]) -> None:
+    def restore(self, state: object) -> None:
         """Undo the steps taken since `snapshot`."""
-        self._last_ok, self._age, self._warm = state
+        self._last_ok, self._age, self._warm = cast(
+            "tuple[ControlResult | None, int, FloatArray | None]", state
+        )
 
     def adopt(self, other: MPCController, slots: dict[int, int]) -> None:
         """Continue from another controller's plan after the set of neighbours changed.
@@ -362,19 +364,16 @@ class MPCController:
 
     def step(
         self,
-        x0: FloatArray,
-        goal_state: FloatArray,
-        neighbours: list[NeighbourForecast],
-        theta: float,
-        alpha: float,
-        d_min: float,
-        fallback_check: list[NeighbourForecast] | None = None,
+        problem: PeriodProblem,
+        fallback_check: Sequence[NeighbourForecast] | None = None,
     ) -> ControlResult:
-        """Solve once from state x0 and return the command, the plan and the status.
+        """Solve once from `problem.x0` and return the command, the plan and the status.
 
         `fallback_check` lists the forecasts a fallback plan is checked against when
-        `mpc.fallback` is "checked" (default: `neighbours`; a pruning caller passes them all).
+        `mpc.fallback` is "checked" (default: the problem's; a pruning caller passes them all).
         """
+        x0, goal_state, neighbours = problem.x0, problem.goal_state, list(problem.neighbours)
+        theta, alpha, d_min = problem.scalar_theta("NLP"), problem.alpha, problem.d_min
         p = self.parameters(x0, goal_state, neighbours, theta, alpha, d_min)
         if self._warm is None:
             guess = self._initial_guess(x0, neighbours, theta, alpha, d_min)
@@ -392,7 +391,7 @@ class MPCController:
         if result.status is SolveStatus.OK:
             self._last_ok, self._age = result, 0
         else:
-            check = neighbours if fallback_check is None else fallback_check
+            check = neighbours if fallback_check is None else list(fallback_check)
             result = self._fallback(result, check, theta, alpha, d_min)
         self._warm = self._builder.x_layout.shifted(
             result.record.solution if result.status is SolveStatus.OK else guess,

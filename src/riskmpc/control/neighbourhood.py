@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from riskmpc.constraints.base import NeighbourForecast
-from riskmpc.control.problem import FarNeighbours
+from riskmpc.control.halfspace_problem import FarNeighbours
 from riskmpc.geometry.gaussian import ellipsoid_root, gaussian_moments
 from riskmpc.geometry.polytope import boxes_distance
 from riskmpc.types import FloatArray, Mode

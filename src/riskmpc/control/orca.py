@@ -30,9 +30,8 @@ from typing import Any
 import numpy as np
 
 from riskmpc.config import MPCConfig, ObstacleConfig
-from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.certificate import InflatedForecasts, certify
-from riskmpc.control.protocol import ControlResult, SolveRecord
+from riskmpc.control.protocol import ControlResult, PeriodProblem, SolveRecord
 from riskmpc.dynamics import Dynamics, rk4_step
 from riskmpc.types import FloatArray, Mode, SolverPath, SolveStatus
 
@@ -103,6 +102,12 @@ class OrcaController:
     def reset(self) -> None:
         """ORCA keeps nothing from period to period."""
 
+    def snapshot(self) -> None:
+        """ORCA keeps nothing from period to period: nothing to save."""
+
+    def restore(self, state: object) -> None:
+        """ORCA keeps nothing from period to period: nothing to restore."""
+
     def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
         """ORCA has nothing to solve again: always a ValueError (see `Controller.replay`)."""
         raise ValueError(
@@ -110,21 +115,18 @@ class OrcaController:
             "velocity set-point of each period)"
         )
 
-    def step(
-        self,
-        x0: FloatArray,
-        goal_state: FloatArray,
-        neighbours: list[NeighbourForecast],
-        theta: Any,
-        alpha: float,
-        d_min: float,
-    ) -> ControlResult:
+    def step(self, problem: PeriodProblem) -> ControlResult:
         """ORCA's velocity for this period, flown by the velocity loop (`Controller.step`)."""
         from pyrvo import RVOSimulator
 
         start = time.perf_counter()
         dyn, dt, T = self.dynamics, self.config.dt, self.config.horizon
-        x0 = np.asarray(x0, float)
+        x0, goal_state, neighbours = (
+            np.asarray(problem.x0, float),
+            problem.goal_state,
+            list(problem.neighbours),
+        )
+        theta, alpha, d_min = problem.theta, problem.alpha, problem.d_min
         position, velocity = x0[dyn.position_index], x0[dyn.velocity_index]
         sim = RVOSimulator()
         sim.set_time_step(dt)

@@ -1,15 +1,19 @@
 """The solver seam: what an agent asks of its controller, whichever solver path it runs, and
 what every path returns (`ControlResult`, `SolveRecord`) and shares (`stage_weights`).
 
-`riskmpc.agent.Agent`, the run record and the runtimes use a controller only through this
-protocol: the halfspace path (`HalfspaceController`, the default), the NLP (`MPCController`)
-and the NLP with neighbour pruning (`PrunedController`) all satisfy it, and a new solver path
-needs nothing else to fly.
+A period asks one `PeriodProblem` of a controller. `riskmpc.agent.Agent`, the run record, the
+runtimes and the benchmarks use a controller only through this protocol: the halfspace path
+(`HalfspaceController`, the default), the NLP (`MPCController`), the NLP with neighbour
+pruning (`PrunedController`) and the ORCA baseline all satisfy it, and a new solver path needs
+nothing else to fly. The paper's own stack (`riskmpc.bench.paper_stack`), which the benchmarks
+compare against, takes the same `PeriodProblem`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -20,7 +24,63 @@ from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.dynamics import Dynamics
 from riskmpc.types import FloatArray, SolverPath, SolveStatus
 
-__all__ = ["ControlResult", "Controller", "SolveRecord", "stage_weights"]
+__all__ = ["ControlResult", "Controller", "PeriodProblem", "SolveRecord", "stage_weights"]
+
+
+@dataclass(frozen=True)
+class PeriodProblem:
+    """What one control period asks of a controller: paper eq. OCP at time k.
+
+    Attributes:
+        x0: The robot's state x_i(k), (n_x,).
+        goal_state: The reference state x_ref it steers to, (n_x,).
+        neighbours: The neighbours' forecasts (centres, shapes, error samples), in the order of
+            the controller's slots.
+        theta: Wasserstein radius theta [m]: one number, or one per step l = 1..T, (T,),
+            where the path takes it (the calibrated radius, `riskmpc.calibrated`).
+        alpha: CVaR level alpha in (0, 1).
+        d_min: Safety margin d_min [m], >= 0.
+
+    Raises:
+        ValueError: alpha outside (0, 1), d_min or theta negative or not finite; the message
+            names the field.
+    """
+
+    x0: FloatArray
+    goal_state: FloatArray
+    neighbours: Sequence[NeighbourForecast]
+    theta: float | FloatArray
+    alpha: float
+    d_min: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "neighbours", tuple(self.neighbours))
+        if not 0.0 < self.alpha < 1.0:
+            raise ValueError(f"PeriodProblem.alpha must be in (0, 1), got {self.alpha!r}")
+        if not (math.isfinite(self.d_min) and self.d_min >= 0.0):
+            raise ValueError(f"PeriodProblem.d_min must be finite and >= 0 [m], got {self.d_min!r}")
+        theta = np.asarray(self.theta, float)
+        if not (np.all(np.isfinite(theta)) and np.all(theta >= 0.0)):
+            raise ValueError(
+                f"PeriodProblem.theta must be finite and >= 0 [m] (one number or one per "
+                f"step), got {self.theta!r}"
+            )
+
+    def scalar_theta(self, path: str) -> float:
+        """theta as one number, for a path that takes no theta per step.
+
+        Raises:
+            ValueError: theta is one per step.
+        """
+        if np.ndim(self.theta) > 0:
+            raise ValueError(
+                f"PeriodProblem.theta: the {path} path takes one number, not one per step"
+            )
+        return float(self.theta)
+
+    def with_neighbours(self, neighbours: Sequence[NeighbourForecast]) -> PeriodProblem:
+        """The same period around other forecasts (a subset, for neighbour pruning)."""
+        return dataclasses.replace(self, neighbours=tuple(neighbours))
 
 
 @dataclass(frozen=True)
@@ -129,18 +189,9 @@ class Controller(Protocol):
     @property
     def constraint(self) -> Any: ...
 
-    def step(
-        self,
-        x0: FloatArray,
-        goal_state: FloatArray,
-        neighbours: list[NeighbourForecast],
-        theta: Any,
-        alpha: float,
-        d_min: float,
-    ) -> ControlResult:
-        """Plan from state x0 (n_x,) towards goal_state (n_x,) around the neighbours' forecasts,
-        with Wasserstein radius theta [m] (a number, or one per step l where the path takes
-        it), CVaR level alpha and margin d_min [m]."""
+    def step(self, problem: PeriodProblem) -> ControlResult:
+        """Plan this period: from `problem.x0` towards `problem.goal_state` around the
+        neighbours' forecasts, and return the command and the plan in force."""
         ...
 
     def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
@@ -155,4 +206,13 @@ class Controller(Protocol):
 
     def reset(self) -> None:
         """Forget everything carried from period to period (warm starts, committed plans)."""
+        ...
+
+    def snapshot(self) -> object:
+        """What the controller carries from period to period (warm start, committed plan), as
+        an opaque value for `restore`."""
+        ...
+
+    def restore(self, state: object) -> None:
+        """Carry on from a `snapshot` of this controller, as if the periods since had not run."""
         ...

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
+from typing import cast
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from riskmpc.config import MPCConfig
 from riskmpc.constraints.base import CollisionConstraint, NeighbourForecast
 from riskmpc.control.clearance import clearance
 from riskmpc.control.mpc import MPCController
-from riskmpc.control.protocol import ControlResult
+from riskmpc.control.protocol import ControlResult, PeriodProblem
 from riskmpc.dynamics import Dynamics
 from riskmpc.types import FloatArray, SolverPath, SolveStatus
 
@@ -87,6 +88,20 @@ class PrunedController:
             controller.reset()
         self._active = None
 
+    def snapshot(self) -> tuple[tuple[int, ...] | None, dict[int, object]]:
+        """The neighbours constrained last and each slot count's controller's state."""
+        return self._active, {k: c.snapshot() for k, c in self._controllers.items()}
+
+    def restore(self, state: object) -> None:
+        """Continue from a `snapshot`; controllers built since it start afresh."""
+        active, states = cast("tuple[tuple[int, ...] | None, dict[int, object]]", state)
+        for k, controller in self._controllers.items():
+            if k in states:
+                controller.restore(states[k])
+            else:
+                controller.reset()
+        self._active = active
+
     def _within_reach(
         self,
         x0: FloatArray,
@@ -116,16 +131,10 @@ class PrunedController:
         self._active = active
         return controller
 
-    def step(
-        self,
-        x0: FloatArray,
-        goal_state: FloatArray,
-        neighbours: list[NeighbourForecast],
-        theta: float,
-        alpha: float,
-        d_min: float,
-    ) -> ControlResult:
+    def step(self, problem: PeriodProblem) -> ControlResult:
         """As `MPCController.step`; the result names the neighbours that were constrained."""
+        x0, neighbours = problem.x0, list(problem.neighbours)
+        theta, alpha, d_min = problem.scalar_theta("NLP"), problem.alpha, problem.d_min
         if len(neighbours) != self.n_neighbours:
             raise ValueError(f"expected {self.n_neighbours} neighbours, got {len(neighbours)}")
         active = self._within_reach(x0, neighbours, theta, alpha, d_min)
@@ -134,12 +143,7 @@ class PrunedController:
             controller = self._switch(active)
             before = controller.snapshot()
             result = controller.step(
-                x0,
-                goal_state,
-                [neighbours[j] for j in active],
-                theta,
-                alpha,
-                d_min,
+                problem.with_neighbours([neighbours[j] for j in active]),
                 fallback_check=neighbours,
             )
             result = dataclasses.replace(

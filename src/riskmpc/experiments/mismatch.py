@@ -38,7 +38,7 @@ def replay_commands(
     steps = pd.read_parquet(run_dir / "steps.parquet")
     out: dict[str, dict[str, FloatArray]] = {}
     for kind in ("numerical", "mujoco"):
-        scenario = scenario_from_dict(raw, {"sim.backend": kind, "sim.low_level": low_level})
+        scenario = scenario_from_dict(raw, {"sim.plant": kind, "sim.low_level": low_level})
         dyn = make_dynamics(scenario.model)
         plant = make_plant(scenario, dyn)
         n = round(duration / plant.control_dt)

@@ -99,7 +99,7 @@ def prediction_errors(
             `riskmpc experiment` call.
         progress: Show a progress bar on stderr (only when it is a terminal).
         settings: Settings for every run (section.field -> value, as `--set`), applied over
-            the experiment's own; e.g. {"sim.backend": "mujoco"} runs it in physics.
+            the experiment's own; e.g. {"sim.plant": "mujoco"} runs it in physics.
 
     Returns:
         The content of experiment.json plus `out_dir`.

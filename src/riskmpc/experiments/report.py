@@ -82,7 +82,8 @@ class _Section:
 
     @property
     def plant(self) -> str:
-        plant = self.meta.get("parameters", {}).get("overrides", {}).get("sim.backend")
+        overrides = self.meta.get("parameters", {}).get("overrides", {})
+        plant = overrides.get("sim.plant", overrides.get("sim.backend"))  # its name until 2026-12
         return "MuJoCo hexacopters" if plant == "mujoco" else "the numerical simulator"
 
     def pngs(self) -> list[tuple[str, Path]]:

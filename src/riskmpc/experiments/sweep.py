@@ -187,7 +187,7 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     Returns:
         run_id, scenario (file stem), seed, one column per override (named by its dotted path),
         then `METRIC_COLUMNS`: exit_status, collision, closest approaches [m], the lowest
-        altitude at the control instants [m], the physics backend's robot-robot and robot-floor
+        altitude at the control instants [m], the physics plant's robot-robot and robot-floor
         contacts [1 ms steps] (None on plants without contacts), fallbacks,
         simulated duration [s], mean/median/p95 solve time over all agents' solves [ms],
         time_to_goal_s (the last agent's arrival, NaN unless every agent arrived), p99 and max

@@ -58,7 +58,7 @@ def aggregate_runs(frame: pd.DataFrame, by: Mapping[str, str]) -> pd.DataFrame:
 
     Returns:
         Columns: the `by` names, runs, failed (rows with an error), collisions, unstable (runs
-        a physics backend ended with exit status "unstable"; their metrics cover the run up to
+        a physics plant ended with exit status "unstable"; their metrics cover the run up to
         the instability), collision_pct
         (of the finished runs, in [0, 100]), collision_ci_low_pct and collision_ci_high_pct
         (exact Clopper-Pearson 95 % interval of that share), mean_/std_min_point_to_shape_m and

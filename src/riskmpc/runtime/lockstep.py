@@ -112,7 +112,7 @@ def run_closed_loop(
     rollout.pairs = dict(sim.pairs)
     rollout.goal_times = dict(sim.goal_times)
     rollout.path_length = dict(sim.path_length)
-    # `report` is optional beyond the Plant contract: only physics backends have more to say.
+    # `report` is optional beyond the Plant contract: only physics plants have more to say.
     report = getattr(sim, "report", None)
     rollout.plant_report = report() if callable(report) else {}
     return rollout

@@ -36,7 +36,7 @@ class Rollout:
         pairs: Closest approach per unordered pair (1 ms resolution).
         goal_times: Per agent, time the goal was reached [s] (None if never).
         path_length: Per agent, travelled distance [m].
-        plant_report: What the plant reports beyond the contract (a physics backend's contact
+        plant_report: What the plant reports beyond the contract (a physics plant's contact
             counts and instability; see `MujocoPlant.report`), JSON-ready; {} if nothing.
         error: With exit status ERROR, the exception that ended the run ("Type: message").
         goals: Per agent, its goal position [m], (3,) (for the deadlock metric; {}: unknown).

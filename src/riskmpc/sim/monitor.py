@@ -1,8 +1,8 @@
-"""What every plant backend measures the same way: commands in, closest approaches, goals, status.
+"""What every plant measures the same way: commands in, closest approaches, goals, status.
 
-A backend integrates its robots over one control period, converts the 1 ms samples to the MPC
+A plant integrates its robots over one control period, converts the 1 ms samples to the MPC
 model's state layout, and hands them to `RunMonitor.update`; the paper's point-to-shape collision
-metric, the goal bookkeeping and the exit status are computed here once for all backends.
+metric, the goal bookkeeping and the exit status are computed here once for all plants.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class ObstacleMetrics:
 
 @dataclass
 class ContactMetrics:
-    """Physical contacts a physics backend detected, counted in plant steps (1 ms each).
+    """Physical contacts a physics plant detected, counted in plant steps (1 ms each).
 
     Attributes:
         robot_robot_steps: Plant steps with at least one contact between two robots.

@@ -1,4 +1,4 @@
-"""The MJCF scene of the physics backend: a floor and one Firefly-like hexacopter per agent.
+"""The MJCF scene of the physics plant: a floor and one Firefly-like hexacopter per agent.
 
 Built as a string by our code (no files to ship) from `HexacopterParams`; MuJoCo compiles it in
 `riskmpc.sim.mujoco_plant`. Each rotor is a site-based `<motor>`: its control is the rotor's

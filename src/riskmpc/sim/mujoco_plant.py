@@ -1,4 +1,4 @@
-"""The physics backend: Firefly-like hexacopters in MuJoCo behind the `Plant` seam.
+"""The physics plant: Firefly-like hexacopters in MuJoCo behind the `Plant` seam.
 
 Each control period the MPC's command (thrust u1 [N], body moments u2..u4 [N m]) of every
 agent goes through the low-level controller at every plant step (sim.low_level "rate": a body-rate
@@ -52,7 +52,7 @@ def import_mujoco() -> Any:
         import mujoco
     except ImportError as exc:
         raise ImportError(
-            "sim.backend 'mujoco' needs the mujoco package: pip install 'riskmpc[mujoco]'"
+            "sim.plant 'mujoco' needs the mujoco package: pip install 'riskmpc[mujoco]'"
         ) from exc
     return mujoco
 
@@ -227,7 +227,7 @@ class MujocoPlant(MonitoredPlant):
         """What the physics saw, JSON-ready: contact counts and the instability, if any."""
         c = self.contacts
         return {
-            "backend": "mujoco",
+            "kind": "mujoco",
             "mujoco_version": self._mj.__version__,
             "contacts": {
                 "robot_robot_steps": c.robot_robot_steps,

@@ -1,7 +1,7 @@
 """Video of a run: replay its recorded states in the MuJoCo scene and write an animated GIF.
 
-Any run directory works, from either backend: the states come from steps.parquet (one frame per
-control period), the plans from the audit record, and the scene is the physics backend's MJCF
+Any run directory works, from either plant: the states come from steps.parquet (one frame per
+control period), the plans from the audit record, and the scene is the physics plant's MJCF
 (floor and hexacopters). Each robot's shape (the box the others avoid) is drawn translucent, at
 most `_SHAPE_HEIGHT_M` tall so the crossing's 100 m prisms do not hide the scene, and its plan
 as a line. Rendering is offscreen through the OpenGL context MUJOCO_GL names (egl by default:

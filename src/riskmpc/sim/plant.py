@@ -1,6 +1,6 @@
 """The plant seam: who integrates the robots between control instants.
 
-Every backend (the numerical simulator here; a physics engine as an extra) satisfies `Plant`,
+Every plant (the numerical simulator here; a physics engine as an extra) satisfies `Plant`,
 so the lockstep loop, the multi-process runtime and the experiments never ask which one runs.
 The contract is Gymnasium's reset/step, for a team of robots keyed by agent id:
 
@@ -10,9 +10,9 @@ The contract is Gymnasium's reset/step, for a team of robots keyed by agent id:
         if status.is_terminal:
             break
 
-A backend owns collision detection and the per-pair metrics, because only it sees the robots
-between control instants (every plant step, 1 ms); both built-in backends compute them with
-`riskmpc.sim.monitor.RunMonitor`. Beyond the contract, a backend may offer `report() -> dict`
+A plant owns collision detection and the per-pair metrics, because only it sees the robots
+between control instants (every plant step, 1 ms); both built-in plants compute them with
+`riskmpc.sim.monitor.RunMonitor`. Beyond the contract, a plant may offer `report() -> dict`
 (JSON-ready: physics contacts, obstacle distances, instability), which the lockstep loop keeps
 in `Rollout.plant_report` and the run summary under "plant".
 """
@@ -49,7 +49,7 @@ class Plant(Protocol):
     control_dt: float
     time: float
 
-    # Read-only: the backends expose the metrics as properties (`MonitoredPlant`).
+    # Read-only: the plants expose the metrics as properties (`MonitoredPlant`).
     @property
     def pairs(self) -> dict[tuple[str, str], PairMetrics]: ...
 

@@ -1,6 +1,7 @@
 """What one period of the halfspace path is given, and its packing into the audit record.
 
-A `PeriodProblem` holds the near neighbours in full (their forecasts), the far ones as boxes
+A `HalfspaceProblem` is the period's `riskmpc.control.protocol.PeriodProblem` as the halfspace
+path sorts it: it holds the near neighbours in full (their forecasts), the far ones as boxes
 swept by a ball (a closed-form bound), and every neighbour's side of its reciprocal half-spaces
 (near or far). `pack` writes it as one float vector whose header says how many of each it
 holds, so that `unpack` needs no knowledge of the run; `riskmpc replay` plans again from
@@ -17,7 +18,7 @@ from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.geometry.polytope import boxes_distance
 from riskmpc.types import FloatArray
 
-__all__ = ["FarNeighbours", "PeriodProblem", "PROBLEM_LAYOUT_VERSION"]
+__all__ = ["FarNeighbours", "HalfspaceProblem", "PROBLEM_LAYOUT_VERSION"]
 
 # Bumped whenever the packing below changes; `unpack` reads the layouts listed here. The
 # per-step layout has one theta per step l (the calibrated radius, `riskmpc.calibrated`); a
@@ -78,7 +79,7 @@ class FarNeighbours:
 
 
 @dataclass(frozen=True)
-class PeriodProblem:
+class HalfspaceProblem:
     """The data of one period (everything `_plan` uses besides the reference it continues).
 
     Attributes:
@@ -138,7 +139,7 @@ class PeriodProblem:
         return np.concatenate([np.asarray(p, float).ravel() for p in parts])
 
     @classmethod
-    def unpack(cls, data: FloatArray, n_x: int, horizon: int) -> PeriodProblem:
+    def unpack(cls, data: FloatArray, n_x: int, horizon: int) -> HalfspaceProblem:
         """The problem `pack` wrote.
 
         Raises:
