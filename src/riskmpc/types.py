@@ -45,6 +45,7 @@ class SolverPath(StrEnum):
     IPOPT = "ipopt"  # the NLP of paper eq. OCP through IPOPT
     FATROP = "fatrop"  # the same NLP through FATROP
     ORCA = "orca"  # the ORCA baseline (risk.mode orca), no solve
+    PAPER_STACK = "paper-stack"  # the NLP through do-mpc as the paper built it (bench only)
 
 
 class SolveStatus(StrEnum):

@@ -1,6 +1,7 @@
-"""The solver seam: every controller a scenario can build satisfies `Controller`, names its
-path by `SolverPath`, answers `replay` (ORCA by saying it has nothing to solve again) and goes
-back to a `snapshot`; a `PeriodProblem` refuses bad risk settings by name."""
+"""The solver seam: every controller a scenario can build, and the paper's stack the benchmarks
+compare with, satisfies `Controller`, names its path by `SolverPath`, answers `replay` (ORCA and
+the paper stack by saying they have nothing to solve again) and goes back to a `snapshot`; a
+`PeriodProblem` refuses bad risk settings by name."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from riskmpc.config import load_scenario, solver_path
 from riskmpc.constraints.base import NeighbourForecast
 from riskmpc.control.protocol import Controller, PeriodProblem
 from riskmpc.runner import make_agent_controller, make_dynamics
-from riskmpc.types import SolverPath
+from riskmpc.types import SolverPath, SolveStatus
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 
@@ -85,27 +86,52 @@ SNAPSHOT_PATHS = {
 }
 
 
-@pytest.mark.parametrize("path", list(SNAPSHOT_PATHS))
+def _paper_stack(scenario, dyn):
+    require("do_mpc")
+    from riskmpc.bench.paper_stack import PaperStackController
+
+    return PaperStackController(
+        dyn, scenario.mpc, scenario.solver, n_neighbours=1, n_samples=scenario.risk.n_samples
+    )
+
+
+def test_the_paper_stack_meets_the_protocol_and_refuses_to_replay():
+    scenario = load_scenario(CROSSING)
+    controller = _paper_stack(scenario, make_dynamics(scenario.model))
+    assert isinstance(controller, Controller)
+    assert controller.solver_path is SolverPath.PAPER_STACK
+    with pytest.raises(ValueError, match="only answers the benchmark's problems"):
+        controller.replay({}, 0)
+
+
+@pytest.mark.parametrize("path", [*SNAPSHOT_PATHS, "paper-stack"])
 def test_restore_takes_a_controller_back_to_its_snapshot(path):
     """Two controllers restored from one snapshot plan the next period alike, bit for bit; one
     left without it plans from another start (so the snapshot carries what the period uses)."""
     if path == "orca":
         require("pyrvo")
-    scenario = load_scenario(CROSSING, SNAPSHOT_PATHS[path])
+    scenario = load_scenario(CROSSING, SNAPSHOT_PATHS.get(path, {}))
     dyn = make_dynamics(scenario.model)
-    first = make_agent_controller(scenario, dyn, "a2")
+
+    def build():
+        if path == "paper-stack":
+            return _paper_stack(scenario, dyn)
+        return make_agent_controller(scenario, dyn, "a2")
+
+    first = build()
     problem = _period(first, scenario)
-    assert first.step(problem).certified
+    solved = first.step(problem)
+    assert solved.certified or (path == "paper-stack" and solved.status is SolveStatus.OK)
     saved = first.snapshot()
     later = dataclasses.replace(problem, x0=first.step(problem).states[1])
     first.restore(saved)
     again = first.step(later)
-    other = make_agent_controller(scenario, dyn, "a2")
+    other = build()
     other.restore(saved)
     moved = other.step(later)
     np.testing.assert_array_equal(again.command, moved.command)
     np.testing.assert_array_equal(again.record.initial_guess, moved.record.initial_guess)
-    fresh = make_agent_controller(scenario, dyn, "a2").step(later)
+    fresh = build().step(later)
     if path == "orca":  # ORCA keeps nothing: a fresh one is the same
         np.testing.assert_array_equal(fresh.command, moved.command)
     else:

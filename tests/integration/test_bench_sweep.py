@@ -32,9 +32,10 @@ def test_bench_grid_hands_every_path_the_same_problems(monkeypatch):
     runs, handed = [], []
     original_step = paper_stack.PaperStackController.step
 
-    def recording_step(self, x0, goal_state, neighbours, theta, alpha, d_min):
-        handed.append((np.array(x0), list(neighbours), theta, alpha, d_min))
-        return original_step(self, x0, goal_state, neighbours, theta, alpha, d_min)
+    def recording_step(self, problem):
+        p = problem
+        handed.append((np.array(p.x0), list(p.neighbours), p.theta, p.alpha, p.d_min))
+        return original_step(self, problem)
 
     def recording_run(scenario):
         runs.append(run_scenario(scenario))

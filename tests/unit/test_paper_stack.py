@@ -21,6 +21,7 @@ from riskmpc.control.protocol import PeriodProblem  # noqa: E402
 from riskmpc.dynamics import DoubleIntegrator, rk4_step  # noqa: E402
 from riskmpc.geometry import box  # noqa: E402
 from riskmpc.risk import worst_case_cvar  # noqa: E402
+from riskmpc.types import SolveStatus  # noqa: E402
 
 T, N_S, DT = 5, 3, 0.1
 ALPHA, THETA, D_MIN = 0.1, 1e-3, 0.3
@@ -56,15 +57,18 @@ def controllers() -> tuple[PaperStackController, MPCController]:
 def _assert_same_plan(paper, ours, x0, forecast) -> np.ndarray:
     got = paper.step(PeriodProblem(x0, GOAL, [forecast], THETA, ALPHA, D_MIN))
     ref = ours.step(PeriodProblem(x0, GOAL, [forecast], THETA, ALPHA, D_MIN))
-    assert got.success, got.solver_status
+    assert got.status is SolveStatus.OK, got.solver_status
     assert ref.status.value == "ok", ref.solver_status
     np.testing.assert_allclose(got.command, ref.command, atol=1e-4)
-    np.testing.assert_allclose(got.planned_positions, ref.states[:, :3], atol=1e-4)
-    assert got.planned_positions.shape == (T + 1, 3)
+    np.testing.assert_allclose(got.states, ref.states, atol=1e-4)
+    np.testing.assert_allclose(
+        got.inputs, ref.inputs, atol=5e-4
+    )  # accelerations: looser than positions
+    assert got.states.shape == (T + 1, 6) and got.inputs.shape == (T, 3)
     assert got.iterations > 0 and got.solve_time_s > 0.0
     for l in range(1, T + 1):
         risk = worst_case_cvar(
-            got.planned_positions[l],
+            got.states[l, :3],
             SHAPE,
             forecast.centers[l - 1],
             forecast.samples[l - 1],

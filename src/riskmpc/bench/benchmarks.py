@@ -19,13 +19,13 @@ import numpy as np
 
 from riskmpc.config import ScenarioConfig, scenario_from_dict, solver_path
 from riskmpc.constraints import NeighbourForecast
-from riskmpc.control.protocol import Controller, PeriodProblem
+from riskmpc.control.protocol import Controller, ControlResult, PeriodProblem
 from riskmpc.geometry import box
 from riskmpc.records.metrics import solve_time_stats
 from riskmpc.records.run_dir import versions
 from riskmpc.runner import make_agent_controller, make_dynamics
 from riskmpc.runtime.lockstep import run_scenario
-from riskmpc.types import SolveStatus
+from riskmpc.types import SolverPath, SolveStatus
 
 __all__ = [
     "PAPER_TABLE_II_MS",
@@ -44,21 +44,15 @@ PAPER_TABLE_II_MS = {
 RESOLVE_PATHS = ("paper-stack", "ipopt", "fatrop")
 
 
-def _summary(results: Sequence[Any], fingerprint: str) -> dict:
+def _summary(results: Sequence[ControlResult], fingerprint: str) -> dict:
     """Statistics of a path's solves: times, iterations, accepted and certified shares."""
     times = np.array([r.solve_time_s for r in results])
     out: dict[str, Any] = solve_time_stats(times)
     out["n_solves"] = len(results)
     out["median_iterations"] = float(np.median([r.iterations for r in results]))
-    out["success_share"] = float(np.mean([_accepted(r) for r in results]))
+    out["success_share"] = float(np.mean([r.status is SolveStatus.OK for r in results]))
     out["problems_sha256"] = fingerprint
     return out
-
-
-def _accepted(result: Any) -> bool:
-    if hasattr(result, "success"):  # the paper stack's result
-        return bool(result.success)
-    return result.status is SolveStatus.OK
 
 
 def _with(scenario: ScenarioConfig, overrides: dict[str, Any]) -> ScenarioConfig:
@@ -81,23 +75,27 @@ def _fingerprint(problems, goal: np.ndarray, theta: float, alpha: float, d_min: 
     return digest.hexdigest()
 
 
-def _resolve(path: str, scenario: ScenarioConfig, agent, problems) -> list:
-    """Hand the recorded problems to another path, warm-starting as that path does itself."""
-    theta, alpha, d_min = scenario.risk.theta, scenario.risk.alpha, scenario.risk.d_min
+def _resolver(path: SolverPath, scenario: ScenarioConfig, agent) -> Controller:
+    """The controller of `path` for the recorded agent's problems (every neighbour in slots)."""
     dynamics = agent.controller.dynamics
-    if path == "paper-stack":
+    if path is SolverPath.PAPER_STACK:
         from riskmpc.bench.paper_stack import PaperStackController
 
-        controller: PaperStackController | Controller = PaperStackController(
+        return PaperStackController(
             dynamics,
             scenario.mpc,
             scenario.solver,
             n_neighbours=len(agent.neighbour_ids),
             n_samples=scenario.risk.n_samples,
         )
-    else:
-        nlp = _with(scenario, {"solver.nlp_solver": path, "mpc.prune_neighbours": False})
-        controller = make_agent_controller(nlp, dynamics)
+    nlp = _with(scenario, {"solver.nlp_solver": path.value, "mpc.prune_neighbours": False})
+    return make_agent_controller(nlp, dynamics)
+
+
+def _resolve(path: str, scenario: ScenarioConfig, agent, problems) -> list[ControlResult]:
+    """Hand the recorded problems to another path, warm-starting as that path does itself."""
+    theta, alpha, d_min = scenario.risk.theta, scenario.risk.alpha, scenario.risk.d_min
+    controller = _resolver(SolverPath(path), scenario, agent)
     return [
         controller.step(PeriodProblem(x0, agent.goal_state, f, theta, alpha, d_min))
         for x0, f in problems

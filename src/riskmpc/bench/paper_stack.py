@@ -2,8 +2,11 @@
 
 do-mpc on CasADi + IPOPT (MUMPS here; the paper's MA27 needs an HSL licence). It exists only so a
 benchmark can time the paper's software stack next to `MPCController` on the same problem; it is
-not a product path and does no fallback. do-mpc is the optional extra `paper-stack` and is imported
-only when a `PaperStackController` is built, never by `import riskmpc`.
+not a product path and does no fallback: a solve IPOPT does not accept, or whose point breaks a
+constraint, is a `ControlResult` of status FAILED. It satisfies the `Controller` protocol of
+`riskmpc.control.protocol` (with no audit record to `replay`). do-mpc is the optional extra
+`paper-stack` and is imported only when a `PaperStackController` is built, never by
+`import riskmpc`.
 
 The formulation is paper eq. OCP with the DR-CVaR constraint of eq. drcvar_final, shared lambda:
 
@@ -26,8 +29,9 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
+from typing import cast
 
 import casadi as ca
 import numpy as np
@@ -36,32 +40,11 @@ from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints.base import NeighbourData
 from riskmpc.constraints.dr_cvar import DRCVaRConstraint
 from riskmpc.control.mpc import ipopt_options
-from riskmpc.control.protocol import PeriodProblem, stage_weights
+from riskmpc.control.protocol import ControlResult, PeriodProblem, SolveRecord, stage_weights
 from riskmpc.dynamics import Dynamics, rk4_step
-from riskmpc.types import FloatArray
+from riskmpc.types import FloatArray, SolverPath, SolveStatus
 
-__all__ = ["PaperStackController", "PaperStackResult"]
-
-
-@dataclass(frozen=True)
-class PaperStackResult:
-    """The outcome of one do-mpc solve.
-
-    Attributes:
-        command: Input to apply now, (n_u,).
-        planned_positions: Planned positions of x_0..x_T [m], (T+1, 3).
-        success: IPOPT converged and the point is finite and feasible to `feasibility_tol`.
-        solver_status: IPOPT's return status text.
-        solve_time_s: Wall time of `make_step` [s] (includes do-mpc's own bookkeeping).
-        iterations: IPOPT iterations.
-    """
-
-    command: FloatArray
-    planned_positions: FloatArray
-    success: bool
-    solver_status: str
-    solve_time_s: float
-    iterations: int
+__all__ = ["PaperStackController"]
 
 
 @contextmanager
@@ -81,6 +64,10 @@ def _quiet_do_mpc():
 
 class PaperStackController:
     """Paper eq. OCP with DR-CVaR collision constraints, as a do-mpc `MPC` (built once).
+
+    Attributes:
+        solver_path: `SolverPath.PAPER_STACK`.
+        constraint: The DR-CVaR constraint (shared lambda) it imposes.
 
     Args:
         dynamics: The robot model (continuous time; discretised here with RK4 over dt).
@@ -106,7 +93,7 @@ class PaperStackController:
                 raise ValueError(f"{arg} must be an integer >= {low}, got {value!r}")
         self.dynamics, self.config, self.solver_config = dynamics, mpc, solver
         self.n_neighbours, self.n_samples, self.shape_faces = n_neighbours, n_samples, shape_faces
-        self._guess = DRCVaRConstraint(n_samples)  # the cold start of MPCController
+        self.constraint = DRCVaRConstraint(n_samples)  # and the cold start of MPCController
         self._stage_data: list[list[NeighbourData]] = []  # [stage k][neighbour j], step l = k + 1
         self._x_ref = np.zeros(dynamics.n_x)
         self._alpha, self._d_min = 0.0, 0.0
@@ -220,10 +207,43 @@ class PaperStackController:
         tvp.master = ca.DM(values)
         return tvp
 
-    # ------------------------------------------------------------------ solve
+    solver_path = SolverPath.PAPER_STACK
+
+    # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Cold-start the next solve (forget do-mpc's warm start)."""
         self._cold = True
+
+    def snapshot(self) -> tuple[FloatArray, FloatArray | None, FloatArray | None, bool, bool]:
+        """do-mpc's warm start (the last primal point and, after a solve, its multipliers),
+        whether do-mpc has solved once, and whether the next solve starts cold."""
+        mpc = self._mpc
+        solved = bool(mpc.flags["initial_run"])
+        return (
+            np.array(mpc.opt_x_num.cat).ravel(),
+            np.array(mpc.lam_x_num).ravel() if solved else None,
+            np.array(mpc.lam_g_num).ravel() if solved else None,
+            solved,
+            self._cold,
+        )
+
+    def restore(self, state: object) -> None:
+        """Carry on from a `snapshot` of this controller."""
+        primal, lam_x, lam_g, solved, cold = cast(
+            "tuple[FloatArray, FloatArray | None, FloatArray | None, bool, bool]", state
+        )
+        mpc = self._mpc
+        mpc.opt_x_num.master = ca.DM(primal)
+        if lam_x is not None and lam_g is not None:
+            mpc.lam_x_num, mpc.lam_g_num = ca.DM(lam_x), ca.DM(lam_g)
+        mpc.flags["initial_run"] = solved
+        self._cold = cold
+
+    def replay(self, audit: Mapping[str, FloatArray], step: int) -> ControlResult:
+        """The paper stack flies no runs: always a ValueError (see `Controller.replay`)."""
+        raise ValueError("replay: the paper stack only answers the benchmark's problems")
+
+    # ------------------------------------------------------------------ solve
 
     def _cold_start(self, x0: FloatArray) -> None:
         """Hover input, x_k = x0 and the dual-certificate aux guess, as MPCController does."""
@@ -234,11 +254,11 @@ class PaperStackController:
         z_i = x0[dyn.position_index]
         for k, stage in enumerate(self._stage_data):
             for j, data in enumerate(stage):
-                guess = self._guess.initial_guess("g", z_i, data)
+                guess = self.constraint.initial_guess("g", z_i, data)
                 for name in ("lam", "lam_theta", "t", "s"):
                     mpc.opt_x_num["_u", k, 0, f"{name}_{j}"] = guess[f"g.{name}"].ravel()
 
-    def step(self, problem: PeriodProblem) -> PaperStackResult:
+    def step(self, problem: PeriodProblem) -> ControlResult:
         """Solve the period once, as the paper's stack does (`Controller.step`'s problem)."""
         x0, goal_state, neighbours = problem.x0, problem.goal_state, problem.neighbours
         theta, alpha, d_min = problem.scalar_theta("paper stack's"), problem.alpha, problem.d_min
@@ -256,6 +276,7 @@ class PaperStackController:
         if self._cold:
             self._cold_start(x0)
             self._cold = False
+        guess = np.array(mpc.opt_x_num.cat).ravel()
         with _quiet_do_mpc():
             t0 = time.perf_counter()
             mpc.make_step(x0)
@@ -263,21 +284,29 @@ class PaperStackController:
         stats = mpc.solver_stats
         sol = mpc.opt_x_num_unscaled
         states = np.vstack([np.asarray(sol["_x", k, 0, -1]).ravel() for k in range(T + 1)])
-        command = np.asarray(sol["_u", 0, 0, "u"]).ravel()
-        return PaperStackResult(
-            command=command,
-            planned_positions=states[:, dyn.position_index],
-            success=bool(stats.get("success", False)) and self._feasible(),
+        inputs = np.vstack([np.asarray(sol["_u", k, 0, "u"]).ravel() for k in range(T)])
+        solution = np.array(mpc.opt_x_num.cat).ravel()
+        violation = self._violation()
+        accepted = (
+            bool(stats.get("success", False))
+            and bool(np.all(np.isfinite(solution)))
+            and violation <= self.solver_config.feasibility_tol
+        )
+        return ControlResult(
+            command=inputs[0].copy(),
+            states=states,
+            inputs=inputs,
+            status=SolveStatus.OK if accepted else SolveStatus.FAILED,
             solver_status=str(stats.get("return_status", "unknown")),
             solve_time_s=elapsed,
             iterations=int(stats.get("iter_count", -1)),
+            max_violation=violation,
+            record=SolveRecord(np.array(mpc.opt_p_num.cat).ravel(), guess, solution),
         )
 
-    def _feasible(self) -> bool:
-        """Finite and every constraint within `feasibility_tol` (IPOPT itself keeps the bounds)."""
+    def _violation(self) -> float:
+        """The largest constraint violation of the returned point (IPOPT keeps the bounds)."""
         mpc = self._mpc
-        x = np.asarray(mpc.opt_x_num.cat).ravel()
         g = np.asarray(mpc.opt_g_num).ravel()
         lbg, ubg = np.asarray(mpc.nlp_cons_lb).ravel(), np.asarray(mpc.nlp_cons_ub).ravel()
-        violation = np.max(np.maximum(lbg - g, g - ubg), initial=0.0)
-        return bool(np.all(np.isfinite(x))) and violation <= self.solver_config.feasibility_tol
+        return float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0))
