@@ -351,7 +351,7 @@ def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
     blown = lambda policy: (np.full((T, 12, 12), np.inf), np.full((T, 12, 4), np.inf))  # noqa: E731
     monkeypatch.setattr(c, "_linearisation", blown)
     r = c.step(PeriodProblem(x0, goal, [_forecast([[40.0, 40.0, 1.0]])], THETA, ALPHA, DMIN))
-    assert r.failures == {"linearisation": 1} and r.iterations == 0
+    assert r.failures == {"linearisation": 1} and r.qps == 0
     assert r.status is SolveStatus.FALLBACK_BRAKE and np.all(np.isfinite(r.command))
 
 
@@ -379,7 +379,7 @@ def test_nothing_starts_after_the_time_budget():
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
     blocking = _forecast([[2.5, 0.0, 1.0]], size=(1.0, 1.0, 1.0))
     r = c.step(PeriodProblem(x0, goal, [blocking], THETA, ALPHA, DMIN))
-    assert slow.calls == 1 and r.iterations == 1 and r.failures == {"qp:time_limit": 1}
+    assert slow.calls == 1 and r.qps == 1 and r.failures == {"qp:time_limit": 1}
     assert r.budget_cut and r.solver_status == "fallback:brake-input (time budget)"
 
 
@@ -448,7 +448,7 @@ def test_no_qp_starts_without_time_for_its_set_up_and_checks():
     x0, goal = dyn.hover_state([0, 0, 1.0]), dyn.hover_state([5, 0, 1.0])
     c._before_qp.seconds = 0.5
     r = c.step(PeriodProblem(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN))
-    assert slow.calls == 0 and r.iterations == 0
+    assert slow.calls == 0 and r.qps == 0
     assert r.budget_cut and r.solver_status.endswith("(time budget)")
     c.reset()
     c._before_qp.seconds = 1e-4  # with time for them, the same period solves QPs

@@ -13,6 +13,7 @@ from riskmpc.control.protocol import PeriodProblem
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor
 from riskmpc.geometry import box, point_distance
 from riskmpc.geometry.inflated import project_inflated
+from riskmpc.solvers.qp import DaqpQP
 from riskmpc.types import Mode, SolveStatus
 
 T, NS = 10, 4
@@ -74,7 +75,7 @@ def test_free_flight_heads_for_the_goal_and_is_certified():
     assert r.states[-1, 0] > 0.5  # it moves towards the goal (and stops within 1 s) ...
     assert r.command[0] > 0.0
     np.testing.assert_allclose(r.states[1:, 1:3], 0.0, atol=1e-6)  # ... straight
-    assert r.iterations == 1  # nothing blocks it: one QP, no other way round tried
+    assert r.qps == 1  # nothing blocks it: one QP, no other way round tried
 
 
 def test_a_neighbour_in_the_way_is_passed_on_the_right_with_the_exact_margin():
@@ -91,6 +92,52 @@ def test_a_neighbour_in_the_way_is_passed_on_the_right_with_the_exact_margin():
         x0 = r.states[1]
     assert min(lateral) < -1.0  # heading +x, it keeps right (negative y) round the box
     assert max(lateral) < 1e-6
+
+
+def test_a_period_reports_its_qps_and_daqps_iterations_apart(monkeypatch):
+    """`qps` counts the QPs a period solved, `iterations` DAQP's iterations over all of them,
+    as DAQP itself reports them."""
+    from riskmpc.solvers import qp
+
+    reported = []
+
+    def counting(*args, **kwargs):
+        out = solve(*args, **kwargs)
+        reported.append(out[3]["iterations"])
+        return out
+
+    solve = qp.daqp.solve
+    monkeypatch.setattr(qp.daqp, "solve", counting)
+    c = _controller()
+    x0, goal = _state(c, [-3.0, 0.0, 0.0], [1.5, 0, 0]), _state(c, [6.0, 0.0, 0.0])
+    nbr = _forecast([0.0, 0.0, 0.0])
+    for _ in range(5):
+        reported.clear()
+        r = c.step(PeriodProblem(x0, goal, [nbr], THETA, ALPHA, DMIN))
+        assert r.qps == len(reported) >= 1
+        assert r.iterations == sum(reported)
+        x0 = r.states[1]
+    assert r.iterations > r.qps  # the box in the way: DAQP iterates (not one QP, one count)
+
+
+def test_the_consistency_weight_keeps_a_new_plan_near_the_committed_one():
+    """When the goal moves, a robot with `mpc.consistency_weight` changes the plan it shares
+    less than one without (the cost plus w * sum_l ||z_l - committed_l||^2); both certified."""
+
+    def moved(weight):
+        c = _controller(consistency_weight=weight)
+        x0 = _state(c, [0.0, 0.0, 0.0])
+        first = c.step(PeriodProblem(x0, _state(c, [5, 0, 0]), [FAR], THETA, ALPHA, DMIN))
+        committed = first.states[2:, :3]  # the plan continued one period on
+        turned = c.step(
+            PeriodProblem(first.states[1], _state(c, [0, 5, 0]), [FAR], THETA, ALPHA, DMIN)
+        )
+        assert first.certified and turned.certified
+        return np.abs(turned.states[1:-1, :3] - committed).max()
+
+    free, held = moved(0.0), moved(1000.0)
+    assert free > 0.5  # without it the plan turns towards the new goal
+    assert held < 0.2 * free
 
 
 def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
@@ -125,7 +172,7 @@ def test_no_qp_within_the_budget_follows_the_committed_plan_while_it_passes_then
     broke.restore(c.snapshot())
     shifted = broke.step(PeriodProblem(ok.states[1], goal, [FAR], THETA, ALPHA, DMIN))
     assert shifted.status is SolveStatus.FALLBACK_SHIFTED and shifted.certified
-    assert shifted.iterations == 0 and "(time budget)" in shifted.solver_status
+    assert shifted.qps == 0 and "(time budget)" in shifted.solver_status
     # The plant followed the plan exactly, so the feedback adds nothing to its next input.
     np.testing.assert_allclose(shifted.command, ok.inputs[1], atol=1e-9)
     np.testing.assert_allclose(shifted.states[: T - 1], ok.states[1:T], atol=1e-9)
@@ -159,7 +206,7 @@ def test_the_committed_plan_continued_past_its_horizon_holds_its_end_at_rest():
 
 
 def test_a_qp_solution_with_a_nan_is_refused():
-    class NaNSolver:
+    class NaNSolver(DaqpQP):
         def solve(self, H, g, A, lba, uba, lbx, ubx, priority=None, time_limit_s=None):
             return np.full(len(g), np.nan)
 

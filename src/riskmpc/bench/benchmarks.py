@@ -50,6 +50,7 @@ def _summary(results: Sequence[ControlResult], fingerprint: str) -> dict:
     out: dict[str, Any] = solve_time_stats(times)
     out["n_solves"] = len(results)
     out["median_iterations"] = float(np.median([r.iterations for r in results]))
+    out["median_qps"] = float(np.median([r.qps for r in results]))
     out["success_share"] = float(np.mean([r.status is SolveStatus.OK for r in results]))
     out["problems_sha256"] = fingerprint
     return out

@@ -302,6 +302,10 @@ class _Period:
     failures: Counter[str]
     deadline: float
     qp_seconds: list[float] = dataclasses.field(default_factory=list)  # every QP's wall time [s]
+    qp_iterations: list[int] = dataclasses.field(default_factory=list)  # every QP's DAQP iterations
+    # The committed plan's positions (T, 3) the candidates are pulled to by
+    # `mpc.consistency_weight`; None: no committed plan, or no such weight.
+    committed: FloatArray | None = None
 
 
 class HalfspaceController:
@@ -653,6 +657,8 @@ class HalfspaceController:
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
         period = self._period(problem, reference, deadline - reserve_s)
+        if has_plan and self.config.consistency_weight > 0:
+            period = dataclasses.replace(period, committed=reference.states[1:, dyn.position_index])
         failures = period.failures
         lin, gains = self._model_along(reference, failures)
         found: list[_Candidate] = []
@@ -695,7 +701,7 @@ class HalfspaceController:
             status=status,
             solver_status=text + (" (time budget)" if cut else ""),
             solve_time_s=0.0,
-            iterations=qps,
+            iterations=sum(period.qp_iterations),
             max_violation=max(-checks.min_slack, 0.0),
             record=SolveRecord(data, guess, applied.inputs.ravel()),
             active_neighbours=tuple(int(j) for j in problem.near_index),
@@ -706,6 +712,7 @@ class HalfspaceController:
             failures=dict(failures),
             budget_cut=cut,
             qp_time_max_s=max(period.qp_seconds, default=0.0),
+            qps=qps,
         )
         return result, commit
 
@@ -1138,10 +1145,14 @@ class HalfspaceController:
                 + r * (ref_u - self._hover).ravel()
                 + w_T * Gv.T @ ref_x[-1, vel]
             )
+        Gp = G[:, pos].reshape(-1, T * nu)
         if pull is not None:
-            Gp = G[:, pos].reshape(-1, T * nu)
             H += 2.0 * cfg.position_weight * Gp.T @ Gp
             g += 2.0 * cfg.position_weight * Gp.T @ (ref_x[1:, pos] - pull).ravel()
+        if period.committed is not None and name != "brake":
+            # Consistency: the plan the others predict this robot by moves less.
+            H += 2.0 * cfg.consistency_weight * Gp.T @ Gp
+            g += 2.0 * cfg.consistency_weight * Gp.T @ (ref_x[1:, pos] - period.committed).ravel()
         if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):
             period.failures["qp_data"] += 1
             return None
@@ -1241,6 +1252,7 @@ class HalfspaceController:
                 max(left, 1e-3) if np.isfinite(left) else None,
             )
             period.qp_seconds.append(time.perf_counter() - started)
+            period.qp_iterations.append(self._qp.last_iterations)
             if solution is None or not np.all(np.isfinite(solution)):
                 # By DAQP's reason ("qp:infeasible", "qp:iteration_limit", ...).
                 why = "not finite" if solution is not None else self._qp.last_failure

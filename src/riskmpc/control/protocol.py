@@ -103,7 +103,8 @@ class ControlResult:
         status: OK, or which fallback produced the command.
         solver_status: The solver's return status text (IPOPT's, or the halfspace path's).
         solve_time_s: Wall time of the solve [s].
-        iterations: IPOPT's iterations (NLP path), or the QPs solved (halfspace path).
+        iterations: The solver's iterations: IPOPT's (NLP paths), or DAQP's summed over the
+            period's QPs (halfspace path).
         max_violation: Largest constraint or bound violation of the returned point.
         record: Inputs and outputs of the solve, for the audit record and replay.
         active_neighbours: Which of the agent's neighbours had constraints in the NLP (the
@@ -124,6 +125,7 @@ class ControlResult:
             holds.
         qp_time_max_s: Wall time of the period's longest QP [s] (halfspace path; 0: none),
             the yardstick of the hard time budget: a period may overrun it by one QP.
+        qps: QPs solved this period (halfspace path; 0 on the others).
     """
 
     command: FloatArray
@@ -143,6 +145,7 @@ class ControlResult:
     budget_cut: bool = False
     full_neighbours: tuple[int, ...] | None = None
     qp_time_max_s: float = 0.0
+    qps: int = 0
 
 
 def stage_weights(dynamics: Dynamics, mpc: MPCConfig) -> tuple[FloatArray, FloatArray]:

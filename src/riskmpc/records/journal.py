@@ -62,6 +62,7 @@ def step_row(
         "solve_time_s": step.result.solve_time_s if step else np.nan,
         "qp_time_max_s": step.result.qp_time_max_s if step else np.nan,
         "iterations": step.result.iterations if step else -1,
+        "qps": step.result.qps if step else -1,
         "max_violation": step.result.max_violation if step else np.nan,
         "constrained_neighbours": step.constrained_neighbours if step else -1,
     }

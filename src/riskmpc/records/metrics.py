@@ -130,6 +130,7 @@ def summarize(rollout: Rollout) -> dict[str, Any]:
             "median_iterations": float(np.median([s.result.iterations for s in steps]))
             if steps
             else 0,
+            "median_qps": float(np.median([s.result.qps for s in steps])) if steps else 0,
             "deadlock_s": float(len(stuck) * _period(rollout)) if len(stuck) else 0.0,
             "deadlock_first_s": float(stuck[0]) if len(stuck) else None,
             "max_tilt_rad": tilts.get(a),

@@ -179,6 +179,7 @@ def audit_arrays(agent_id: str, rollout: Rollout, controller: Controller) -> dic
         "solver_status": np.array([s.result.solver_status for s in steps], dtype=str),
         "solve_time_s": np.array([s.result.solve_time_s for s in steps]),
         "iterations": np.array([s.result.iterations for s in steps]),
+        "qps": np.array([s.result.qps for s in steps]),
         "max_violation": np.array([s.result.max_violation for s in steps]),
         "params": _padded(params),
         "initial_guess": _padded([s.result.record.initial_guess for s in steps]),

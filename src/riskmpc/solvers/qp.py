@@ -62,6 +62,7 @@ class DaqpQP:
         self._seconds, self._iterations = 0.0, 0
         self.last_failure: str | None = None  # why the last solve returned None
         self.last_partial = False  # the last solution left its later levels unsolved
+        self.last_iterations = 0  # DAQP's iterations in the last solve
 
     def iteration_limit(self, time_limit_s: float | None) -> int:
         """The iterations DAQP may take within `time_limit_s` [s] (None: its default)."""
@@ -126,6 +127,7 @@ class DaqpQP:
             **options,
         )
         iterations, seconds = info.get("iterations", 0), info.get("solve_time", 0.0)
+        self.last_iterations = int(iterations)
         if iterations > 0 and seconds > 0:
             self._seconds = _ITER_MEMORY * self._seconds + seconds
             self._iterations = _ITER_MEMORY * self._iterations + iterations
