@@ -139,13 +139,6 @@ class MPCConfig(_Settings):
         description="Halfspace path: weight of ||v_T||^2, the terminal condition that keeps every "
         "committed plan ending near rest (so its shifted version stays a usable fallback).",
     )
-    consistency_weight: float = Field(
-        0.0,
-        ge=0,
-        description="Halfspace path: weight per m^2 of moving a planned position away from the "
-        "committed plan (the plan shared last), so that a robot's shared plan changes less from "
-        "period to period and the others' errors of predicting it stay small; 0: off.",
-    )
     time_budget_s: float = Field(
         0.08,
         gt=0,

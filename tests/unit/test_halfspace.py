@@ -120,26 +120,6 @@ def test_a_period_reports_its_qps_and_daqps_iterations_apart(monkeypatch):
     assert r.iterations > r.qps  # the box in the way: DAQP iterates (not one QP, one count)
 
 
-def test_the_consistency_weight_keeps_a_new_plan_near_the_committed_one():
-    """When the goal moves, a robot with `mpc.consistency_weight` changes the plan it shares
-    less than one without (the cost plus w * sum_l ||z_l - committed_l||^2); both certified."""
-
-    def moved(weight):
-        c = _controller(consistency_weight=weight)
-        x0 = _state(c, [0.0, 0.0, 0.0])
-        first = c.step(PeriodProblem(x0, _state(c, [5, 0, 0]), [FAR], THETA, ALPHA, DMIN))
-        committed = first.states[2:, :3]  # the plan continued one period on
-        turned = c.step(
-            PeriodProblem(first.states[1], _state(c, [0, 5, 0]), [FAR], THETA, ALPHA, DMIN)
-        )
-        assert first.certified and turned.certified
-        return np.abs(turned.states[1:-1, :3] - committed).max()
-
-    free, held = moved(0.0), moved(1000.0)
-    assert free > 0.5  # without it the plan turns towards the new goal
-    assert held < 0.2 * free
-
-
 def test_a_robot_inside_a_neighbour_shape_brakes_without_a_plan():
     c = _controller()
     x0, goal = _state(c, [0, 0, 0], [1.0, 0, 0]), _state(c, [5, 0, 0])

@@ -33,3 +33,16 @@ def test_only_wall_clock_columns_and_timing_arrays_leave_the_digests_unchanged(t
     assert steps_digest.table_digest(base)[1] != steps_digest.table_digest(moved)[1]
     np.savez(moved / "audit_a1.npz", params=np.arange(4.0) + 1e-15, solve_time_s=np.zeros(1))
     assert steps_digest.audit_digest(base) != steps_digest.audit_digest(moved)
+
+
+def test_a_dropped_name_leaves_the_digests_unchanged_and_a_missing_one_is_skipped(tmp_path):
+    base = _run(tmp_path / "base")
+    counted = _run(tmp_path / "counted")
+    table = pd.read_parquet(counted / "steps.parquet").assign(qps=[1, 2])
+    table.to_parquet(counted / "steps.parquet")
+    np.savez(counted / "audit_a1.npz", params=np.arange(4.0), qps=np.ones(2), solve_time_s=[0.0])
+    assert steps_digest.table_digest(base) != steps_digest.table_digest(counted)
+    assert steps_digest.audit_digest(base) != steps_digest.audit_digest(counted)
+    drop = ("qps",)
+    assert steps_digest.table_digest(base, drop) == steps_digest.table_digest(counted, drop)
+    assert steps_digest.audit_digest(base, drop) == steps_digest.audit_digest(counted, drop)

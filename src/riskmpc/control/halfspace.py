@@ -303,9 +303,6 @@ class _Period:
     deadline: float
     qp_seconds: list[float] = dataclasses.field(default_factory=list)  # every QP's wall time [s]
     qp_iterations: list[int] = dataclasses.field(default_factory=list)  # every QP's DAQP iterations
-    # The committed plan's positions (T, 3) the candidates are pulled to by
-    # `mpc.consistency_weight`; None: no committed plan, or no such weight.
-    committed: FloatArray | None = None
 
 
 class HalfspaceController:
@@ -657,8 +654,6 @@ class HalfspaceController:
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
         period = self._period(problem, reference, deadline - reserve_s)
-        if has_plan and self.config.consistency_weight > 0:
-            period = dataclasses.replace(period, committed=reference.states[1:, dyn.position_index])
         failures = period.failures
         lin, gains = self._model_along(reference, failures)
         found: list[_Candidate] = []
@@ -1145,14 +1140,10 @@ class HalfspaceController:
                 + r * (ref_u - self._hover).ravel()
                 + w_T * Gv.T @ ref_x[-1, vel]
             )
-        Gp = G[:, pos].reshape(-1, T * nu)
         if pull is not None:
+            Gp = G[:, pos].reshape(-1, T * nu)
             H += 2.0 * cfg.position_weight * Gp.T @ Gp
             g += 2.0 * cfg.position_weight * Gp.T @ (ref_x[1:, pos] - pull).ravel()
-        if period.committed is not None and name != "brake":
-            # Consistency: the plan the others predict this robot by moves less.
-            H += 2.0 * cfg.consistency_weight * Gp.T @ Gp
-            g += 2.0 * cfg.consistency_weight * Gp.T @ (ref_x[1:, pos] - period.committed).ravel()
         if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):
             period.failures["qp_data"] += 1
             return None
