@@ -189,3 +189,23 @@ def test_a_fallback_plan_is_checked_against_the_pruned_neighbours_too(monkeypatc
     assert result.active_neighbours == ()
     assert result.status is SolveStatus.FALLBACK_BRAKE
     np.testing.assert_allclose(result.command, inner.dynamics.brake_input(x))
+
+
+def test_a_fresh_pruned_controller_restored_from_a_snapshot_plans_as_the_original():
+    """The snapshot holds the NLP of the neighbours constrained last (here 1 of 3): restored
+    into a controller that never built it, the next period is the same, bit for bit."""
+    rng = np.random.default_rng(5)
+    far = [_forecast([4.0, 30.0 * s, 0.0], rng) for s in (1.0, -1.0)]
+    near = _forecast([4.0, 2.5, 0.0], rng)
+    problem = PeriodProblem(START, GOAL, [far[0], near, far[1]], THETA, ALPHA, DMIN)
+    original = PrunedController(_controllers(), 3, reach_m=3.0)
+    first = original.step(problem)
+    assert first.active_neighbours == (1,) and first.status is SolveStatus.OK
+    copy = PrunedController(_controllers(), 3, reach_m=3.0)
+    copy.restore(original.snapshot())
+    later = dataclasses.replace(problem, x0=first.states[1])
+    again, moved = original.step(later), copy.step(later)
+    np.testing.assert_array_equal(again.record.initial_guess, moved.record.initial_guess)
+    np.testing.assert_array_equal(again.command, moved.command)
+    cold = PrunedController(_controllers(), 3, reach_m=3.0).step(later)
+    assert not np.array_equal(cold.record.initial_guess, moved.record.initial_guess)

@@ -294,9 +294,8 @@ def bench_neighbours(
         ]
         for name, overrides in variants:
             controller = make_agent_controller(_with(sc, overrides), dyn)
-            x, results = start, []
+            x, results, risk = start, [], sc.risk
             for _ in range(solves):
-                risk = sc.risk
                 r = controller.step(
                     PeriodProblem(x, goal, forecasts, risk.theta, risk.alpha, risk.d_min)
                 )

@@ -93,12 +93,13 @@ class PrunedController:
         return self._active, {k: c.snapshot() for k, c in self._controllers.items()}
 
     def restore(self, state: object) -> None:
-        """Continue from a `snapshot`; controllers built since it start afresh."""
+        """Continue from a `snapshot` (of this controller or one with the same settings): the
+        slot counts it holds are built here if need be; those built since it start afresh."""
         active, states = cast("tuple[tuple[int, ...] | None, dict[int, object]]", state)
+        for k, saved in states.items():
+            self.controller_for(k).restore(saved)
         for k, controller in self._controllers.items():
-            if k in states:
-                controller.restore(states[k])
-            else:
+            if k not in states:
                 controller.reset()
         self._active = active
 
