@@ -165,6 +165,47 @@ def test_projection_onto_the_inflated_shape_matches_the_brute_force_minkowski_su
             np.testing.assert_allclose(
                 np.linalg.norm(point - projection.closest), projection.distance, atol=1e-9
             )
+        else:  # inside K: no direction, and a finite one
+            np.testing.assert_array_equal(projection.normal, np.zeros(3))
+        # The closest point is o + W^T p with o in O and p in the capped simplex.
+        p = projection.weights
+        assert p.shape == caps.shape and np.all(p >= 0) and np.all(p <= caps + 1e-9)
+        np.testing.assert_allclose(p.sum(), 1.0, atol=1e-9)
+        o = projection.closest - samples.T @ p
+        assert np.all(shape.A @ o <= shape.b + 1e-7)
+
+
+def test_a_point_deep_inside_the_inflated_shape_projects_to_itself():
+    shape = box(np.array([2.0, 1.0, 1.5]))
+    samples, caps = np.array([[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0]]), np.full(2, 5.0)
+    point = np.array([0.3, 0.1, -0.2])
+    projection = project_inflated(point, shape, samples, caps)
+    assert projection.distance == 0.0
+    np.testing.assert_array_equal(projection.normal, np.zeros(3))
+    np.testing.assert_allclose(projection.closest, point, atol=1e-12)
+    # Random samples: DAQP's proximal iterations (the Hessian is singular) leave the point
+    # within a micrometre of itself.
+    rng = np.random.default_rng(11)
+    samples = rng.normal(scale=0.3, size=(5, 3))
+    deep = project_inflated(samples.mean(axis=0) * 0.1, shape, samples, np.full(5, 2.0))
+    assert deep.distance < 1e-6
+
+
+def test_only_a_centred_box_is_read_as_one():
+    """Each way of not being a centred box, alone, sends the shape down the general path: a
+    polytope taken for a box would get the wrong closed-form support."""
+    shape = box(np.array([1.0, 2.0, 0.5]), yaw=0.3)
+    assert box_frame(shape.A, shape.b) is not None
+    shifted = shape.b + np.array([0.1, 0, 0, -0.1, 0, 0])  # the box moved along its x axis
+    skew = shape.A.copy()
+    skew[3] = -skew[0] + np.array([0.2, 0.0, 0.0])  # a face not opposite its pair
+    R = shape.A[:3].T
+    stretched = np.vstack([2.0 * R.T, -2.0 * R.T])  # rows not unit: R^T R != I
+    flat = np.array([0.5, 1.0, 0.0, 0.5, 1.0, 0.0])  # no extent along z
+    for A, b in ((shape.A, shifted), (skew, shape.b), (stretched, shape.b), (shape.A, flat)):
+        assert box_frame(A, b) is None
+    assert box_frame(shape.A[:5], shape.b[:5]) is None
+    assert box_frame(shape.A, shape.b[:5]) is None
 
 
 def test_the_largest_certified_d_min_is_the_distance_to_the_inflated_shape_less_theta_over_alpha():

@@ -89,6 +89,28 @@ def _scenario(rng, n, spread=0.3):
     return point, center, rng.normal(scale=spread, size=(n, 3))
 
 
+def test_free_support_value_is_the_minimum_over_lambda_of_its_dual() -> None:
+    """Support R^3: value = min over lam in [0, 1] of lam theta / alpha + CVaR(d_min - lam d_n)
+    (the dual the LP solves), here minimised on a fine grid with the CVaR by its definition."""
+    rng = np.random.default_rng(7)
+    lams = np.linspace(0.0, 1.0, 2001)
+    for _ in range(40):
+        n = int(rng.integers(1, 8))
+        samples = rng.normal(scale=rng.uniform(0.05, 0.8), size=(n, 3))
+        weights = rng.dirichlet(np.ones(n))
+        alpha = float(rng.uniform(0.05, 1.0))
+        theta = float(rng.choice([0.0, rng.uniform(1e-3, 0.5)]))
+        point = rng.normal(scale=1.5, size=3)
+        d = D_MIN - collision_losses(point, SHAPE, np.zeros(3), samples, D_MIN)
+        dual = [
+            lam * theta / alpha + _cvar_by_definition(D_MIN - lam * d, alpha, weights)
+            for lam in lams
+        ]
+        value = worst_case_cvar(point, SHAPE, np.zeros(3), samples, alpha, theta, D_MIN, weights)
+        slope = theta / alpha + np.abs(d).max() / alpha  # the dual's Lipschitz bound in lam
+        assert min(dual) - slope * (lams[1] - lams[0]) - 1e-9 <= value <= min(dual) + 1e-9
+
+
 def test_theta_zero_equals_empirical_cvar() -> None:
     rng = np.random.default_rng(3)
     for alpha in (0.05, 0.2, 0.5, 1.0):
