@@ -234,6 +234,7 @@ class PaperStackController:
         )
         mpc = self._mpc
         mpc.opt_x_num.master = ca.DM(primal)
+        mpc.flags["set_initial_guess"] = True  # the primal point is the guess
         if lam_x is not None and lam_g is not None:
             mpc.lam_x_num, mpc.lam_g_num = ca.DM(lam_x), ca.DM(lam_g)
         mpc.flags["initial_run"] = solved
