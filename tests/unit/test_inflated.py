@@ -20,7 +20,7 @@ from scipy.spatial import ConvexHull
 
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control.certificate import InflatedForecasts, certify
-from riskmpc.geometry import Polytope, box, box_point_distance, point_distance
+from riskmpc.geometry import Polytope, box, box_point_distance, point_distance, project_point
 from riskmpc.geometry.inflated import box_frame, project_inflated
 from riskmpc.risk import empirical_cvar, tail_mean, worst_case_cvar
 from riskmpc.types import Mode
@@ -334,3 +334,45 @@ def test_certificate_agrees_with_the_exact_distance_on_random_plans(robust):
             refused += exact >= 0 and certificate.slack[0, l] < -1e-7
     # Conservative only where the best half-space misses by more than the exact-check band.
     assert safe > 40 and refused <= 0.1 * safe
+
+
+@pytest.mark.parametrize("mode", [Mode.DRCVAR, Mode.DETERMINISTIC])
+def test_certificate_is_the_exact_slack_near_the_margin_for_every_neighbour_and_step(mode):
+    """Two rotated neighbours away from the origin, with other data at every step: a plan placed
+    at margin + delta from each K_jl (brute force: the hull of the box's and the capped
+    simplex's vertices, or the box) gets slack delta where the half-spaces fall short (the exact
+    check), passes where delta >= 0, and is never credited with more than delta."""
+    rng = np.random.default_rng(11)
+    T, n_s, alpha, theta, d_min = 4, 5, 0.2, 0.01, 0.3
+    margin = d_min + (theta / alpha if mode is Mode.DRCVAR else 0.0)
+    shapes = [box(rng.uniform(0.5, 2.0, 3), yaw=rng.uniform(-np.pi, np.pi)) for _ in range(2)]
+    forecasts = [
+        NeighbourForecast(
+            rng.uniform(-6.0, 6.0, size=(T, 3)),
+            shape.A,
+            shape.b,
+            rng.normal(scale=0.05, size=(T, n_s, 3)),
+            rng.dirichlet(np.ones(n_s), size=T),
+        )
+        for shape in shapes
+    ]
+    inflated = InflatedForecasts.from_forecasts(forecasts, theta, alpha, d_min, mode, T)
+    for deltas in ([-0.001, -0.005, -0.01, -0.02], [0.0005, 0.002, 0.01, 0.03]):
+        for j, forecast in enumerate(forecasts):
+            positions = np.empty((T, 3))
+            for l in range(T):
+                K = shapes[j]
+                if mode is Mode.DRCVAR:
+                    caps = forecast.weights[l] / alpha
+                    K = _inflated_polytope(shapes[j], forecast.samples[l], caps)
+                # Towards a corner or an edge of K, where the half-spaces are not exact.
+                far = 10.0 * np.sign(rng.normal(size=3)) + rng.normal(scale=0.5, size=3)
+                closest = project_point(far, K).closest
+                outward = (far - closest) / np.linalg.norm(far - closest)
+                positions[l] = forecast.centers[l] + closest + (margin + deltas[l]) * outward
+            slack = certify(positions, inflated, tolerance=1e-7).slack[j]
+            assert np.all(slack <= np.asarray(deltas) + 1e-6)
+            if deltas[0] < 0:
+                np.testing.assert_allclose(slack, deltas, atol=1e-5)
+            else:
+                assert np.all(slack >= -1e-7)

@@ -119,3 +119,25 @@ def test_a_hierarchy_cut_short_at_a_point_that_breaks_a_hard_row_is_a_failure():
     qp.iteration_s = 1e-3
     assert qp.solve(H, g, A, lba, uba, lbx, ubx, priority, time_limit_s=1e-9) is None
     assert qp.last_failure == "partial" and not qp.last_partial
+
+
+def test_a_partial_point_passes_only_within_the_tolerance_of_every_hard_row_and_bound():
+    """The rule that lets a hierarchy cut short stand (`_keeps_hard`): rows of level 0 and the
+    bounds within 1e-6, at either side; rows of other levels are not its business."""
+    from riskmpc.solvers.qp import _HARD_TOL, _keeps_hard
+
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    lba, uba = np.array([-1.0, -1.0, 5.0]), np.array([1.0, 1.0, np.inf])
+    levels = np.array([0, 0, 1])
+    lbx, ubx = np.array([-2.0, -0.5]), np.array([2.0, 0.5])
+
+    def keeps(x):
+        return _keeps_hard(np.asarray(x, float), A, lba, uba, lbx, ubx, levels)
+
+    tol = _HARD_TOL
+    assert keeps([0.0, 0.0])  # breaks the level-1 row by 5
+    assert keeps([1.0, 0.5]) and keeps([-1.0, -0.5])  # rows and bounds at their limits
+    assert keeps([1.0 + tol, 0.5 + tol]) and keeps([-1.0 - tol, -0.5 - tol])
+    for broken in ([1.0 + 3 * tol, 0.0], [-1.0 - 3 * tol, 0.0], [0.0, 0.5 + 3 * tol]):
+        assert not keeps(broken)
+    assert not keeps([0.0, -0.5 - 3 * tol]) and not keeps([np.nan, 0.0])
