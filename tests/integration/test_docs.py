@@ -116,3 +116,20 @@ def test_the_published_tables_are_what_the_committed_data_gives():
         timeout=120,
     )
     assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-2000:]
+
+
+def test_the_committed_results_come_from_clean_source_trees():
+    """Every experiment.json and summary.json under docs/data names a commit, not a tree with
+    uncommitted changes (`versions.riskmpc_source` ending in +dirty)."""
+    import json
+
+    records = [*ROOT.glob("docs/data/**/experiment.json"), *ROOT.glob("docs/data/**/summary.json")]
+    assert len(records) > 50
+    dirty = [
+        str(path.relative_to(ROOT))
+        for path in records
+        if str(json.loads(path.read_text()).get("versions", {}).get("riskmpc_source", "")).endswith(
+            "+dirty"
+        )
+    ]
+    assert dirty == []
