@@ -345,7 +345,8 @@ def test_certificate_is_the_exact_slack_near_the_margin_for_every_neighbour_and_
     rng = np.random.default_rng(11)
     T, n_s, alpha, theta, d_min = 4, 5, 0.2, 0.01, 0.3
     margin = d_min + (theta / alpha if mode is Mode.DRCVAR else 0.0)
-    shapes = [box(rng.uniform(0.5, 2.0, 3), yaw=rng.uniform(-np.pi, np.pi)) for _ in range(2)]
+    # Sides of 0.5-4 m: a box over 2.8 m wide has half sides over 2 / half.
+    shapes = [box(rng.uniform(0.5, 4.0, 3), yaw=rng.uniform(-np.pi, np.pi)) for _ in range(2)]
     forecasts = [
         NeighbourForecast(
             rng.uniform(-6.0, 6.0, size=(T, 3)),
@@ -370,7 +371,9 @@ def test_certificate_is_the_exact_slack_near_the_margin_for_every_neighbour_and_
                 closest = project_point(far, K).closest
                 outward = (far - closest) / np.linalg.norm(far - closest)
                 positions[l] = forecast.centers[l] + closest + (margin + deltas[l]) * outward
-            slack = certify(positions, inflated, tolerance=1e-7).slack[j]
+            certificate = certify(positions, inflated, tolerance=1e-7)
+            assert certificate.exact_failed == 0
+            slack = certificate.slack[j]
             assert np.all(slack <= np.asarray(deltas) + 1e-6)
             if deltas[0] < 0:
                 np.testing.assert_allclose(slack, deltas, atol=1e-5)

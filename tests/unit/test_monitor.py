@@ -90,7 +90,7 @@ def test_a_goal_counts_where_the_period_ends_and_is_lost_when_left():
     assert monitor.update({"a1": through, "a2": _held(states["a2"])}, times) is ExitStatus.RUNNING
     assert monitor.goal_times == {"a1": None, "a2": 0.1}
     arrives = _held(states["a1"])
-    arrives[:, 0] = np.linspace(5.9, 5.1, 11)  # reaches it at the last sample only
+    arrives[:, 0] = np.linspace(7.0, 5.1, 11)  # within 0.25 m of it at the last sample only
     status = monitor.update({"a1": arrives, "a2": _held(states["a2"])}, times + 0.1)
     assert status is ExitStatus.GOAL_REACHED and monitor.goal_times["a1"] == 0.2
     leaves = _held(states["a2"])
@@ -182,3 +182,23 @@ def test_a_refused_command_names_its_agent_as_an_attribute():
     with pytest.raises(CommandError) as refused:
         checked_commands(DYN, ["a1"], {"a1": np.full(4, np.inf)})
     assert refused.value.agent_id == "a1"
+
+
+def test_every_pair_keeps_its_own_closest_approach():
+    from riskmpc.config import AgentConfig, SimConfig
+    from riskmpc.sim.monitor import RunMonitor
+
+    starts = {"a1": (0.0, 0.0, 1.0), "a2": (3.0, 0.0, 1.0), "a3": (0.0, 7.0, 1.0)}
+    agents = [
+        AgentConfig(id=a, start=p, goal=(p[0], p[1] + 20.0, 1.0), shape_size=(1.0, 1.0, 1.0))
+        for a, p in starts.items()
+    ]
+    monitor = RunMonitor(DYN, agents, SimConfig())
+    states = {a: DYN.hover_state(np.array(p), 0.0) for a, p in starts.items()}
+    monitor.reset(states)
+    monitor.update({a: _held(x) for a, x in states.items()}, np.linspace(0.0, 0.1, 11))
+    got = {pair: m.center_distance for pair, m in monitor.pairs.items()}
+    assert got == pytest.approx(
+        {("a1", "a2"): 3.0, ("a1", "a3"): 7.0, ("a2", "a3"): np.hypot(3, 7)}
+    )
+    assert monitor.pairs[("a1", "a3")].point_to_shape == pytest.approx(6.5)

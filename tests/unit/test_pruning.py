@@ -91,6 +91,33 @@ def test_warm_up_forecast_is_checked_against_the_prediction_alone():
     np.testing.assert_allclose(clearance(positions, empty, THETA, ALPHA, DMIN), 0.05)
 
 
+def test_clearance_reads_rows_of_any_scale_and_only_samples_with_weight():
+    """A box written with rows scaled by 0.5-3 has the same clearance; a sample of weight 0 (a
+    step's unused slots) never counts, and only a step without any sample drops theta."""
+    rng = np.random.default_rng(4)
+    forecast = _forecast([0.0, 0.0, 0.0], rng, spread=0.05)
+    scale = rng.uniform(0.5, 3.0, len(forecast.b))
+    scaled = dataclasses.replace(forecast, A=forecast.A * scale[:, None], b=forecast.b * scale)
+    positions = np.tile([1.0 + DMIN + 0.5, 0.2, -0.1], (T, 1))
+    np.testing.assert_allclose(
+        clearance(positions, scaled, THETA, ALPHA, DMIN),
+        clearance(positions, forecast, THETA, ALPHA, DMIN),
+        atol=1e-12,
+    )
+    samples, weights = forecast.samples.copy(), forecast.weights.copy()
+    samples[:, 0] = [1.4, 0.0, 0.0]  # would bring the box up to the agent
+    weights[:, 0] = 0.0
+    weights[:, 1:] = 1.0 / (NS - 1)
+    weights[0] = 0.0  # step 1: no samples yet
+    partial = dataclasses.replace(forecast, samples=samples, weights=weights)
+    got = clearance(positions, partial, THETA, ALPHA, DMIN)
+    np.testing.assert_allclose(got[0], 0.5, atol=1e-12)  # the nominal box alone, theta = 0
+    face = 1.0 + DMIN + 0.5 - 1.0 - np.max(samples[1:, 1:, 0], axis=1)
+    np.testing.assert_allclose(
+        got[1:], np.minimum(face, 1.0 + DMIN + 0.5 - 1.0) - DMIN - THETA / ALPHA
+    )
+
+
 def _controllers(**mpc):
     def build(k: int) -> MPCController:
         return MPCController(

@@ -141,3 +141,41 @@ def test_a_partial_point_passes_only_within_the_tolerance_of_every_hard_row_and_
     for broken in ([1.0 + 3 * tol, 0.0], [-1.0 - 3 * tol, 0.0], [0.0, 0.5 + 3 * tol]):
         assert not keeps(broken)
     assert not keeps([0.0, -0.5 - 3 * tol]) and not keeps([np.nan, 0.0])
+
+
+def test_a_hierarchy_without_hard_rows_keeps_its_first_level_as_well_as_it_can():
+    """Levels 1 and 2 only: "down" and "up" (level 1) cannot both hold, so level 1 is met in
+    least squares (x_1 = 0.5), and level 2 (x_2 <= 2) after it; no level is taken as hard."""
+    rows = np.vstack([A, [0.0, 1.0]])
+    x = _solve([1, 1, 2], rows, np.r_[LBA, -np.inf], np.r_[UBA, 2.0])
+    np.testing.assert_allclose(x, [0.5, 2.0], atol=1e-6)
+
+
+def test_a_qp_without_rows_is_its_bounded_minimiser():
+    x = DaqpQP().solve(H, -np.array([5.0, 50.0]), np.zeros((0, 2)), *[np.zeros(0)] * 2, LBX, UBX)
+    np.testing.assert_allclose(x, [5.0, 10.0], atol=1e-9)
+
+
+def test_daqp_gets_the_time_limit_and_its_own_iteration_cost_is_learned(monkeypatch):
+    """The wall-clock limit reaches DAQP (0: none; at least 0.1 ms), and the cost of one
+    iteration follows what DAQP reports (seconds over iterations, the earlier QPs at 0.8)."""
+    import riskmpc.solvers.qp as qp_module
+
+    calls = []
+
+    def reporting(*args, **kwargs):
+        x, fval, flag, info = real(*args, **kwargs)
+        calls.append((kwargs["time_limit"], info["iterations"], info["solve_time"]))
+        return x, fval, flag, info
+
+    real = qp_module.daqp.solve
+    monkeypatch.setattr(qp_module.daqp, "solve", reporting)
+    qp = DaqpQP()
+    for limit in (None, 0.5, 1e-9):
+        qp.solve(H, G, A, LBA, UBA, LBX, UBX, np.array([0, 1]), limit)
+    assert [c[0] for c in calls] == [0.0, 0.5, 1e-4]
+    seconds = iterations = 0.0
+    for _, n, s in calls:
+        seconds, iterations = 0.8 * seconds + s, 0.8 * iterations + n
+    assert all(n > 0 and s > 0 for _, n, s in calls)
+    assert qp.iteration_s == pytest.approx(seconds / iterations, rel=1e-12)

@@ -388,3 +388,48 @@ def test_boxes_distance_is_the_closed_form_distance_of_each_box():
         0,
         4,
     )
+
+
+def test_a_neighbour_is_far_exactly_when_its_bound_less_the_reach_stays_above_the_margin():
+    """A 1 m cube away from the origin with errors up to 0.2 m, margin d_min + theta / alpha
+    = 0.5 m and a reach of up to 0.3 m: far 1 cm beyond face + spread + margin + reach, near 1 cm
+    inside it. Near ones come nearest first by the bound along the reference, margin included:
+    a neighbour without samples yet (margin d_min) 0.1 m nearer than one with them comes second."""
+    T, theta, alpha, d_min = 3, 0.02, 0.1, 0.3
+    shape, centre = box((1.0, 1.0, 1.0)), np.array([4.0, -3.0, 2.0])
+    samples = np.zeros((T, 4, 3))
+    samples[:, 0] = [0.0, 0.0, 0.2]
+    forecast = NeighbourForecast(
+        np.tile(centre, (T, 1)), shape.A, shape.b, samples, np.full((T, 4), 0.25)
+    )
+    reach = np.array([0.1, 0.2, 0.3])
+    for gap, far in ((0.01, True), (-0.01, False)):
+        origin = centre + [0.5 + 0.2 + 0.5 + 0.3 + gap, 0.0, 0.0]
+        split = split_neighbours(
+            [forecast], np.tile(origin, (T, 1)), origin, reach, theta, alpha, d_min, Mode.DRCVAR, 4
+        )
+        assert (split.near == []) is far
+
+    origin = np.zeros(3)
+    warm = NeighbourForecast(
+        np.tile([2.5, 0.0, 0.0], (T, 1)), shape.A, shape.b, np.zeros((T, 4, 3)), np.zeros((T, 4))
+    )
+    learned = NeighbourForecast(
+        np.tile([0.0, 2.6, 0.0], (T, 1)),
+        shape.A,
+        shape.b,
+        np.zeros((T, 4, 3)),
+        np.full((T, 4), 0.25),
+    )
+    split = split_neighbours(
+        [warm, learned],
+        np.tile(origin, (T, 1)),
+        origin,
+        np.full(T, 5.0),
+        theta,
+        alpha,
+        d_min,
+        Mode.DRCVAR,
+        4,
+    )
+    assert split.near == [1, 0]  # bounds 2.1 - 0.5 = 1.6 m and 2.0 - 0.3 = 1.7 m
