@@ -140,9 +140,11 @@ def test_a_stamp_falls_in_the_period_that_holds_it(stamp, k):
 
 def test_wall_clock_stamps_give_periods_and_times_before_zero_do_not():
     assert period_of(1_765_800_000.25, 0.1) == 17_658_000_002
-    for stamp in (-0.05, float("nan"), float("inf")):
-        with pytest.raises(ValueError):
+    for stamp, says in ((-0.05, "before the run's clock starts"), (float("nan"), "finite")):
+        with pytest.raises(ValueError, match=says):
             period_of(stamp, 0.1)
+    with pytest.raises(ValueError, match="stamp must be finite, got inf"):
+        period_of(float("inf"), 0.1)
 
 
 def test_plan_rows_are_stamped_one_period_apart():

@@ -52,6 +52,7 @@ def test_planned_periods_only_move_forward_and_m_shrinks_when_periods_are_skippe
 def test_without_compensation_the_agent_always_plans_for_the_current_period():
     d = _dead_time(fraction=None)
     assert d.plan_for(7, latency_s=0.08, compute_s=0.005) == 7
+    assert d.periods == d.largest_periods == 0  # what the run reports
     x = DYN.hover_state(np.array([1.0, 2.0, 3.0]), 0.0)
     np.testing.assert_array_equal(d.predict(x, 7, d.periods), x)
 
@@ -104,3 +105,53 @@ def test_a_braking_command_is_the_braking_law_at_the_state_it_meets():
         x = np.concatenate([np.zeros(3), v])
         np.testing.assert_array_equal(d.command_for(3, x), DYN.brake_input(x))
         assert np.any(DYN.brake_input(x) != 0.0)  # not the rows it carries
+
+
+def test_the_dead_time_is_both_delays_plus_the_compute_time():
+    d = _dead_time()
+    for k in range(12):  # 2 x 10 ms + 200 ms = 220 ms: period k + 3
+        target = d.plan_for(k, latency_s=0.01, compute_s=0.2)
+    assert target == 11 + 3 and d.largest_s == pytest.approx(0.22)
+
+
+def test_a_played_command_below_its_lower_bound_is_clipped_to_it():
+    from riskmpc.runtime.deadtime import played_input
+
+    command = _command(2, [[-9.0, 0.5, -3.5]])
+    np.testing.assert_allclose(played_input(DYN, command, 2, np.zeros(6)), [-3.0, 0.5, -3.0])
+
+
+def test_the_own_state_is_predicted_with_the_plans_feedback():
+    """A command with gains: the prediction plays inputs_l + K_l (x - states_l) at the state it
+    reaches, as the world does, not the feedforward alone."""
+    from riskmpc.dynamics import rk4_step
+
+    d = _dead_time()
+    K = np.hstack([-np.eye(3), -2.0 * np.eye(3)])
+    states = ((0.0,) * 6, (0.1, 0.0, 0.0, 1.0, 0.0, 0.0))
+    d.sent(_command(3, [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], states, (tuple(K.ravel()),) * 2))
+    x0 = np.array([0.3, 0.2, 0.0, 1.0, 0.0, -0.5])
+    step, x = rk4_step(DYN, DT), x0
+    for row in (0, 1):
+        u = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]][row]) + K @ (x - np.array(states[row]))
+        x = np.asarray(step(x, np.clip(u, DYN.u_lb, DYN.u_ub))).ravel()
+    np.testing.assert_allclose(d.predict(x0, 3, 2), x, atol=1e-12)
+
+
+def test_commands_for_every_period_the_prediction_crosses_are_kept():
+    """Four periods ahead: the commands sent for the next four periods are all still there
+    when the next prediction plays them, one per period."""
+    from riskmpc.dynamics import rk4_step
+
+    d = _dead_time()
+    for k in range(10):
+        d.plan_for(k, latency_s=0.2, compute_s=0.0)  # 400 ms: four periods ahead
+    assert d.periods == 4
+    accels = {j: [0.1 * (j - 9), 0.0, -0.2] for j in range(10, 15)}
+    for j, a in accels.items():
+        d.sent(_command(j, [a]))
+    x0 = np.array([0.0, 0.0, 1.0, 0.5, 0.0, 0.0])
+    step, x = rk4_step(DYN, DT), x0
+    for j in range(11, 15):
+        x = np.asarray(step(x, np.array(accels[j]))).ravel()
+    np.testing.assert_allclose(d.predict(x0, 11, 4), x, atol=1e-12)

@@ -135,3 +135,115 @@ def test_a_command_with_bad_planned_inputs_is_refused(inputs, text):
     payload = msgspec.msgpack.encode({**raw, "command": [0.0, 0.0], **plan})
     with pytest.raises(BadMessage, match=text):
         decode(payload, Command, CAP)
+
+
+def _cmd(**fields):
+    return {"agent": "a1", "seq": 1, "stamp": 0.1, "sent_ns": 0, **fields}
+
+
+@pytest.mark.parametrize(
+    ("kind", "at_cap", "over_cap", "text"),
+    [
+        (Odometry, _odom(state=(0.0,) * 64), _odom(state=(0.0,) * 65), "state must have 6..64"),
+        (
+            Plan,
+            _odom(state=None, positions=((0.0, 0.0, 0.0),) * 1000),
+            _odom(state=None, positions=((0.0, 0.0, 0.0),) * 1001),
+            "positions must have 1..1000 rows",
+        ),
+        (Command, _cmd(command=(0.0,) * 64), _cmd(command=(0.0,) * 65), "command must have 1..64"),
+        (
+            Command,
+            _cmd(command=(0.0,), inputs=((0.0,),) * 200),
+            _cmd(command=(0.0,), inputs=((0.0,),) * 201),
+            "inputs must have at most 200 rows",
+        ),
+        (
+            Command,
+            _cmd(command=(0.0,), inputs=((0.0,),), states=((0.0,) * 64,), gains=((0.0,) * 64,)),
+            _cmd(command=(0.0,), inputs=((0.0,),), states=((0.0,) * 65,), gains=((0.0,) * 65,)),
+            "every row of states must have the same 1..64 entries",
+        ),
+    ],
+)
+def test_every_size_cap_admits_its_bound_and_refuses_one_more(kind, at_cap, over_cap, text):
+    def fields(d):
+        return {k: v for k, v in d.items() if v is not None}
+
+    message = kind(**fields(at_cap))
+    assert decode(encode(message), kind, 10**6) == message
+    with pytest.raises(ValueError, match=text):
+        kind(**fields(over_cap))
+
+
+def test_a_payload_of_exactly_the_byte_cap_is_read():
+    payload = encode(Odometry(**_odom()))
+    assert decode(payload, Odometry, len(payload)) == Odometry(**_odom())
+    with pytest.raises(BadMessage, match="oversized"):
+        decode(payload, Odometry, len(payload) - 1)
+
+
+@pytest.mark.parametrize(
+    ("kind", "fields", "name"),
+    [
+        ("odom", _odom(stamp=float("inf")), "stamp"),
+        ("odom", _odom(state=(0.0,) * 5 + (float("nan"),)), "state"),
+        ("plan", {**_odom(), "state": None, "positions": [[0.0, float("nan"), 0.0]]}, "positions"),
+        ("cmd", _cmd(command=[0.0, float("-inf")]), "command"),
+        ("cmd", _cmd(command=[0.0], inputs=[[float("nan")]]), "inputs"),
+        (
+            "cmd",
+            _cmd(command=[0.0], inputs=[[0.0]], states=[[float("nan")]], gains=[[0.0]]),
+            "states",
+        ),
+        ("cmd", _cmd(command=[0.0], inputs=[[0.0]], states=[[0.0]], gains=[[np.inf]]), "gains"),
+    ],
+)
+def test_a_non_finite_number_is_refused_naming_its_field(kind, fields, name):
+    payload = msgspec.msgpack.encode(
+        {"type": kind, **{k: v for k, v in fields.items() if v is not None}}
+    )
+    expected = {"odom": Odometry, "plan": Plan, "cmd": Command}[kind]
+    with pytest.raises(BadMessage, match=f"{name} must contain only finite numbers"):
+        decode(payload, expected, CAP)
+
+
+def test_ragged_planned_states_are_refused_as_such():
+    payload = msgspec.msgpack.encode(
+        {
+            "type": "cmd",
+            **_cmd(command=[0.0], inputs=[[0.0], [0.0]], states=[[0.0, 0.0], [0.0]]),
+            "gains": [[0.0, 0.0], [0.0, 0.0]],
+        }
+    )
+    with pytest.raises(BadMessage, match="every row of states must have the same 1..64 entries"):
+        decode(payload, Command, CAP)
+
+
+def test_a_fresh_decoder_decodes_into_the_expected_type():
+    import riskmpc.wire.messages as messages
+
+    messages._DECODERS.clear()
+    got = decode(encode(Plan("a2", 4, 0.4, 9, ((0.0, 1.0, 2.0),))), Plan, CAP)
+    assert type(got) is Plan and got.positions == ((0.0, 1.0, 2.0),)
+    assert type(decode(encode(Plan("a2", 5, 0.5, 9, ((0.0, 1.0, 2.0),))), Plan, CAP)) is Plan
+
+
+def test_fault_flags_default_to_none_and_drop_admits_zero_but_not_one():
+    assert parse_faults(["kill:a2@3"], ["a1", "a2"]).drop == 0.0
+    assert parse_faults(["kill:a2@3"], ["a1", "a2"]).delay_s == 0.0
+    assert parse_faults(["drop:0"], ["a1"]).drop == 0.0
+    with pytest.raises(FaultError, match=r"\[0, 1\)"):
+        parse_faults(["drop:1"], ["a1"])
+
+
+def test_faults_are_recorded_as_they_were_given():
+    faults = parse_faults(["drop:0.3", "delay:80ms", "restart:a2@4.0", "kill:a1@3"], ["a1", "a2"])
+    assert faults.as_dict() == {
+        "drop": 0.3,
+        "delay_s": 0.08,
+        "processes": [
+            {"kind": "kill", "agent": "a1", "at_s": 3.0},
+            {"kind": "restart", "agent": "a2", "at_s": 4.0},
+        ],
+    }
