@@ -689,3 +689,76 @@ def test_a_braking_qp_is_linearised_again_only_for_a_qp_that_will_run(late, monk
         assert len(solves) == 1 + halfspace._SQP_STEPS
         assert len(linearised) == halfspace._SQP_STEPS and not cut
     assert qps == len(solves)
+
+
+def test_the_check_of_an_applied_plan_names_the_first_bound_it_breaks_at_any_step():
+    """`_bound_broken` on plans of the hovering quadrotor that break one thing at one step,
+    step 1 (the first after x0) included: the floor, the descent envelope, and each side of a
+    state bound beyond its tolerance (0.25 (1 + |bound|): 0.875 rad for the 0.5 rad tilt)."""
+    c = _quadrotor()
+    dyn = c.dynamics
+    x0 = dyn.hover_state([0.0, 0.0, 1.0])
+    hover = np.tile(x0, (T + 1, 1))
+    names = dyn.state_names
+    assert c._bound_broken(hover, x0) is None
+    for step in (1, T):
+        for change, broken in (
+            ({"z": FLOOR - 0.002}, "floor"),
+            ({"vz": -2.5}, "descent"),  # 0.7 m above the bound at 2.5 m/s down
+            ({"theta": -0.9}, "theta"),
+            ({"theta": 0.9}, "theta"),
+            ({"phi": 0.9, "q": 5.0}, "phi"),
+            ({"r": -4.8}, "r"),
+        ):
+            plan = hover.copy()
+            for name, value in change.items():
+                plan[step, names.index(name)] = value
+            assert c._bound_broken(plan, x0) == broken, (step, change)
+    within = hover.copy()
+    within[1:, names.index("theta")] = -0.85
+    within[1:, names.index("z")] = FLOOR - 0.0005
+    assert c._bound_broken(within, x0) is None
+    tilted = dyn.hover_state([0.0, 0.0, 1.0])
+    tilted[names.index("theta")] = -1.0  # already beyond: a plan may not tilt it further
+    plan = np.tile(tilted, (T + 1, 1))
+    assert c._bound_broken(plan, tilted) is None
+    plan[3, names.index("theta")] = -1.05
+    assert c._bound_broken(plan, tilted) == "theta"
+
+
+def test_a_rollout_that_diverges_is_counted_and_never_applied(monkeypatch):
+    """Every QP plan rolls out to NaN (a model blown up): each is refused and counted as
+    "rollout", and the robot flies the braking law, finite, instead."""
+    c = _quadrotor()
+    x0, goal = c.dynamics.hover_state([0.0, 0.0, 1.0]), c.dynamics.hover_state([3.0, 0.0, 1.0])
+    rolled = []
+
+    def blown(x, policy):
+        rolled.append(1)
+        return Policy(policy.inputs, np.full_like(policy.states, np.nan), policy.gains)
+
+    monkeypatch.setattr(c, "track", blown)
+    r = c.step(PeriodProblem(x0, goal, [_forecast([[4.0, 0.0, 1.0]])], THETA, ALPHA, DMIN))
+    assert len(rolled) >= 2 and r.failures["rollout"] == len(rolled)
+    assert r.solver_status.startswith("fallback:brake-input")
+    assert np.all(np.isfinite(r.states)) and np.all(np.isfinite(r.command))
+    np.testing.assert_allclose(r.command, c.dynamics.brake_input(x0, floor_z=FLOOR))
+
+
+def test_a_diverged_rollout_passes_no_check_of_any_branch():
+    """Each check of a NaN rollout fails on its own (no slack, no bound kept), so that no
+    branch's rule, whichever fields it reads, can accept it; counted once as "rollout"."""
+    c = _quadrotor()
+    x0, goal = c.dynamics.hover_state([0.0, 0.0, 1.0]), c.dynamics.hover_state([3.0, 0.0, 1.0])
+    law = c.brake_rollout(x0)
+    problem = c._problem(x0, goal, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], law)
+    period = c._period(problem, law, np.inf)
+    checks = c._checks(Policy(law.inputs, np.full_like(law.states, np.nan), law.gains), period)
+    assert period.failures == {"rollout": 1}
+    assert not (checks.bounds or checks.certified or checks.safe or checks.braking)
+    assert not (checks.accepted or checks.obstacles_clear or checks.certificate.certified)
+    slacks = [checks.certificate.min_slack, checks.far_slack, checks.reciprocal_slack]
+    slacks += [checks.unpaired_slack, checks.unpaired_far_slack, checks.obstacle_slack]
+    assert slacks == [-np.inf] * 6 and checks.obstacle_shortfall == np.inf
+    assert checks.certificate.exact_checks == 0
+    assert checks.tolerance == checks.reciprocal_tolerance == c.solver_config.feasibility_tol
