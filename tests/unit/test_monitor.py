@@ -1,12 +1,16 @@
-"""Commands every plant accepts: finite, of the model's size, within its bounds up to 1 %."""
+"""Commands every plant accepts (finite, of the model's size, within its bounds up to 1 %), and what
+the run monitor measures: closest approaches, obstacles, goals, tilt, the lowest altitude."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from riskmpc.config import AgentConfig, ObstacleConfig, SimConfig
 from riskmpc.dynamics import FIREFLY, Quadrotor
-from riskmpc.sim.monitor import CommandError, checked_commands
+from riskmpc.geometry import box_point_distance
+from riskmpc.sim.monitor import CommandError, RunMonitor, checked_commands
+from riskmpc.types import ExitStatus
 
 DYN = Quadrotor(FIREFLY)
 
@@ -32,29 +36,7 @@ def test_a_bad_command_is_refused_naming_the_agent(command, message):
         checked_commands(DYN, ["a1", "a2"], {"a1": DYN.hover_input()})
 
 
-def test_the_lowest_altitude_counts_every_plant_sample_not_only_control_instants():
-    from riskmpc.config import AgentConfig, SimConfig
-    from riskmpc.sim.monitor import RunMonitor
-
-    agents = [
-        AgentConfig(id="a1", start=(0.0, 0.0, 1.0), goal=(5.0, 0.0, 1.0)),
-        AgentConfig(id="a2", start=(0.0, 9.0, 2.0), goal=(5.0, 9.0, 2.0)),
-    ]
-    monitor = RunMonitor(DYN, agents, SimConfig())
-    states = {a.id: DYN.hover_state(np.array(a.start), 0.0) for a in agents}
-    monitor.reset(states)
-    dip = np.repeat(states["a1"][None], 101, axis=0)
-    dip[50, 2] = 0.37  # between two control instants: both ends stay at 1 m
-    monitor.update(
-        {"a1": dip, "a2": np.repeat(states["a2"][None], 101, axis=0)}, np.linspace(0.0, 0.1, 101)
-    )
-    assert monitor.report()["min_altitude_plant_m"] == 0.37
-
-
 def _monitor(sim=None, obstacles=(), goals=((5.0, 0.0, 1.0), (5.0, 9.0, 2.0))):
-    from riskmpc.config import AgentConfig, SimConfig
-    from riskmpc.sim.monitor import RunMonitor
-
     agents = [
         AgentConfig(id="a1", start=(0.0, 0.0, 1.0), goal=goals[0], shape_size=(1.0, 1.0, 1.0)),
         AgentConfig(id="a2", start=(0.0, 9.0, 2.0), goal=goals[1], shape_size=(1.0, 1.0, 1.0)),
@@ -69,6 +51,14 @@ def _held(state, n=11):
     return np.repeat(np.asarray(state)[None], n, axis=0)
 
 
+def test_the_lowest_altitude_counts_every_plant_sample_not_only_control_instants():
+    monitor, states = _monitor()
+    dip = _held(states["a1"], 101)
+    dip[50, 2] = 0.37  # between two control instants: both ends stay at 1 m
+    monitor.update({"a1": dip, "a2": _held(states["a2"], 101)}, np.linspace(0.0, 0.1, 101))
+    assert monitor.report()["min_altitude_plant_m"] == 0.37
+
+
 def test_the_largest_roll_and_pitch_of_each_robot_are_reported():
     monitor, states = _monitor()
     names = DYN.state_names
@@ -81,8 +71,6 @@ def test_the_largest_roll_and_pitch_of_each_robot_are_reported():
 
 
 def test_a_goal_counts_where_the_period_ends_and_is_lost_when_left():
-    from riskmpc.types import ExitStatus
-
     monitor, states = _monitor(goals=((5.0, 0.0, 1.0), (0.0, 9.0, 2.0)))  # a2 starts at its goal
     times = np.linspace(0.0, 0.1, 11)
     through = _held(states["a1"])
@@ -100,9 +88,6 @@ def test_a_goal_counts_where_the_period_ends_and_is_lost_when_left():
 
 
 def test_the_time_limit_is_reached_at_t_final_exactly():
-    from riskmpc.config import SimConfig
-    from riskmpc.types import ExitStatus
-
     monitor, states = _monitor(SimConfig(t_final=0.2))
     held = {a: _held(x) for a, x in states.items()}
     assert monitor.update(held, np.linspace(0.0, 0.1, 11)) is ExitStatus.RUNNING
@@ -112,7 +97,6 @@ def test_the_time_limit_is_reached_at_t_final_exactly():
 def test_each_closest_approach_is_kept_when_only_the_other_one_shrinks():
     """Centre distance and point-to-shape distance reach their minima in different periods (a
     turned box): each pair keeps both minima, checked against an independent distance."""
-    from riskmpc.geometry import box_point_distance
 
     monitor, states = _monitor()
     psi = DYN.state_names.index("psi")
@@ -141,8 +125,6 @@ def test_each_closest_approach_is_kept_when_only_the_other_one_shrinks():
 def test_touching_boxes_are_a_collision_where_the_period_ends():
     """Shapes model: two 1 m cubes overlap only at the period's last sample, neither centre
     inside the other's box."""
-    from riskmpc.config import SimConfig
-    from riskmpc.types import ExitStatus
 
     monitor, states = _monitor(SimConfig(collision="shapes"))
     closing = _held(states["a1"])
@@ -154,8 +136,6 @@ def test_touching_boxes_are_a_collision_where_the_period_ends():
 
 
 def test_the_distance_to_a_turned_oblong_obstacle_is_measured_in_its_frame():
-    from riskmpc.config import ObstacleConfig
-
     yaw, centre, size = 0.3, np.array([3.0, 1.0, 1.5]), np.array([2.0, 0.6, 1.0])
     obstacle = ObstacleConfig(center=tuple(centre), size=tuple(size), yaw=yaw)
     monitor, states = _monitor(obstacles=[obstacle])
@@ -185,9 +165,6 @@ def test_a_refused_command_names_its_agent_as_an_attribute():
 
 
 def test_every_pair_keeps_its_own_closest_approach():
-    from riskmpc.config import AgentConfig, SimConfig
-    from riskmpc.sim.monitor import RunMonitor
-
     starts = {"a1": (0.0, 0.0, 1.0), "a2": (3.0, 0.0, 1.0), "a3": (0.0, 7.0, 1.0)}
     agents = [
         AgentConfig(id=a, start=p, goal=(p[0], p[1] + 20.0, 1.0), shape_size=(1.0, 1.0, 1.0))
