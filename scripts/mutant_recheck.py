@@ -56,6 +56,17 @@ def mutated(source: str, hunk: list[str]) -> str | None:
     return "\n".join(lines)
 
 
+def _failed(tests: list[str]) -> bool:
+    """Whether `pytest -x` over the given tests fails, on the source as it is now."""
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+        cwd=ROOT,
+        capture_output=True,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+    )
+    return done.returncode != 0
+
+
 def main() -> None:
     """Re-check every listed mutant (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -64,6 +75,9 @@ def main() -> None:
     parser.add_argument("tests", nargs="+", help="pytest arguments: the tests to run")
     args = parser.parse_args()
     mutmut = Path(sys.executable).with_name("mutmut")
+    # A test that fails without any mutant would report every mutant killed.
+    if _failed(args.tests):
+        sys.exit("the tests fail on the unmutated source: fix them first")
     for name in filter(None, (n.strip() for n in args.names.read_text().splitlines())):
         shown = subprocess.run(
             [str(mutmut), "show", name], cwd=args.run, capture_output=True, text=True, timeout=300
@@ -79,13 +93,7 @@ def main() -> None:
             shutil.copy(path, kept.name)
         try:
             path.write_text(text)
-            done = subprocess.run(
-                [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *args.tests],
-                cwd=ROOT,
-                capture_output=True,
-                env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
-            )
-            print(name, "killed" if done.returncode else "SURVIVED", flush=True)
+            print(name, "killed" if _failed(args.tests) else "SURVIVED", flush=True)
         finally:
             shutil.copy(kept.name, path)
             os.unlink(kept.name)

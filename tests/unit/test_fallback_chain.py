@@ -3,6 +3,7 @@ leave the bounds, numerical failures, the time budget, far neighbours, and a run
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -19,6 +20,7 @@ from conftest import far_crossing
 from riskmpc.cli import app
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
+from riskmpc.control import halfspace
 from riskmpc.control.halfspace import HalfspaceController, Policy
 from riskmpc.control.protocol import PeriodProblem
 from riskmpc.control.reciprocal import reciprocal_halfspaces
@@ -369,13 +371,14 @@ class _SlowFailingQP(DaqpQP):
 
 def test_nothing_starts_after_the_time_budget():
     """A QP slower than the budget (and failing): it is the period's only QP (no other way
-    round, no braking QP), and the record says the budget cut the period short."""
+    round, no braking QP), and the record says the budget cut the period short. The budget
+    (200 ms) leaves the set-up before the first QP a wide margin on a loaded machine."""
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
-        MPCConfig(horizon=T, time_budget_s=0.01),
+        MPCConfig(horizon=T, time_budget_s=0.2),
         SolverConfig(),
     )
-    c._qp = slow = _SlowFailingQP(0.05)
+    c._qp = slow = _SlowFailingQP(0.3)
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
     blocking = _forecast([[2.5, 0.0, 1.0]], size=(1.0, 1.0, 1.0))
     r = c.step(PeriodProblem(x0, goal, [blocking], THETA, ALPHA, DMIN))
@@ -565,8 +568,11 @@ def test_a_run_that_fails_is_saved_up_to_the_failure_and_the_cli_says_so(tmp_pat
 @pytest.mark.parametrize("setting", ["distributed", "decentralized"])
 def test_the_summary_reports_failures_overruns_tilt_and_deadlocks(setting, tmp_path):
     out = tmp_path / "run"
+    # A large budget, so that which candidates run (and what they fail on) is the load's no more.
     done = CliRunner().invoke(
-        app, ["run", str(CROSSING), "--out", str(out), "--no-progress", "--setting", setting]
+        app,
+        ["run", str(CROSSING), "--out", str(out), "--no-progress", "--setting", setting]
+        + ["--set", "mpc.time_budget_s=10"],
     )
     assert done.exit_code == 0, done.output
     summary = json.loads((out / "summary.json").read_text())
@@ -657,8 +663,6 @@ def test_a_braking_qp_is_linearised_again_only_for_a_qp_that_will_run(late, monk
     before each further QP only (never after the last attempt); if the deadline passes during
     the first QP, not at all, and the budget is said to have cut the period."""
     from types import SimpleNamespace
-
-    from riskmpc.control import halfspace
 
     c = _quadrotor()
     unsafe = SimpleNamespace(
@@ -762,3 +766,105 @@ def test_a_diverged_rollout_passes_no_check_of_any_branch():
     assert slacks == [-np.inf] * 6 and checks.obstacle_shortfall == np.inf
     assert checks.certificate.exact_checks == 0
     assert checks.tolerance == checks.reciprocal_tolerance == c.solver_config.feasibility_tol
+
+
+def _far_pair_period():
+    """A double integrator at rest with two far neighbours (60 m off): one that shares a plan
+    (paired: it has reciprocal rows) and one that does not. The period and the braking law."""
+    c = HalfspaceController(
+        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
+        MPCConfig(horizon=T),
+        SolverConfig(),
+        own_size=np.ones(3),
+        reciprocal="positions",
+    )
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
+    sharing = _forecast([[60.0, 0.0, 1.0]])
+    sharing = NeighbourForecast(
+        sharing.centers, sharing.A, sharing.b, sharing.samples, sharing.weights, sharing.centers
+    )
+    silent = _forecast([[0.0, 60.0, 1.0]], seed=1)
+    law = c.brake_rollout(x0)
+    problem = c._problem(x0, x0, THETA, ALPHA, DMIN, [sharing, silent], law)
+    assert list(problem.near_index) == [] and list(problem.far.index) == [0, 1]
+    return c, c._period(problem, law, np.inf), law
+
+
+def _at(law, c, where):
+    """The braking law's plan moved to `where` [m] at every step after x0."""
+    states = law.states.copy()
+    states[1:, c.dynamics.position_index] = where
+    return Policy(law.inputs, states, law.gains)
+
+
+def test_a_braking_plan_keeps_the_far_bound_of_a_neighbour_without_a_plan_only():
+    """The braking rule reads the far bounds of the unpaired neighbours (`unpaired_far_slack`):
+    a plan into the far neighbour without a plan breaks it, and braking fails on it alone (the
+    bounds and the reciprocal rows hold); a plan into the far neighbour that shares one leaves it
+    intact, since that neighbour keeps to its reciprocal side (its rows catch this plan)."""
+    c, period, law = _far_pair_period()
+    far = period.problem.far
+    into_silent = _at(law, c, [0.0, 60.0, 1.0])
+    checks = c._checks(into_silent, period)
+    silent_bound = far.slack(into_silent.states[1:, :3])[1].min()
+    assert silent_bound < -DMIN
+    assert checks.unpaired_far_slack == pytest.approx(silent_bound)
+    assert checks.far_slack == pytest.approx(silent_bound) and not checks.certified
+    assert checks.bounds and checks.reciprocal_slack >= 0.0
+    assert not checks.braking and not checks.safe
+    into_sharing = _at(law, c, [60.0, 0.0, 1.0])
+    checks = c._checks(into_sharing, period)
+    bounds = far.slack(into_sharing.states[1:, :3])
+    assert bounds[0].min() < -DMIN < 50.0 < bounds[1].min()
+    assert checks.far_slack == pytest.approx(bounds[0].min())
+    assert checks.unpaired_far_slack == pytest.approx(bounds[1].min())
+    assert checks.unpaired_slack == pytest.approx(bounds[1].min())
+    assert checks.reciprocal_slack < -1.0 and not checks.braking
+    # Where the plan stays put, every rule holds: the failures above are the plans'.
+    assert c._checks(law, period).braking and c._checks(law, period).accepted
+
+
+def test_the_failures_of_a_periods_checks_add_up_over_its_candidates(monkeypatch):
+    """A period checks several plans against one counter: exact projections that failed or
+    were skipped, and broken bounds, add up over the checks rather than keep the last."""
+    c = _quadrotor()
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
+    law = c.brake_rollout(x0)
+    problem = c._problem(x0, x0, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], law)
+    period = c._period(problem, law, np.inf)
+    real = halfspace.certify
+
+    def partly_unsolved(*args, **kwargs):
+        return dataclasses.replace(real(*args, **kwargs), exact_failed=2, exact_skipped=3)
+
+    monkeypatch.setattr(halfspace, "certify", partly_unsolved)
+    low = law.states.copy()
+    low[1:, 2] = FLOOR - 0.01
+    for _ in range(2):
+        assert not c._checks(Policy(law.inputs, low, law.gains), period).bounds
+    assert period.failures == {"exact_unsolved": 4, "exact_skipped": 6, "bounds:floor": 2}
+
+
+def test_no_exact_check_starts_after_the_deadline():
+    """A plan held beside an edge of a near neighbour, where the half-space bounds fall short
+    and the exact projections certify it. With the period's deadline passed, none of those
+    projections runs: each is counted as skipped and the plan's half-space bounds stand, so it
+    is refused."""
+    c = HalfspaceController(
+        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0), MPCConfig(horizon=T), SolverConfig()
+    )
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
+    law = c.brake_rollout(x0)
+    problem = c._problem(
+        x0, x0, THETA, ALPHA, DMIN, [_forecast([[1.2, 0.0, 1.0]], spread=0.1)], law
+    )
+    states = law.states.copy()
+    states[1:, :3] = [0.28, 0.55, 1.0]  # 0.42 m off a face, beside its edge
+    plan = Policy(law.inputs, states, law.gains)
+    in_time = c._period(problem, law, np.inf)
+    checks = c._checks(plan, in_time)
+    assert checks.certified and checks.certificate.exact_checks == T and not in_time.failures
+    late = c._period(problem, law, time.perf_counter())
+    checks = c._checks(plan, late)
+    assert late.failures == {"exact_skipped": T} and checks.certificate.exact_checks == 0
+    assert not checks.certified and checks.certificate.min_slack < -1e-3

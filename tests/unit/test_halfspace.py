@@ -253,8 +253,13 @@ def test_a_robot_turned_by_whole_turns_plans_the_same_flight():
     """The heading is not wrapped in the state: a robot whose yaw is 2 pi (or -4 pi) further
     on flies the same plan as at 0, rather than being pulled back through the turns."""
     dynamics = Quadrotor()
+    # A large budget: the plans are compared, and a loaded machine must not cut one short.
     controller = HalfspaceController(
-        dynamics, MPCConfig(horizon=T), SolverConfig(), n_neighbours=1, floor_z=0.3
+        dynamics,
+        MPCConfig(horizon=T, time_budget_s=10.0),
+        SolverConfig(),
+        n_neighbours=1,
+        floor_z=0.3,
     )
     psi = dynamics.state_names.index("psi")
     goal = dynamics.hover_state(np.array([6.0, 2.0, 1.5]))
