@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
+from riskmpc.control import halfspace
 from riskmpc.control.certificate import InflatedForecasts, certify
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.protocol import PeriodProblem
@@ -288,3 +291,41 @@ def test_a_far_goal_is_pulled_at_no_more_than_twice_a_free_flight():
     target = controller._target(x0, far)
     np.testing.assert_allclose(target[:3], np.array([3.0, 4.0, 0.0]) / 5 * reach + x0[:3])
     np.testing.assert_array_equal(target[3:], far[3:])
+
+
+def _way(name, cost, accepted=True, blocked=False):
+    """A stand-in for a checked candidate: what `_choose` reads of one."""
+    return SimpleNamespace(name=name, cost=cost, accepted=accepted, blocked=blocked)
+
+
+@pytest.mark.parametrize(
+    ("ways", "chosen"),
+    [
+        ([], None),
+        ([_way("committed", 1.0, accepted=False), _way("right", 0.5, accepted=False)], None),
+        # The cheapest accepted way; a cheaper one that was not accepted does not count.
+        ([_way("committed", 1.0), _way("right", 0.2, accepted=False), _way("left", 0.5)], "left"),
+        ([_way("committed", 0.4, accepted=False), _way("left", 0.7)], "left"),
+        # Blocked, or without an accepted committed way, a robot keeps right, at any cost.
+        ([_way("committed", 1.0, blocked=True), _way("right", 3.0), _way("left", 0.1)], "right"),
+        ([_way("committed", 1.0, accepted=False), _way("right", 3.0), _way("left", 0.1)], "right"),
+        # Unblocked, another way replaces the committed one only when 5 % cheaper or more.
+        ([_way("committed", 1.0), _way("right", 0.96), _way("left", 0.97)], "committed"),
+        ([_way("committed", 1.0), _way("right", 0.99), _way("left", 0.95)], "left"),
+        ([_way("committed", 1.0), _way("left", 0.5)], "left"),
+        ([_way("committed", 1.0), _way("left", 2.0)], "committed"),
+    ],
+)
+def test_the_choice_is_the_cheapest_accepted_way_kept_right_when_blocked(ways, chosen):
+    choice = HalfspaceController._choose(ways)
+    assert (choice.name if choice is not None else None) == chosen
+
+
+def test_membership_and_the_lowest_value_match_numpy():
+    rng = np.random.default_rng(3)
+    for size, among in ((0, 3), (5, 0), (7, 4), (12, 12)):
+        values = rng.integers(0, 6, size).astype(float)
+        pool = rng.integers(0, 6, among).astype(float)
+        np.testing.assert_array_equal(halfspace._member(values, pool), np.isin(values, pool))
+        expected = values.min() if size else np.inf
+        assert halfspace._lowest(values) == expected
