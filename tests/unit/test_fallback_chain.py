@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -868,3 +869,98 @@ def test_no_exact_check_starts_after_the_deadline():
     checks = c._checks(plan, late)
     assert late.failures == {"exact_skipped": T} and checks.certificate.exact_checks == 0
     assert not checks.certified and checks.certificate.min_slack < -1e-3
+
+
+def _verdict(certified=True, safe=True, bounds=True, obstacle_slack=np.inf):
+    """Checks with the given outcome: the paper's constraint (near), the reciprocal rows and
+    unpaired slack (safe), the bounds and a static obstacle's margin [m]."""
+    tol = SolverConfig().feasibility_tol
+    certificate = halfspace.Certificate(np.full((1, T), 0.0 if certified else -1.0), 0, tol)
+    slack = 0.0 if safe else -1.0
+    return halfspace._Checks(
+        certificate, np.inf, slack, slack, np.inf, obstacle_slack, bounds, tol, tol
+    )
+
+
+_KEPT = _verdict()
+
+
+@pytest.mark.parametrize(
+    ("has_plan", "continued", "stops", "law", "text", "qps"),
+    [
+        # A committed plan that passes outright is continued, with no QP.
+        (True, _verdict(), [], _KEPT, "fallback:shifted", 0),
+        (False, _verdict(), [], _KEPT, "fallback:brake-input", 0),
+        # The braking QP with hard reciprocal rows comes first, where it finds a plan.
+        (True, _verdict(certified=False), [_verdict(certified=False)], _KEPT, "fallback:brake", 1),
+        # Where it finds none, a committed plan that keeps its sides is kept, before the soft QP.
+        (True, _verdict(certified=False), [None], _KEPT, "fallback:committed", 1),
+        # Without that, the braking QP with soft rows, while it keeps the obstacles' margins.
+        (True, _verdict(safe=False), [None, _verdict(safe=False)], _KEPT, "fallback:brake-soft", 2),
+        (
+            False,
+            _verdict(certified=False),
+            [None, _verdict(safe=False)],
+            _KEPT,
+            "fallback:brake-soft",
+            2,
+        ),
+        # Then the least bad of the rest: the bounds first, then the least inside an obstacle's
+        # margin; between equals, the braking law.
+        (True, _verdict(safe=False), [None, None], _KEPT, "fallback:brake-input", 2),
+        (
+            True,
+            _verdict(safe=False),
+            [None, None],
+            _verdict(bounds=False),
+            "fallback:committed-last",
+            2,
+        ),
+        (
+            True,
+            _verdict(safe=False, obstacle_slack=-0.2),
+            [None, _verdict(safe=False, obstacle_slack=-0.1)],
+            _verdict(obstacle_slack=-0.3),
+            "fallback:brake-soft",
+            2,
+        ),
+        (
+            True,
+            _verdict(safe=False, obstacle_slack=-0.2),
+            [None, _verdict(safe=False, obstacle_slack=-0.1)],
+            _KEPT,
+            "fallback:brake-input",
+            2,
+        ),
+    ],
+)
+def test_the_fallback_chain_takes_its_branches_in_order(
+    has_plan, continued, stops, law, text, qps, monkeypatch
+):
+    """`_fallback` on stand-ins for the checks of the committed plan, of each braking QP's plan
+    (None: the QP found none) and of the braking law: the branch it applies and the QPs it
+    took, for each place along the chain."""
+    c = _quadrotor()
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
+    brake = c.brake_rollout(x0)
+    problem = c._problem(x0, x0, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], brake)
+    period = c._period(problem, brake, np.inf)
+    reference = Policy(brake.inputs, brake.states.copy(), brake.gains)
+    period = dataclasses.replace(period, reference=reference)
+    monkeypatch.setattr(c, "_checks", lambda policy, _: continued if policy is reference else law)
+    answers = iter(stops)
+
+    def braking_qp(period, hold, lin, gains, soft_rows):
+        checks = next(answers)
+        plan = None if checks is None else SimpleNamespace(policy=brake, checks=checks)
+        return plan, 1, False
+
+    monkeypatch.setattr(c, "_braking_plan", braking_qp)
+    lin, gains = c._model_along(reference, period.failures)
+    done = c._fallback(period, has_plan, lin, gains)
+    assert done.branch[2] == text and done.qps == qps and not done.cut
+    assert next(answers, "none left") == "none left"  # no braking QP beyond those listed
+    # What is committed, and so shared: the plan kept, a braking QP's stop, or (the braking
+    # law) nothing new.
+    kept = {"fallback:brake": brake, "fallback:brake-soft": brake, "fallback:brake-input": None}
+    assert done.branch[4] is kept.get(text, halfspace._KEEP)
