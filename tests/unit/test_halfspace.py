@@ -329,3 +329,33 @@ def test_membership_and_the_lowest_value_match_numpy():
         np.testing.assert_array_equal(halfspace._member(values, pool), np.isin(values, pool))
         expected = values.min() if size else np.inf
         assert halfspace._lowest(values) == expected
+
+
+@pytest.mark.parametrize(
+    ("max_speed", "goal_x", "end_x", "stalled"),
+    [
+        # Half a free flight at 2 m/s over T = 10 steps of 0.1 s: 1 m of progress is enough.
+        (2.0, 5.0, 0.99, True),
+        (2.0, 5.0, 1.0, False),
+        (2.0, 5.0, 2.5, False),
+        (2.0, 5.0, -0.5, True),  # away from the goal
+        (2.0, 1.5, 0.0, False),  # the goal is at hand (1.5 m): never stalled
+        (2.0, 1.51, 0.0, True),
+        # At 4 m/s half a free flight (2 m) is more than the 1.8 m to the goal: reaching the
+        # goal is progress enough, 0.1 m short of it is not.
+        (4.0, 1.8, 1.8, False),
+        (4.0, 1.8, 1.7, True),
+    ],
+)
+def test_a_plan_is_stalled_when_it_gets_less_far_than_half_a_free_flight(
+    max_speed, goal_x, end_x, stalled
+):
+    c = HalfspaceController(
+        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=max_speed),
+        MPCConfig(horizon=T),
+        SolverConfig(),
+    )
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
+    end = c.dynamics.hover_state([end_x, 0.0, 1.0])
+    goal = c.dynamics.hover_state([goal_x, 0.0, 1.0])
+    assert c._stalled(x0, end, goal) is stalled
