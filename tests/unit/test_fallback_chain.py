@@ -932,6 +932,9 @@ _KEPT = _verdict()
             "fallback:brake-input",
             2,
         ),
+        # The hard braking QP's plan is applied even inside an obstacle's margin (its rows
+        # were hard: it is the least far in the QP could get).
+        (True, _verdict(safe=False), [_verdict(obstacle_slack=-0.1)], _KEPT, "fallback:brake", 1),
     ],
 )
 def test_the_fallback_chain_takes_its_branches_in_order(
@@ -964,3 +967,30 @@ def test_the_fallback_chain_takes_its_branches_in_order(
     # law) nothing new.
     kept = {"fallback:brake": brake, "fallback:brake-soft": brake, "fallback:brake-input": None}
     assert done.branch[4] is kept.get(text, halfspace._KEEP)
+    # The braking law's time is measured whenever it was rolled out [s].
+    assert 0.0 <= c._last_resort.seconds < 10.0
+
+
+def test_the_fallback_brakes_to_a_hover_at_the_robots_heading_and_says_when_it_ran_late(
+    monkeypatch,
+):
+    """The braking QPs hold the robot where it is, at its own heading (1 rad here, not 0); a
+    braking QP cut short by the budget marks the period cut even when the committed plan is
+    what is applied after it."""
+    c = _quadrotor()
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0], 1.0)
+    brake = c.brake_rollout(x0)
+    problem = c._problem(x0, x0, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], brake)
+    period = c._period(problem, brake, np.inf)
+    monkeypatch.setattr(c, "_checks", lambda policy, _: _verdict(certified=False))
+    holds = []
+
+    def late_braking_qp(period, hold, lin, gains, soft_rows):
+        holds.append(hold)
+        return None, 1, True
+
+    monkeypatch.setattr(c, "_braking_plan", late_braking_qp)
+    lin, gains = c._model_along(brake, period.failures)
+    done = c._fallback(period, True, lin, gains)
+    assert done.branch[2] == "fallback:committed" and done.cut is True and done.qps == 1
+    np.testing.assert_array_equal(holds[0], c.dynamics.hover_state([0.0, 0.0, 1.0], 1.0))

@@ -314,6 +314,9 @@ def _way(name, cost, accepted=True, blocked=False):
         ([_way("committed", 1.0), _way("right", 0.99), _way("left", 0.95)], "left"),
         ([_way("committed", 1.0), _way("left", 0.5)], "left"),
         ([_way("committed", 1.0), _way("left", 2.0)], "committed"),
+        # The margin is relative: 2.5 % cheaper keeps the committed way, 10 % replaces it.
+        ([_way("committed", 2.0), _way("left", 1.95)], "committed"),
+        ([_way("committed", 2.0), _way("left", 1.8)], "left"),
     ],
 )
 def test_the_choice_is_the_cheapest_accepted_way_kept_right_when_blocked(ways, chosen):
@@ -332,23 +335,25 @@ def test_membership_and_the_lowest_value_match_numpy():
 
 
 @pytest.mark.parametrize(
-    ("max_speed", "goal_x", "end_x", "stalled"),
+    ("max_speed", "goal_x", "end_x", "stalled", "speed"),
     [
         # Half a free flight at 2 m/s over T = 10 steps of 0.1 s: 1 m of progress is enough.
-        (2.0, 5.0, 0.99, True),
-        (2.0, 5.0, 1.0, False),
-        (2.0, 5.0, 2.5, False),
-        (2.0, 5.0, -0.5, True),  # away from the goal
-        (2.0, 1.5, 0.0, False),  # the goal is at hand (1.5 m): never stalled
-        (2.0, 1.51, 0.0, True),
+        (2.0, 5.0, 0.99, True, 0.0),
+        (2.0, 5.0, 1.0, False, 0.0),
+        (2.0, 5.0, 2.5, False, 0.0),
+        (2.0, 5.0, -0.5, True, 0.0),  # away from the goal
+        (2.0, 1.5, 0.0, False, 0.0),  # the goal is at hand (1.5 m): never stalled
+        (2.0, 1.51, 0.0, True, 0.0),
         # At 4 m/s half a free flight (2 m) is more than the 1.8 m to the goal: reaching the
         # goal is progress enough, 0.1 m short of it is not.
-        (4.0, 1.8, 1.8, False),
-        (4.0, 1.8, 1.7, True),
+        (4.0, 1.8, 1.8, False, 0.0),
+        (4.0, 1.8, 1.7, True, 0.0),
+        # Only positions count: the robot's speed now is not progress.
+        (2.0, 5.0, 0.99, True, 3.0),
     ],
 )
 def test_a_plan_is_stalled_when_it_gets_less_far_than_half_a_free_flight(
-    max_speed, goal_x, end_x, stalled
+    max_speed, goal_x, end_x, stalled, speed
 ):
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=max_speed),
@@ -356,6 +361,7 @@ def test_a_plan_is_stalled_when_it_gets_less_far_than_half_a_free_flight(
         SolverConfig(),
     )
     x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
+    x0[c.dynamics.velocity_index.start + 1] = speed  # sideways
     end = c.dynamics.hover_state([end_x, 0.0, 1.0])
     goal = c.dynamics.hover_state([goal_x, 0.0, 1.0])
     assert c._stalled(x0, end, goal) is stalled
