@@ -383,6 +383,44 @@ def calibration_theta() -> str:
     return _rows(["scenario", "noise"] + [f"α = {a:g}" for a in alphas], rows)
 
 
+def calibration_shift() -> str:
+    """results.md: the shift of sigma during the run against the Gaussian, at alpha = 0.1."""
+    points = pd.read_csv(DATA / "calibration" / "calibration.csv")
+    steps = pd.read_csv(DATA / "calibration" / "calibration_by_step.csv")
+    keys = ["scenario", "noise", "theta"]
+    far = steps[np.isclose(steps["alpha"], 0.1) & (steps["l"] > 10)].groupby(keys)
+    far_rate = far["violations"].sum() / far["n"].sum()
+    chosen = points[
+        np.isclose(points["alpha"], 0.1)
+        & points["theta"].isin([1e-3, 1e-2])
+        & points["noise"].isin(["gaussian", "shift"])
+    ]
+    rows = [
+        [
+            p["scenario"],
+            p["noise"],
+            f"{p['theta']:g}",
+            str(p["n"]),
+            f"{p['rate']:.3f} [{p['rate_low']:.3f}, {p['rate_high']:.3f}]",
+            f"{far_rate[(p['scenario'], p['noise'], p['theta'])]:.3f}",
+            f"{p['cvar_m']:+.3f}".replace("-", "−"),
+            f"{p['min_distance_m']:.2f}",
+        ]
+        for _, p in chosen.sort_values(["scenario", "theta", "noise"]).iterrows()
+    ]
+    header = [
+        "scenario",
+        "noise",
+        "θ [m]",
+        "near-active",
+        "P̂(F > 0) [95 %]",
+        "l = 11–20",
+        "empirical CVaR_α(F) [m]",
+        "closest [m]",
+    ]
+    return _rows(header, rows)
+
+
 def calibration_chain() -> str:
     """results.md: the calibrated radius carried from run to run, against fixed theta."""
     chain = pd.read_csv(DATA / "calibration" / "calibrated.csv")
@@ -545,6 +583,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "calibration-chain": ("docs/results.md", calibration_chain),
     "calibration-rates": ("docs/results.md", calibration_rates),
     "calibration-theta": ("docs/results.md", calibration_theta),
+    "calibration-shift": ("docs/results.md", calibration_shift),
     "scaling": ("docs/results.md", scaling),
     "scaling-5seeds": ("docs/results.md", scaling_5seeds),
     "budget": ("docs/results.md", budget),
