@@ -3,7 +3,8 @@
 A full `mutmut run` takes hours; after new tests, this re-checks only the survivors it listed.
 For each mutant name it asks mutmut (in the folder of that run) for the mutant's diff, applies
 it to this tree's source, runs the given tests (`pytest -x`), restores the file and prints
-`NAME killed|SURVIVED|UNAPPLIED`.
+`NAME killed|SURVIVED|UNAPPLIED`. It first runs the tests on the unmutated source and stops if
+they fail (a test that fails on a loaded machine would report every mutant killed).
 
     python scripts/mutant_recheck.py --run /tmp/mut --names survivors.txt tests/unit/test_qp.py
 
