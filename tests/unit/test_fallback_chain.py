@@ -750,14 +750,20 @@ def test_a_rollout_that_diverges_is_counted_and_never_applied(monkeypatch):
     np.testing.assert_allclose(r.command, c.dynamics.brake_input(x0, floor_z=FLOOR))
 
 
+def _braking_period(c, x0, goal=None):
+    """The period of a robot at x0 on its braking law, a neighbour 4 m ahead along x; the law."""
+    law = c.brake_rollout(x0)
+    neighbours = [_forecast([[4.0, 0.0, 1.0]])]
+    problem = c._problem(x0, x0 if goal is None else goal, THETA, ALPHA, DMIN, neighbours, law)
+    return c._period(problem, law, np.inf), law
+
+
 def test_a_diverged_rollout_passes_no_check_of_any_branch():
     """Each check of a NaN rollout fails on its own (no slack, no bound kept), so that no
     branch's rule, whichever fields it reads, can accept it; counted once as "rollout"."""
     c = _quadrotor()
     x0, goal = c.dynamics.hover_state([0.0, 0.0, 1.0]), c.dynamics.hover_state([3.0, 0.0, 1.0])
-    law = c.brake_rollout(x0)
-    problem = c._problem(x0, goal, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], law)
-    period = c._period(problem, law, np.inf)
+    period, law = _braking_period(c, x0, goal)
     checks = c._checks(Policy(law.inputs, np.full_like(law.states, np.nan), law.gains), period)
     assert period.failures == {"rollout": 1}
     assert not (checks.bounds or checks.certified or checks.safe or checks.braking)
@@ -830,9 +836,7 @@ def test_the_failures_of_a_periods_checks_add_up_over_its_candidates(monkeypatch
     were skipped, and broken bounds, add up over the checks rather than keep the last."""
     c = _quadrotor()
     x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
-    law = c.brake_rollout(x0)
-    problem = c._problem(x0, x0, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], law)
-    period = c._period(problem, law, np.inf)
+    period, law = _braking_period(c, x0)
     real = halfspace.certify
 
     def partly_unsolved(*args, **kwargs):
@@ -945,9 +949,7 @@ def test_the_fallback_chain_takes_its_branches_in_order(
     took, for each place along the chain."""
     c = _quadrotor()
     x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
-    brake = c.brake_rollout(x0)
-    problem = c._problem(x0, x0, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], brake)
-    period = c._period(problem, brake, np.inf)
+    period, brake = _braking_period(c, x0)
     reference = Policy(brake.inputs, brake.states.copy(), brake.gains)
     period = dataclasses.replace(period, reference=reference)
     monkeypatch.setattr(c, "_checks", lambda policy, _: continued if policy is reference else law)
@@ -979,9 +981,7 @@ def test_the_fallback_brakes_to_a_hover_at_the_robots_heading_and_says_when_it_r
     what is applied after it."""
     c = _quadrotor()
     x0 = c.dynamics.hover_state([0.0, 0.0, 1.0], 1.0)
-    brake = c.brake_rollout(x0)
-    problem = c._problem(x0, x0, THETA, ALPHA, DMIN, [_forecast([[4.0, 0.0, 1.0]])], brake)
-    period = c._period(problem, brake, np.inf)
+    period, brake = _braking_period(c, x0)
     monkeypatch.setattr(c, "_checks", lambda policy, _: _verdict(certified=False))
     holds = []
 
