@@ -11,6 +11,7 @@ from typing import Any
 
 import clarabel
 import numpy as np
+import ot
 import scipy.sparse as sp
 from scipy.optimize import linprog, minimize_scalar
 
@@ -109,6 +110,28 @@ def tail_mean(values: Any, weights: Any, alpha: float) -> FloatArray:
         The mean of the largest alpha of probability mass, (...).
     """
     return capped_hull_support(values, weights, _check_alpha(alpha))
+
+
+def wasserstein1(
+    samples_a: Any, samples_b: Any, weights_a: Any = None, weights_b: Any = None
+) -> float:
+    """Type-1 Wasserstein distance between two discrete distributions on R^3, m.
+
+    The paper's ambiguity set is the ball of this distance around the N_s errors (Sec. III,
+    with the Euclidean ground metric: the dual norm in ||A^T lambda|| <= lambda_theta). Solved
+    exactly as the transport LP by POT's network simplex.
+
+    Args:
+        samples_a, samples_b: Atoms, shapes (n, 3) and (m, 3), m.
+        weights_a, weights_b: Their probabilities, (n,) and (m,); uniform when None.
+    """
+    a, b = _check_samples(samples_a), _check_samples(samples_b)
+    p, q = _check_weights(weights_a, len(a)), _check_weights(weights_b, len(b))
+    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    plan, log = ot.emd(p, q, cost, numItermax=1_000_000, log=True)
+    if log["warning"] is not None:
+        raise RuntimeError(f"the transport LP was not solved: {log['warning']}")
+    return float(np.sum(plan * cost))
 
 
 def collision_losses(

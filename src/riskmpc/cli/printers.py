@@ -196,3 +196,20 @@ def print_calibration(per_step: Any, overall: Any, band: float) -> None:
         f"[{overall['rate_low']:.3f}, {overall['rate_high']:.3f}] against alpha = "
         f"{overall['alpha']:g}; CVaR_alpha(F) = {overall['cvar_plan_m']:+.3f} m (promise: <= 0)"
     )
+
+
+def print_radius(table: Any, beta: float) -> None:
+    """`riskmpc calibrate --radius`'s table: per step l, the radius needed and theta."""
+    out = Table(title=f"Wasserstein radius the guarantee needs, confidence {1 - beta:g} [m]")
+    for column in ("l", "pairs", "i.i.d.", "bank", "bank, median", "θ in force"):
+        out.add_column(column)
+    for _, r in table.iterrows():
+        out.add_row(
+            str(int(r["l"])),
+            str(int(r["pairs"])),
+            f"{r['iid_radius_m']:.4f}",
+            f"{r['bank_radius_m']:.4f}",
+            f"{r['bank_radius_median_m']:.4f}",
+            f"{r['theta_m']:.4g}",
+        )
+    console.print(out)

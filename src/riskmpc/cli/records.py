@@ -4,13 +4,16 @@ export, report, and the scenario schema."""
 from __future__ import annotations
 
 import json
+import shlex
+import sys
+from importlib import metadata
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from riskmpc.cli.common import console, fail
-from riskmpc.cli.printers import print_calibration
+from riskmpc.cli.printers import print_calibration, print_radius
 
 
 def replay(
@@ -36,6 +39,19 @@ def calibrate(
     out: Annotated[
         Path | None, typer.Option("--out", help="Also write the per-step table as CSV.")
     ] = None,
+    radius: Annotated[
+        Path | None,
+        typer.Option(
+            help="Also measure the Wasserstein radius the guarantee needs per step l, against "
+            "the theta in force: write this CSV and its figure (.png, .svg) beside it."
+        ),
+    ] = None,
+    beta: Annotated[
+        float, typer.Option(min=0.0, max=1.0, help="--radius: 1 - the radius' confidence.")
+    ] = 0.05,
+    draws: Annotated[
+        int, typer.Option(min=1, help="--radius: i.i.d. banks drawn per neighbour and step.")
+    ] = 200,
 ) -> None:
     """Measure alpha out of sample: how often plans came closer than d_min to where the
     neighbours really were, per horizon step l, against alpha (and the empirical CVaR)."""
@@ -56,6 +72,44 @@ def calibrate(
         out.parent.mkdir(parents=True, exist_ok=True)
         per_step.to_csv(out, index=False)
         console.print(f"wrote {out}")
+    if radius is not None:
+        _radius(run_dirs, radius, beta, draws)
+
+
+def _radius(run_dirs: list[Path], out: Path, beta: float, draws: int) -> None:
+    """`calibrate --radius`: the radius table, printed and written with its figure."""
+    from rich.progress import Progress
+
+    from riskmpc.experiments.wasserstein_radius import radius_table
+    from riskmpc.plotting.saving import save_figure
+    from riskmpc.plotting.sweeps import radius_by_step_figure
+    from riskmpc.records.run_dir import versions
+
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task("Wasserstein radii", total=None)
+        try:
+            table = radius_table(
+                run_dirs,
+                beta,
+                draws,
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+            )
+        except (FileNotFoundError, ValueError) as exc:
+            raise fail(exc) from None
+    print_radius(table, beta)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out, index=False)
+    meta = {
+        "command": shlex.join(["riskmpc", *sys.argv[1:]]),
+        "run_dirs": [str(r) for r in run_dirs],
+        "beta": beta,
+        "draws": draws,
+        "seed": 0,
+        "versions": {**versions(), "pot": metadata.version("pot")},
+    }
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+    figures = save_figure(radius_by_step_figure(table), out.with_suffix(""))
+    console.print(f"wrote {out}, {out.with_suffix('.json')}, " + ", ".join(map(str, figures)))
 
 
 def schema(

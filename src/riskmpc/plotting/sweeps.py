@@ -12,12 +12,14 @@ import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 __all__ = [
     "alpha_theta_figure",
     "calibration_curves_figure",
     "noise_collision_figure",
     "noise_distance_figure",
+    "radius_by_step_figure",
     "rate_by_step_figure",
     "scaling_goals_figure",
     "scaling_solve_figure",
@@ -438,4 +440,29 @@ def violations_by_step_figure(steps: pd.DataFrame) -> Figure:
         ax.axhline(float(rows["alpha"].iloc[0]), color="0.5", ls="--", lw=0.8, label="α")
         _rate_panel(ax, f"{noise}, near-active constraints", "horizon step l")
     panels[0][1].legend(fontsize=7)
+    return fig
+
+
+def radius_by_step_figure(table: pd.DataFrame) -> Figure:
+    """The Wasserstein radius the guarantee needs against the horizon step l, beside the theta
+    in force (log y).
+
+    Args:
+        table: `riskmpc.experiments.wasserstein_radius.radius_rows` rows, one per l.
+    """
+    columns = ["l", "iid_radius_m", "bank_radius_m", "bank_radius_median_m", "theta_m"]
+    _require(table, columns, "table")
+    fig = Figure(figsize=(5.5, 3.8), layout="constrained")
+    ax = fig.subplots()
+    l = table["l"]
+    ax.plot(l, table["iid_radius_m"], "o-", ms=3, label="i.i.d. radius (median over pairs)")
+    ax.plot(l, table["bank_radius_m"], "s-", ms=3, label="bank radius, 1 − β quantile")
+    ax.plot(l, table["bank_radius_median_m"], "s:", ms=3, label="bank radius, median")
+    ax.plot(l, table["theta_m"], "k--", lw=1.0, label="θ in force")
+    ax.set_yscale("log")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("horizon step l")
+    ax.set_ylabel("Wasserstein-1 radius [m]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
     return fig
