@@ -122,8 +122,10 @@ def wasserstein1(
     exactly as the transport LP by POT's network simplex.
 
     Args:
-        samples_a, samples_b: Atoms, shapes (n, 3) and (m, 3), m.
-        weights_a, weights_b: Their probabilities, (n,) and (m,); uniform when None.
+        samples_a: Atoms of the first distribution, shape (n, 3), m.
+        samples_b: Atoms of the second, shape (m, 3), m.
+        weights_a: Probabilities of samples_a, (n,); uniform when None.
+        weights_b: Probabilities of samples_b, (m,); uniform when None.
     """
     a, b = _check_samples(samples_a), _check_samples(samples_b)
     p, q = _check_weights(weights_a, len(a)), _check_weights(weights_b, len(b))
