@@ -58,9 +58,8 @@ def error_distributions(run_dir: str | os.PathLike[str]) -> list[dict]:
             slots = np.broadcast_to(np.arange(errors.shape[1]), errors.shape[:2])
         n_s, horizon = samples.shape[3], samples.shape[2]
         for index, neighbour in enumerate(audit["neighbour_ids"]):
-            held = slots == index  # (K, S): where this neighbour's data is
+            k, s = np.nonzero(slots == index)  # the periods and slots of this neighbour's data
             for l in range(1, horizon + 1):
-                k, s = np.nonzero(held)
                 stream = errors[k, s, l - 1]
                 stream = stream[np.all(np.isfinite(stream), axis=1)]
                 full = np.all(np.abs(weights[k, s, l - 1] - 1.0 / n_s) < 1e-12, axis=1)
