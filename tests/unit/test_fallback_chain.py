@@ -658,42 +658,109 @@ def test_on_planes_from_present_positions_a_plan_gets_back_to_its_side_by_mid_ho
     assert committed[T // 2 - 1 :].min() < -0.1
 
 
+def _braking_stand_ins(c, monkeypatch, braking=False, bounds=False, solved=True, late=False):
+    """A period and `_solve`/`_model_along` stand-ins for `_braking_plan`: every QP returns a
+    plan whose checks say `braking` and `bounds` (or None, unless `solved`), and the deadline
+    passes during the first if `late`. The record lists each QP's levels and each
+    re-linearisation's arguments."""
+    plan = SimpleNamespace(
+        policy=SimpleNamespace(states=np.zeros((T + 1, 12))),
+        checks=SimpleNamespace(braking=braking, bounds=bounds),
+    )
+    period = SimpleNamespace(
+        reference=SimpleNamespace(states=np.zeros((T + 1, 12))),
+        deadline=time.perf_counter() + 60.0,
+        inflated=SimpleNamespace(directions=lambda points: np.zeros((0, T, 3))),
+        failures={"brake_qp_unsafe": 5, "brake-soft_qp_unsafe": 7},
+    )
+    record = SimpleNamespace(levels=[], linearised=[], plan=plan)
+
+    def solve(*args, levels, **kwargs):
+        record.levels.append(levels)
+        if late:
+            period.deadline = 0.0
+        return plan if solved else None
+
+    def model_along(along, failures):
+        record.linearised.append((along, failures))
+        return "lin", "gains"
+
+    monkeypatch.setattr(c, "_solve", solve)
+    monkeypatch.setattr(c, "_model_along", model_along)
+    return period, record
+
+
 @pytest.mark.parametrize("late", [False, True])
 def test_a_braking_qp_is_linearised_again_only_for_a_qp_that_will_run(late, monkeypatch):
     """Every braking QP's plan fails its checks. With time left, the SQP linearises again
-    before each further QP only (never after the last attempt); if the deadline passes during
-    the first QP, not at all, and the budget is said to have cut the period."""
-    from types import SimpleNamespace
-
+    before each further QP only (never after the last attempt), along the plan that failed;
+    if the deadline passes during the first QP, not at all, and the budget is said to have cut
+    the period."""
     c = _quadrotor()
-    unsafe = SimpleNamespace(
-        policy=SimpleNamespace(states=np.zeros((T + 1, 12))),
-        checks=SimpleNamespace(braking=False, bounds=False),
-    )
-    period = SimpleNamespace(
-        reference=unsafe.policy,
-        deadline=time.perf_counter() + 60.0,
-        inflated=SimpleNamespace(directions=lambda points: np.zeros((0, T, 3))),
-        failures={"brake_qp_unsafe": 0},
-    )
-    solves, linearised = [], []
-
-    def solve(*args, **kwargs):
-        solves.append(1)
-        if late:
-            period.deadline = 0.0
-        return unsafe
-
-    monkeypatch.setattr(c, "_solve", solve)
-    monkeypatch.setattr(c, "_model_along", lambda *a: linearised.append(1) or ("lin", "gains"))
+    period, record = _braking_stand_ins(c, monkeypatch, late=late)
     stop, qps, cut = c._braking_plan(period, None, "lin", "gains", soft_rows=False)
     assert stop is None
     if late:
-        assert (len(solves), len(linearised), cut) == (1, 0, True)
+        assert (qps, len(record.linearised), cut) == (1, 0, True)
     else:
-        assert len(solves) == 1 + halfspace._SQP_STEPS
-        assert len(linearised) == halfspace._SQP_STEPS and not cut
-    assert qps == len(solves)
+        assert qps == 1 + halfspace._SQP_STEPS
+        assert len(record.linearised) == halfspace._SQP_STEPS and not cut
+        for along, failures in record.linearised:
+            assert along is record.plan.policy and failures is period.failures
+
+
+@pytest.mark.parametrize("soft_rows", [False, True])
+def test_a_braking_qp_s_failures_are_counted_under_its_own_kind(soft_rows, monkeypatch):
+    """Each braking QP whose plan fails its checks adds one to `brake_qp_unsafe` (hard rows) or
+    `brake-soft_qp_unsafe` (the last resort's soft rows), on top of the period's count."""
+    c = _quadrotor()
+    period, _ = _braking_stand_ins(c, monkeypatch)
+    c._braking_plan(period, None, "lin", "gains", soft_rows=soft_rows)
+    attempts = 1 + halfspace._SQP_STEPS
+    expected = {"brake_qp_unsafe": 5, "brake-soft_qp_unsafe": 7}
+    expected["brake-soft_qp_unsafe" if soft_rows else "brake_qp_unsafe"] += attempts
+    assert period.failures == expected
+
+
+@pytest.mark.parametrize(
+    ("soft_rows", "braking", "bounds", "accepted"),
+    [
+        (False, True, False, True),  # hard rows: the braking checks decide
+        (False, False, True, False),
+        (True, False, True, True),  # soft rows: only the bounds must hold
+        (True, True, False, False),
+    ],
+)
+def test_a_braking_qp_s_plan_is_judged_by_the_checks_of_its_kind(
+    soft_rows, braking, bounds, accepted, monkeypatch
+):
+    """The braking QP's rows are hard on the shared planes and soft on the paper's
+    (`_BRAKE_LEVELS`), and its plan must pass the braking checks; the last resort's rows are
+    all soft (`_LAST_BRAKE_LEVELS`), and its plan need only keep the bounds."""
+    c = _quadrotor()
+    period, record = _braking_stand_ins(c, monkeypatch, braking=braking, bounds=bounds)
+    stop, qps, cut = c._braking_plan(period, None, "lin", "gains", soft_rows=soft_rows)
+    assert (stop is record.plan) is accepted and not cut
+    assert qps == (1 if accepted else 1 + halfspace._SQP_STEPS)
+    levels = halfspace._LAST_BRAKE_LEVELS if soft_rows else halfspace._BRAKE_LEVELS
+    assert record.levels == [levels] * qps
+
+
+def test_a_braking_qp_that_finds_no_plan_ends_the_branch_without_a_budget_cut(monkeypatch):
+    c = _quadrotor()
+    period, record = _braking_stand_ins(c, monkeypatch, solved=False)
+    assert c._braking_plan(period, None, "lin", "gains", soft_rows=False) == (None, 1, False)
+    assert record.linearised == []
+
+
+@pytest.mark.parametrize(("lin", "gains"), [(None, "gains"), ("lin", None), (None, None)])
+def test_a_braking_qp_without_a_model_is_not_solved(lin, gains, monkeypatch):
+    """Without both the linearisation and its gains (a model that failed along the way), no
+    braking QP is solved and nothing says the budget cut it."""
+    c = _quadrotor()
+    period, record = _braking_stand_ins(c, monkeypatch)
+    assert c._braking_plan(period, None, lin, gains, soft_rows=False) == (None, 0, False)
+    assert record.levels == []
 
 
 def test_the_check_of_an_applied_plan_names_the_first_bound_it_breaks_at_any_step():
@@ -994,3 +1061,55 @@ def test_the_fallback_brakes_to_a_hover_at_the_robots_heading_and_says_when_it_r
     done = c._fallback(period, True, lin, gains)
     assert done.branch[2] == "fallback:committed" and done.cut is True and done.qps == 1
     np.testing.assert_array_equal(holds[0], c.dynamics.hover_state([0.0, 0.0, 1.0], 1.0))
+
+
+@pytest.mark.parametrize("heading", [2.5, 10.0])  # 10 rad: an unwrapped heading, 3.72 mod 2π
+def test_the_hold_gain_brings_a_robot_back_to_rest_at_any_heading(heading):
+    """The gain that holds a committed plan's end is the LQR's along hover at that heading: a
+    robot 0.36 m off its rest point comes back within 1 cm in 3 s and keeps its heading. (A
+    gain for another heading turns the position feedback: linearised at heading 0 it drives
+    the robot 20 m away; at the heading rounded to the radian it is still 6 cm off.)"""
+    c = _quadrotor()
+    dyn = c.dynamics
+    rest = dyn.hover_state([0.0, 0.0, 1.0], heading)
+    hold = Policy(
+        np.tile(c._hover, (T, 1)),
+        np.tile(rest, (T + 1, 1)),
+        np.repeat(c._hold_gain(rest)[None], T, 0),
+    )
+    x = rest + np.where(np.isin(dyn.state_names, ["x", "y"]), [0.3, -0.2] + [0.0] * 10, 0.0)
+    for _ in range(3):
+        x = c.track(x, hold).states[-1]
+    assert np.linalg.norm(x[:3] - rest[:3]) < 0.01
+    assert abs(dyn.yaw(x) - heading) < 1e-3
+
+
+def test_the_committed_plan_continued_past_its_end_holds_its_heading():
+    """A plan ending at rest at heading 2.5 rad, continued a whole horizon past its end, holds
+    the robot there at that heading, not at heading 0."""
+    c = _quadrotor()
+    dyn = c.dynamics
+    end = dyn.hover_state([1.0, 2.0, 1.5], 2.5)
+    c._committed = Policy(np.tile(c._hover, (T, 1)), np.tile(end, (T + 1, 1)), np.zeros((T, 4, 12)))
+    c._age = T
+    held = c._continued(end)
+    np.testing.assert_allclose(held.states, np.tile(end, (T + 1, 1)), atol=1e-6)
+
+
+def test_without_a_committed_plan_the_continued_plan_is_the_braking_law():
+    c = _quadrotor()
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0]) + np.eye(12)[3] * 1.5  # 1.5 m/s along x
+    continued, law = c._continued(x0), c.brake_rollout(x0)
+    np.testing.assert_array_equal(continued.states, law.states)
+    np.testing.assert_array_equal(continued.inputs, law.inputs)
+    assert continued.states[-1, 3] < 0.75  # and the law brakes: 1.5 m/s halved in 1 s
+
+
+def test_a_braking_law_from_a_state_that_blew_up_commands_hover():
+    """Past a non-finite state the braking law's rollout has no input to compute: it keeps the
+    hover input (finite) rather than the law's NaNs, and the checks then refuse the rollout."""
+    c = _quadrotor()
+    x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
+    x0[3] = np.nan
+    law = c.brake_rollout(x0)
+    np.testing.assert_array_equal(law.inputs, np.tile(c._hover, (T, 1)))

@@ -999,13 +999,14 @@ class HalfspaceController:
 
     def _lqr(self, lin: tuple[FloatArray, FloatArray]) -> FloatArray:
         """Time-varying LQR gains K_l (T, n_u, n_x) of the stage weights along the linearisation:
-        the Riccati recursion from P_T = Q + w_T (velocity block) back to l = 0, compiled."""
+        the Riccati recursion from P_T = Q + w_T I (velocity block) back to l = 0, compiled."""
         A, B = lin
         T, nx, nu = len(A), self.dynamics.n_x, self.dynamics.n_u
         P = np.diag(self._q)
-        P[self.dynamics.velocity_index, self.dynamics.velocity_index] += (
-            self.config.terminal_velocity_weight
-        )
+        # w_T ||v_T||^2, the QP's terminal cost: on the velocity block's diagonal only (indexing
+        # with the slice twice would add w_T to all nine entries, w_T (vx + vy + vz)^2).
+        velocity = np.arange(self.dynamics.n_x)[self.dynamics.velocity_index]
+        P[velocity, velocity] += self.config.terminal_velocity_weight
         # Backwards in time: step l of the accumulation is time T-1-l.
         backwards_A = A[::-1].transpose(1, 0, 2).reshape(nx, T * nx)
         backwards_B = B[::-1].transpose(1, 0, 2).reshape(nx, T * nu)
