@@ -999,14 +999,19 @@ class HalfspaceController:
 
     def _lqr(self, lin: tuple[FloatArray, FloatArray]) -> FloatArray:
         """Time-varying LQR gains K_l (T, n_u, n_x) of the stage weights along the linearisation:
-        the Riccati recursion from P_T = Q + w_T I (velocity block) back to l = 0, compiled."""
+        the Riccati recursion from P_T = Q + w_T (velocity block) back to l = 0, compiled.
+
+        The slice indexed twice adds w_T to all nine entries of the velocity block: a terminal
+        cost of w_T (vx + vy + vz)^2, not the QP's w_T ||v_T||^2. Kept for now: with w_T on the
+        diagonal only (0307e58) the 32-robot circle collided in one of three runs
+        (docs/data/lqr-terminal), where this gain had none in every run recorded; see
+        tests/unit/test_codegen.py's strict xfail."""
         A, B = lin
         T, nx, nu = len(A), self.dynamics.n_x, self.dynamics.n_u
         P = np.diag(self._q)
-        # w_T ||v_T||^2, the QP's terminal cost: on the velocity block's diagonal only (indexing
-        # with the slice twice would add w_T to all nine entries, w_T (vx + vy + vz)^2).
-        velocity = np.arange(self.dynamics.n_x)[self.dynamics.velocity_index]
-        P[velocity, velocity] += self.config.terminal_velocity_weight
+        P[self.dynamics.velocity_index, self.dynamics.velocity_index] += (
+            self.config.terminal_velocity_weight
+        )
         # Backwards in time: step l of the accumulation is time T-1-l.
         backwards_A = A[::-1].transpose(1, 0, 2).reshape(nx, T * nx)
         backwards_B = B[::-1].transpose(1, 0, 2).reshape(nx, T * nu)
