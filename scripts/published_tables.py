@@ -74,6 +74,11 @@ def scaling_5seeds() -> str:
     return scaling("scaling-5seeds")
 
 
+def scaling_c64() -> str:
+    """results.md: the scaling experiment's 64-robot circle, 5 seeds."""
+    return scaling("scaling-c64")
+
+
 def baselines() -> str:
     """results.md: every (case, method, sigma) of the baselines experiment, over its seeds."""
     df = pd.read_csv(DATA / "baselines" / "baselines.csv")
@@ -586,6 +591,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "calibration-shift": ("docs/results.md", calibration_shift),
     "scaling": ("docs/results.md", scaling),
     "scaling-5seeds": ("docs/results.md", scaling_5seeds),
+    "scaling-c64": ("docs/results.md", scaling_c64),
     "budget": ("docs/results.md", budget),
     "baselines": ("docs/results.md", baselines),
     "timing": ("docs/results.md", timing),
