@@ -11,7 +11,6 @@ from typing import Any
 
 import clarabel
 import numpy as np
-import ot
 import scipy.sparse as sp
 from scipy.optimize import linprog, minimize_scalar
 
@@ -127,6 +126,9 @@ def wasserstein1(
         weights_a: Probabilities of samples_a, (n,); uniform when None.
         weights_b: Probabilities of samples_b, (m,); uniform when None.
     """
+    # Imported here: POT takes about a second to import, and every riskmpc process imports risk.
+    import ot
+
     a, b = _check_samples(samples_a), _check_samples(samples_b)
     p, q = _check_weights(weights_a, len(a)), _check_weights(weights_b, len(b))
     cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
