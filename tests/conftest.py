@@ -12,6 +12,7 @@ import importlib
 import importlib.util
 import os
 import subprocess
+import time
 from pathlib import Path
 from types import ModuleType
 
@@ -74,6 +75,16 @@ def far_crossing(folder: Path, half_m: float) -> Path:
     path = folder / "far.yaml"
     path.write_text(yaml.safe_dump(far))
     return path
+
+
+def wait_for_journal_segments(folder: Path, count: int, proc: subprocess.Popen) -> None:
+    """Wait (up to 90 s) until the run `proc` has written `count` journal segments into
+    `folder`: past its imports and its first periods, however loaded the machine is."""
+    deadline = time.monotonic() + 90
+    while len(list(folder.glob("steps-*.parquet"))) < count:
+        assert proc.poll() is None, "the run ended before it could be stopped"
+        assert time.monotonic() < deadline, f"no {count} journal segments within 90 s"
+        time.sleep(0.1)
 
 
 def orphans_after_killing(launcher: subprocess.Popen, children: int, cpu_s: float) -> list:

@@ -6,7 +6,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +13,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from conftest import far_crossing
+from conftest import far_crossing, wait_for_journal_segments
 from riskmpc.cli import app
 from riskmpc.config import load_scenario
 from riskmpc.records.journal import JOURNAL_DIR, Journal, recover
@@ -84,14 +83,6 @@ def test_a_journal_starts_with_its_first_segment_and_recover_needs_one(tmp_path)
     assert done.exit_code == 2 and "no journal" in " ".join(done.output.split())
 
 
-def _wait_for_segments(folder: Path, count: int, proc: subprocess.Popen) -> None:
-    deadline = time.monotonic() + 90
-    while len(list(folder.glob("steps-*.parquet"))) < count:
-        assert proc.poll() is None, "the run ended before it could be killed"
-        assert time.monotonic() < deadline, f"no {count} journal segments within 90 s"
-        time.sleep(0.1)
-
-
 def test_a_lockstep_run_killed_by_sigkill_is_recovered_up_to_its_last_segment(tmp_path):
     """SIGKILL mid-run leaves the journal; `riskmpc recover` writes the run up to its last
     segment, row for row what an uninterrupted run of the same scenario records."""
@@ -103,7 +94,7 @@ def test_a_lockstep_run_killed_by_sigkill_is_recovered_up_to_its_last_segment(tm
         command += ["--set", f"{key}={value}"]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        _wait_for_segments(out / JOURNAL_DIR, 2, proc)
+        wait_for_journal_segments(out / JOURNAL_DIR, 2, proc)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()

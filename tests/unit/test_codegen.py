@@ -160,20 +160,18 @@ def test_the_lqr_gains_of_a_time_varying_model_are_the_riccati_recursion(cache):
     np.testing.assert_allclose(c._lqr((A, B)), expected, rtol=1e-9, atol=1e-11)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the LQR's terminal weight is w_T (vx+vy+vz)^2, not the QP's w_T ||v_T||^2; the fix "
-    "(0307e58) was reverted after a collision in the 32-robot circle (docs/data/lqr-terminal)",
-)
-def test_the_lqr_s_terminal_cost_is_the_qp_s(cache):
-    """With the terminal weight: P_T = Q + w_T on the velocity diagonal, w_T ||v_T||^2 as in the
-    QP's cost (`HalfspaceController._solve`)."""
+def test_the_lqr_s_terminal_cost_is_w_t_times_the_velocity_sum_squared(cache):
+    """With the terminal weight: P_T = Q + w_T 1 1^T on the velocity block, w_T (vx+vy+vz)^2,
+    the shipped choice (`HalfspaceController._lqr`: the QP's w_T ||v_T||^2 made the 32-robot
+    circle collide more often, docs/data/lqr-seeds)."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
     T = 6
     c = HalfspaceController(dyn, MPCConfig(horizon=T), SolverConfig())
     A, B = _time_varying_model(dyn, T)
     Q, R = np.diag(c._q), np.diag(c._r)
-    velocity = np.isin(dyn.state_names, ["vx", "vy", "vz"])
+    velocity = np.isin(dyn.state_names, ["vx", "vy", "vz"]).astype(float)
     assert c.config.terminal_velocity_weight > 0 and velocity.sum() == 3
-    P = Q + c.config.terminal_velocity_weight * np.diag(velocity.astype(float))  # w_T ||v_T||^2
+    P = Q + c.config.terminal_velocity_weight * np.outer(velocity, velocity)
     np.testing.assert_allclose(c._lqr((A, B)), _riccati_recursion(A, B, Q, R, P), rtol=1e-9)
+    diagonal = Q + c.config.terminal_velocity_weight * np.diag(velocity)  # the QP's cost
+    assert np.abs(c._lqr((A, B))[-1] - _riccati_recursion(A, B, Q, R, diagonal)[-1]).max() > 1e-3

@@ -17,22 +17,27 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from conftest import far_crossing
+from conftest import far_crossing, wait_for_journal_segments
 from riskmpc.cli import app
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control import halfspace
 from riskmpc.control.halfspace import HalfspaceController, Policy
+from riskmpc.control.halfspace_problem import HalfspaceProblem
 from riskmpc.control.protocol import PeriodProblem
 from riskmpc.control.reciprocal import reciprocal_halfspaces
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor, simulate_zoh
 from riskmpc.dynamics.base import GUARD_HOLD_S, stopping_height
 from riskmpc.geometry import box
 from riskmpc.geometry.inflated import project_inflated
+from riskmpc.records.journal import JOURNAL_DIR
 from riskmpc.solvers.qp import DaqpQP
 from riskmpc.types import SolveStatus
 
 T, NS = 10, 4
+# A budget no period here comes near, so that a loaded machine (a mutation run) cuts none;
+# the tests of the budget set their own.
+BUDGET_S = 10.0
 ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
 FLOOR = 0.3  # z_floor + clearance
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
@@ -40,7 +45,10 @@ CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 
 def _quadrotor(**mpc) -> HalfspaceController:
     return HalfspaceController(
-        Quadrotor(FIREFLY), MPCConfig(horizon=T, **mpc), SolverConfig(), floor_z=FLOOR
+        Quadrotor(FIREFLY),
+        MPCConfig(horizon=T, **{"time_budget_s": BUDGET_S, **mpc}),
+        SolverConfig(),
+        floor_z=FLOOR,
     )
 
 
@@ -130,7 +138,7 @@ def test_a_braking_plan_never_trades_a_static_obstacle_for_a_neighbour(speed_y, 
     slab = NeighbourForecast(slab.centers, slab.A, slab.b, slab.samples, slab.weights, slab.centers)
     c = HalfspaceController(
         dyn,
-        MPCConfig(horizon=T),
+        MPCConfig(horizon=T, time_budget_s=BUDGET_S),
         SolverConfig(),
         obstacles=(wall,),
         own_size=np.zeros(3),
@@ -504,7 +512,7 @@ def test_a_qp_leaves_the_time_its_rollout_and_checks_take():
 def test_far_neighbours_get_no_rows_and_the_nearest_are_capped():
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
-        MPCConfig(horizon=T),
+        MPCConfig(horizon=T, time_budget_s=BUDGET_S),
         SolverConfig(max_neighbours=2),
     )
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
@@ -608,8 +616,11 @@ def test_a_run_stopped_by_a_signal_is_saved_up_to_then(sig, tmp_path):
     command += ["--out", str(out), "--set", "model.kind=double_integrator"]
     command += ["--set", "sim.t_final=1200", "--progress"]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(12)  # imports, then a few dozen periods
-    proc.send_signal(sig)
+    try:
+        # Past its imports and some periods: a fixed sleep was too short on a loaded machine.
+        wait_for_journal_segments(out / JOURNAL_DIR, 1, proc)
+    finally:
+        proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "stopped by SIGINT or SIGTERM" in err and "Traceback" not in err
@@ -631,7 +642,11 @@ def test_on_planes_from_present_positions_a_plan_gets_back_to_its_side_by_mid_ho
     of the horizon on, not merely no farther across than the committed plan was."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
     c = HalfspaceController(
-        dyn, MPCConfig(horizon=T), SolverConfig(), own_size=np.ones(3), reciprocal="positions"
+        dyn,
+        MPCConfig(horizon=T, time_budget_s=BUDGET_S),
+        SolverConfig(),
+        own_size=np.ones(3),
+        reciprocal="positions",
     )
     goal = dyn.hover_state([5.0, 0.0, 1.0])
     x0 = dyn.hover_state([0.0, 0.0, 1.0])
@@ -847,7 +862,7 @@ def _far_pair_period():
     (paired: it has reciprocal rows) and one that does not. The period and the braking law."""
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
-        MPCConfig(horizon=T),
+        MPCConfig(horizon=T, time_budget_s=BUDGET_S),
         SolverConfig(),
         own_size=np.ones(3),
         reciprocal="positions",
@@ -923,7 +938,9 @@ def test_no_exact_check_starts_after_the_deadline():
     projections runs: each is counted as skipped and the plan's half-space bounds stand, so it
     is refused."""
     c = HalfspaceController(
-        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0), MPCConfig(horizon=T), SolverConfig()
+        DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
+        MPCConfig(horizon=T, time_budget_s=BUDGET_S),
+        SolverConfig(),
     )
     x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])
     law = c.brake_rollout(x0)
@@ -1113,3 +1130,47 @@ def test_a_braking_law_from_a_state_that_blew_up_commands_hover():
     x0[3] = np.nan
     law = c.brake_rollout(x0)
     np.testing.assert_array_equal(law.inputs, np.tile(c._hover, (T, 1)))
+
+
+LOW_HOVER = Path(__file__).resolve().parents[1] / "data" / "low_hover_period.npz"
+
+
+def test_a_robot_at_rest_that_no_way_round_takes_plans_a_gentle_way(monkeypatch):
+    """A period recorded in a 32-robot circle (tests/data/low_hover_period.npz, seed 0, with the
+    LQR's terminal weight on the diagonal): a5 hovers at rest 0.45 m up, 16 m from its goal,
+    and every way round towards the default target (8 m off) rolls out through the floor, the
+    descent envelope or a speed bound, so it held its place on `fallback:shifted` for 55 s. The
+    ways again towards a target 0.5 m off give a certified plan that keeps the floor and the
+    bounds; without that pass the period falls back as it did."""
+    from riskmpc.config import ScenarioConfig
+    from riskmpc.runner import make_agent_controller, make_dynamics
+
+    with np.load(LOW_HOVER, allow_pickle=False) as data:
+        record = {k: data[k] for k in data.files}
+    scenario = ScenarioConfig.model_validate(json.loads(str(record["scenario"])))
+    dynamics = make_dynamics(scenario.model)
+    agent = str(record["agent"])
+    x0 = HalfspaceProblem.unpack(record["params"], dynamics.n_x, scenario.mpc.horizon).x0
+    speed, height = np.linalg.norm(x0[dynamics.velocity_index]), x0[dynamics.position_index][2]
+    assert speed < 1e-3 and height < 0.5
+
+    def plan():
+        controller = make_agent_controller(scenario, dynamics, agent)
+        return controller.replan(record["params"], record["initial_guess"])
+
+    gentle = plan()
+    assert gentle.certified and gentle.solver_status.startswith("certified:gentle-")
+    states = gentle.states
+    floor = scenario.world.floor_z + scenario.world.floor_clearance
+    assert states[1:, dynamics.position_index.start + 2].min() >= floor - 1e-3
+    names = list(dynamics.state_names)
+    tilt = states[:, [names.index("phi"), names.index("theta")]]
+    assert np.abs(tilt).max() < 1.5 * dynamics.x_ub[names.index("phi")]  # no flip
+    speeds = np.linalg.norm(states[:, dynamics.velocity_index], axis=1)
+    assert speeds.max() < scenario.model.max_speed
+    # The gentle target: the plan ends near where it started (the target 0.5 m off, the way
+    # round pushed aside), not on its way to a target 8 m off.
+    moved = np.linalg.norm(states[-1, dynamics.position_index] - x0[dynamics.position_index])
+    assert moved < 1.0
+    monkeypatch.setattr(halfspace, "_GENTLE_MPS", 0.0)
+    assert plan().solver_status == "fallback:shifted"

@@ -20,6 +20,9 @@ from riskmpc.solvers.qp import DaqpQP
 from riskmpc.types import Mode, SolveStatus
 
 T, NS = 10, 4
+# A budget no period here comes near, so that a loaded machine (a mutation run) cuts none;
+# the tests of the budget set their own.
+BUDGET_S = 10.0
 ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
 
 
@@ -27,7 +30,7 @@ def _controller(dynamics=None, robust=True, **mpc) -> HalfspaceController:
     dynamics = dynamics or DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
     return HalfspaceController(
         dynamics,
-        MPCConfig(horizon=T, **mpc),
+        MPCConfig(horizon=T, **{"time_budget_s": BUDGET_S, **mpc}),
         SolverConfig(),
         n_neighbours=1,
         mode=Mode.DRCVAR if robust else Mode.DETERMINISTIC,
@@ -357,7 +360,7 @@ def test_a_plan_is_stalled_when_it_gets_less_far_than_half_a_free_flight(
 ):
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=max_speed),
-        MPCConfig(horizon=T),
+        MPCConfig(horizon=T, time_budget_s=BUDGET_S),
         SolverConfig(),
     )
     x0 = c.dynamics.hover_state([0.0, 0.0, 1.0])

@@ -25,6 +25,10 @@ Each period (docs/method.md, "The collision constraint as geometry"):
    solved again, up to `_SQP_STEPS` times (sequential quadratic programming).
    The QP pulls towards `_target`: the goal with its heading within pi of the robot's, and no
    farther than twice a free flight over the horizon.
+   A robot at rest for which no way is accepted tries the ways again towards a target drawn in
+   to `_GENTLE_REACH` free flights (`certified:gentle-<way>`): a far target asks for tilts at
+   which the rollouts leave the linearisation, and a robot hovering low that every rollout
+   takes through the floor held its place for 55 s in a 32-robot circle (docs/results.md).
 5. The cheapest accepted rollout is committed. The other ways round are only tried when the
    committed way is blocked (a row at its bound while the plan makes little headway) or fails,
    and nothing that takes time starts after the time budget; no candidate starts in its last
@@ -125,6 +129,11 @@ _FLOOR_MARGIN_M = 0.1
 # the bound, the rollout around it may overshoot a little (a flip or a dive far more).
 _BOUND_TOL = 0.25
 _CANDIDATES = ("committed", "right", "left")
+# A robot slower than this [m/s] with no accepted way tries the ways again towards a target this
+# many free flights away (`_target`; 0.5 m at 2 m/s and T = 20): plans that tilt little, whose
+# rollouts stay near their linear prediction.
+_GENTLE_MPS = 0.1
+_GENTLE_REACH = 0.25
 # The escape law: the braking law's velocity loop towards this speed [m/s] away from an
 # obstacle, at this horizontal gain [1/s] (the law's is 1/s, which takes about a metre per m/s
 # to stop a quadrotor; at 2-8/s the loop's own tilt cap limits it, at 2.5 m/s^2 for the Firefly).
@@ -656,22 +665,14 @@ class HalfspaceController:
         period = self._period(problem, reference, deadline - reserve_s)
         failures = period.failures
         lin, gains = self._model_along(reference, failures)
-        found: list[_Candidate] = []
-        qps, cut = 0, False
-        for name in _CANDIDATES if lin is not None else ():
-            # Another way round only while none is settled: the committed way failed or is
-            # blocked, and (keeping right) the right way was not accepted.
-            settled = [c for c in found if c.accepted and not (c.name == "committed" and c.blocked)]
-            if name != "committed" and settled:
-                break
-            if self._no_time(period):
-                cut = True
-                break
-            candidate, n = self._candidate(name, period, lin, gains)
+        best, qps, cut = self._ways(period, lin, gains, None)
+        speed = np.linalg.norm(problem.x0[dyn.velocity_index])
+        if best is None and not cut and speed < _GENTLE_MPS:
+            reach = _GENTLE_REACH * self._free_flight
+            gentle, n, cut = self._ways(period, lin, gains, reach)
             qps += n
-            if candidate is not None:
-                found.append(candidate)
-        best = self._choose(found)
+            if gentle is not None:
+                best = dataclasses.replace(gentle, name=f"gentle-{gentle.name}")
         commit: Policy | None | object = _KEEP
         if best is not None:
             applied, status, text, checks = (
@@ -710,6 +711,33 @@ class HalfspaceController:
             qps=qps,
         )
         return result, commit
+
+    def _ways(
+        self,
+        period: _Period,
+        lin: _Linearisation | None,
+        gains: FloatArray | None,
+        reach: float | None,
+    ) -> tuple[_Candidate | None, int, bool]:
+        """The ways round (`_CANDIDATES`) towards `_target` at `reach` [m] (None: its
+        default), and the choice among them; (the chosen or None, QPs, whether the budget cut
+        them short)."""
+        found: list[_Candidate] = []
+        qps, cut = 0, False
+        for name in _CANDIDATES if lin is not None else ():
+            # Another way round only while none is settled: the committed way failed or is
+            # blocked, and (keeping right) the right way was not accepted.
+            settled = [c for c in found if c.accepted and not (c.name == "committed" and c.blocked)]
+            if name != "committed" and settled:
+                break
+            if self._no_time(period):
+                cut = True
+                break
+            candidate, n = self._candidate(name, period, lin, gains, reach)
+            qps += n
+            if candidate is not None:
+                found.append(candidate)
+        return self._choose(found), qps, cut
 
     def _fallback(
         self,
@@ -999,16 +1027,18 @@ class HalfspaceController:
 
     def _lqr(self, lin: tuple[FloatArray, FloatArray]) -> FloatArray:
         """Time-varying LQR gains K_l (T, n_u, n_x) of the stage weights along the linearisation:
-        the Riccati recursion from P_T = Q + w_T (velocity block) back to l = 0, compiled.
+        the Riccati recursion from P_T = Q + w_T 1 1^T (velocity block) back to l = 0, compiled.
 
-        The slice indexed twice adds w_T to all nine entries of the velocity block: a terminal
-        cost of w_T (vx + vy + vz)^2, not the QP's w_T ||v_T||^2. Kept for now: with w_T on the
-        diagonal only (0307e58) the 32-robot circle collided in one of three runs
-        (docs/data/lqr-terminal), where this gain had none in every run recorded; see
-        tests/unit/test_codegen.py's strict xfail."""
+        The terminal weight is added to all nine entries of the velocity block, a cost of
+        w_T (vx + vy + vz)^2, softer than the QP's w_T ||v_T||^2 in two of three directions.
+        That was a slip, and is now a choice: with w_T on the diagonal (the QP's cost) the
+        32-robot circle collided in 2 of 9 runs at the default budget and deadlocked in 1 of 6
+        at a 10 s one, where this gain had neither in 12 (docs/data/lqr-terminal, lqr-seeds).
+        """
         A, B = lin
         T, nx, nu = len(A), self.dynamics.n_x, self.dynamics.n_u
         P = np.diag(self._q)
+        # Both slices: the whole 3 x 3 block (the docstring says why).
         P[self.dynamics.velocity_index, self.dynamics.velocity_index] += (
             self.config.terminal_velocity_weight
         )
@@ -1053,9 +1083,11 @@ class HalfspaceController:
         period: _Period,
         lin: _Linearisation | None,
         gains: FloatArray | None,
+        reach: float | None = None,
     ) -> tuple[_Candidate | None, int]:
         """One QP, then up to `_SQP_STEPS` more, each linearised along the last rollout, while
-        the rollout is not accepted; (the accepted candidate or None, QPs).
+        the rollout is not accepted; (the accepted candidate or None, QPs). The QP pulls
+        towards `_target` at `reach`.
 
         A side candidate whose normals cannot be met (the way round is out of reach within the
         horizon) is tried again with the committed normals: it then slides along the
@@ -1068,7 +1100,7 @@ class HalfspaceController:
         guides = self._guides(name, reference.states, problem.x0, problem.goal)
         pull = None if name == "committed" else guides
         normals = inflated.directions(guides)
-        target = self._target(problem.x0, problem.goal)
+        target = self._target(problem.x0, problem.goal, reach)
         found = self._solve(name, period, target, reference, lin, gains, normals, pull)
         qps = 1
         if found is None and pull is not None and len(inflated):
@@ -1292,8 +1324,8 @@ class HalfspaceController:
         self._after_qp.add(time.perf_counter() - solved)
         return _Candidate(name, policy, cost, checks, blocked, missed, at_rest)
 
-    def _target(self, x0: FloatArray, goal: FloatArray) -> FloatArray:
-        """The goal the QP pulls towards.
+    def _target(self, x0: FloatArray, goal: FloatArray, reach: float | None = None) -> FloatArray:
+        """The goal the QP pulls towards, no farther than `reach` [m] (None: as below).
 
         - Its heading is the goal's turned by whole turns to within pi of the robot's: the
           heading is not wrapped in the state, and a robot whose dodges had turned it by
@@ -1311,7 +1343,8 @@ class HalfspaceController:
             target[self._psi] = x0[self._psi] + (turn + np.pi) % (2 * np.pi) - np.pi
         pos = self.dynamics.position_index
         gap = goal[pos] - x0[pos]
-        distance, reach = float(np.linalg.norm(gap)), 4.0 * self._free_flight
+        distance = float(np.linalg.norm(gap))
+        reach = 4.0 * self._free_flight if reach is None else reach
         if distance > reach:
             target[pos] = x0[pos] + gap * (reach / distance)
         return target
