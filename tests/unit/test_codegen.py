@@ -171,5 +171,7 @@ def test_the_lqr_s_terminal_cost_is_w_t_times_the_velocity_sum_squared(cache):
     Q, R = np.diag(c._q), np.diag(c._r)
     velocity = np.isin(dyn.state_names, ["vx", "vy", "vz"]).astype(float)
     assert c.config.terminal_velocity_weight > 0 and velocity.sum() == 3
-    P = Q + c.config.terminal_velocity_weight * np.diag(velocity)  # the experiment's
+    P = Q + c.config.terminal_velocity_weight * np.outer(velocity, velocity)
     np.testing.assert_allclose(c._lqr((A, B)), _riccati_recursion(A, B, Q, R, P), rtol=1e-9)
+    diagonal = Q + c.config.terminal_velocity_weight * np.diag(velocity)  # the QP's cost
+    assert np.abs(c._lqr((A, B))[-1] - _riccati_recursion(A, B, Q, R, diagonal)[-1]).max() > 1e-3

@@ -1038,9 +1038,10 @@ class HalfspaceController:
         A, B = lin
         T, nx, nu = len(A), self.dynamics.n_x, self.dynamics.n_u
         P = np.diag(self._q)
-        # Experiment: w_T on the diagonal only, the QP's w_T ||v_T||^2.
-        velocity = np.arange(self.dynamics.n_x)[self.dynamics.velocity_index]
-        P[velocity, velocity] += self.config.terminal_velocity_weight
+        # Both slices: the whole 3 x 3 block (the docstring says why).
+        P[self.dynamics.velocity_index, self.dynamics.velocity_index] += (
+            self.config.terminal_velocity_weight
+        )
         # Backwards in time: step l of the accumulation is time T-1-l.
         backwards_A = A[::-1].transpose(1, 0, 2).reshape(nx, T * nx)
         backwards_B = B[::-1].transpose(1, 0, 2).reshape(nx, T * nu)
