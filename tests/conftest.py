@@ -77,6 +77,21 @@ def far_crossing(folder: Path, half_m: float) -> Path:
     return path
 
 
+def count_daqp_solves(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """DAQP's iterations of every call from now on, one entry per call (what `qps` counts)."""
+    from riskmpc.solvers import qp
+
+    solve, iterations = qp.daqp.solve, []
+
+    def counting(*args, **kwargs):
+        out = solve(*args, **kwargs)
+        iterations.append(out[3]["iterations"])
+        return out
+
+    monkeypatch.setattr(qp.daqp, "solve", counting)
+    return iterations
+
+
 def wait_for_journal_segments(folder: Path, count: int, proc: subprocess.Popen) -> None:
     """Wait (up to 90 s) until the run `proc` has written `count` journal segments into
     `folder`: past its imports and its first periods, however loaded the machine is."""

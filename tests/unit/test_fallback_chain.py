@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from conftest import far_crossing, wait_for_journal_segments
+from conftest import count_daqp_solves, far_crossing, wait_for_journal_segments
 from riskmpc.cli import app
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
@@ -1154,12 +1154,25 @@ def test_a_robot_at_rest_that_no_way_round_takes_plans_a_gentle_way(monkeypatch)
     speed, height = np.linalg.norm(x0[dynamics.velocity_index]), x0[dynamics.position_index][2]
     assert speed < 1e-3 and height < 0.5
 
+    reaches, target = [], HalfspaceController._target
+
+    def recorded(self, x0, goal, reach=None):
+        reaches.append((reach, self._free_flight))
+        return target(self, x0, goal, reach)
+
+    monkeypatch.setattr(HalfspaceController, "_target", recorded)
+
     def plan():
         controller = make_agent_controller(scenario, dynamics, agent)
         return controller.replan(record["params"], record["initial_guess"])
 
+    solves = count_daqp_solves(monkeypatch)
     gentle = plan()
     assert gentle.certified and gentle.solver_status.startswith("certified:gentle-")
+    assert gentle.qps == len(solves)  # the first pass's QPs and the gentle pass's
+    # First the default target (None), then 0.25 free flights (0.5 m at 2 m/s and T = 20).
+    assert reaches[0][0] is None and reaches[-1][0] == pytest.approx(0.25 * reaches[-1][1])
+    assert reaches[-1][0] == pytest.approx(0.5)
     states = gentle.states
     floor = scenario.world.floor_z + scenario.world.floor_clearance
     assert states[1:, dynamics.position_index.start + 2].min() >= floor - 1e-3

@@ -7,11 +7,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from conftest import count_daqp_solves
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
 from riskmpc.control import halfspace
 from riskmpc.control.certificate import InflatedForecasts, certify
-from riskmpc.control.halfspace import HalfspaceController
+from riskmpc.control.halfspace import HalfspaceController, Policy
 from riskmpc.control.protocol import PeriodProblem
 from riskmpc.dynamics import DoubleIntegrator, Quadrotor
 from riskmpc.geometry import box, point_distance
@@ -103,17 +104,7 @@ def test_a_neighbour_in_the_way_is_passed_on_the_right_with_the_exact_margin():
 def test_a_period_reports_its_qps_and_daqps_iterations_apart(monkeypatch):
     """`qps` counts the QPs a period solved, `iterations` DAQP's iterations over all of them,
     as DAQP itself reports them."""
-    from riskmpc.solvers import qp
-
-    reported = []
-
-    def counting(*args, **kwargs):
-        out = solve(*args, **kwargs)
-        reported.append(out[3]["iterations"])
-        return out
-
-    solve = qp.daqp.solve
-    monkeypatch.setattr(qp.daqp, "solve", counting)
+    reported = count_daqp_solves(monkeypatch)
     c = _controller()
     x0, goal = _state(c, [-3.0, 0.0, 0.0], [1.5, 0, 0]), _state(c, [6.0, 0.0, 0.0])
     nbr = _forecast([0.0, 0.0, 0.0])
@@ -368,3 +359,80 @@ def test_a_plan_is_stalled_when_it_gets_less_far_than_half_a_free_flight(
     end = c.dynamics.hover_state([end_x, 0.0, 1.0])
     goal = c.dynamics.hover_state([goal_x, 0.0, 1.0])
     assert c._stalled(x0, end, goal) is stalled
+
+
+def test_what_a_period_reports_of_its_plan(monkeypatch):
+    """The result's bookkeeping against what happened: a certified plan has no violation and
+    its LQR gains; a period that brakes counts the braking QPs among its QPs and says how far
+    its plan is from being certified; the braking law carries no gains (it is its own
+    feedback)."""
+    reported = count_daqp_solves(monkeypatch)
+    c = _controller()
+    free = c.step(
+        PeriodProblem(_state(c, [0, 0, 0]), _state(c, [5, 0, 0]), [FAR], THETA, ALPHA, DMIN)
+    )
+    assert free.certified and free.max_violation == 0.0
+    assert free.gains is not None and free.gains.shape == (T, c.dynamics.n_u, c.dynamics.n_x)
+    reported.clear()
+    x0, goal = _state(c, [0, 0, 0], [1.0, 0, 0]), _state(c, [5, 0, 0])
+    trapped = _forecast([0.0, 0.0, 0.0], size=(40.0, 40.0, 40.0))
+    braked = _controller().step(PeriodProblem(x0, goal, [trapped], THETA, ALPHA, DMIN))
+    assert braked.solver_status == "fallback:brake" and braked.qps == len(reported) >= 2
+    inflated = InflatedForecasts.from_forecasts([trapped], THETA, ALPHA, DMIN, Mode.DRCVAR, T)
+    worst = -certify(braked.states[1:, :3], inflated).slack.min()
+    assert braked.max_violation == pytest.approx(worst, rel=1e-6)
+    law = _controller(time_budget_s=1e-9).step(
+        PeriodProblem(x0, goal, [trapped], THETA, ALPHA, DMIN)
+    )
+    assert law.solver_status.startswith("fallback:brake-input") and law.gains is None
+
+
+@pytest.mark.parametrize(("far", "kept"), [(13, None), (14, (3, 1, 2))])
+def test_the_record_keeps_every_neighbour_up_to_the_cap_and_the_near_ones_beyond(far, kept):
+    """3 near neighbours and `far` far ones against the cap of 16: all of them while 16 or
+    fewer, the near ones only beyond."""
+    c = _controller()
+    assert c.solver_config.max_neighbours == 16
+    problem = SimpleNamespace(near_index=(3, 1, 2), far=list(range(far)))
+    assert c._kept(problem) == kept
+
+
+def test_the_ways_round_are_the_reference_pushed_sideways_growing_along_the_horizon():
+    """committed: the reference's own positions; right and left: pushed by guide_offset_m times
+    l / (T - 1) at step l, horizontally square to the way to the goal (right of it for right,
+    whatever the goal's height); straight up or down, sideways along y."""
+    c = _controller()
+    offset = c.solver_config.guide_offset_m
+    states = np.zeros((T + 1, c.dynamics.n_x))
+    states[1:, :3] = np.linspace([1.0, 0.0, 0.5], [4.0, 0.0, 0.5], T)
+    x0, goal = _state(c, [0.0, 0.0, 0.0]), _state(c, [3.0, 0.0, 4.0])  # +x, and climbing
+    np.testing.assert_array_equal(c._guides("committed", states, x0, goal), states[1:, :3])
+    ramp = np.arange(T)[:, None] / (T - 1)
+    right = c._guides("right", states, x0, goal)
+    left = c._guides("left", states, x0, goal)
+    np.testing.assert_allclose(right, states[1:, :3] + offset * ramp * [0.0, -1.0, 0.0])
+    np.testing.assert_allclose(left, states[1:, :3] + offset * ramp * [0.0, 1.0, 0.0])
+    up = _state(c, [0.0, 0.0, 5.0])
+    np.testing.assert_allclose(
+        c._guides("left", states, x0, up), states[1:, :3] + offset * ramp * [0.0, 1.0, 0.0]
+    )
+
+
+def test_a_plan_s_cost_is_the_qp_s_objective_on_its_rollout():
+    """sum_l (x_l - goal)^T Q (x_l - goal) over l = 1..T, plus (u - hover)^T R (u - hover) over
+    the inputs, plus w_T ||v_T||^2, plus the bound penalty times how far the states leave their
+    bounds (here the speed bound, by 0.5 m/s at one step)."""
+    c = _controller()
+    rng = np.random.default_rng(3)
+    nx, nu = c.dynamics.n_x, c.dynamics.n_u
+    states = rng.normal(scale=0.3, size=(T + 1, nx))
+    states[4, 3] = c.dynamics.x_ub[3] + 0.5
+    inputs = rng.normal(size=(T, nu))
+    goal = _state(c, [2.0, -1.0, 0.5])
+    Q, R = np.diag(c._q), np.diag(c._r)
+    expected = sum((x - goal) @ Q @ (x - goal) for x in states[1:])
+    expected += sum((u - c._hover) @ R @ (u - c._hover) for u in inputs)
+    expected += c.config.terminal_velocity_weight * float(states[-1, 3:6] @ states[-1, 3:6])
+    expected += c.config.state_bound_penalty * 0.5
+    policy = Policy(inputs, states, np.zeros((T, nu, nx)))
+    assert c._cost(policy, goal) == pytest.approx(expected, rel=1e-12)

@@ -1032,8 +1032,9 @@ class HalfspaceController:
         The terminal weight is added to all nine entries of the velocity block, a cost of
         w_T (vx + vy + vz)^2, softer than the QP's w_T ||v_T||^2 in two of three directions.
         That was a slip, and is now a choice: with w_T on the diagonal (the QP's cost) the
-        32-robot circle collided in 2 of 9 runs at the default budget and deadlocked in 1 of 6
-        at a 10 s one, where this gain had neither in 12 (docs/data/lqr-terminal, lqr-seeds).
+        32-robot circle collided in 2 of 15 runs at the default budget and deadlocked in 1 of 6
+        at a 10 s one, where this gain had neither, in 13 and 6 runs (docs/results.md, "The
+        LQR's terminal weight").
         """
         A, B = lin
         T, nx, nu = len(A), self.dynamics.n_x, self.dynamics.n_u
