@@ -580,6 +580,67 @@ def budget() -> str:
     return _rows(header, rows)
 
 
+LQR_VARIANTS = {
+    "before": "as shipped",
+    "after": "w_T on the diagonal",
+    "gentle": "as shipped, gentle pass",
+    "gentle_after": "w_T on the diagonal, gentle pass",
+}
+
+
+def lqr_seeds() -> str:
+    """results.md: the 32-robot circle per seed, budget and variant of the LQR's terminal weight
+    and the gentle pass (docs/data/lqr-seeds/summaries/<budget>/c32-s<seed>-<variant>.json, the
+    runs' summary.json)."""
+    rows = []
+    folder = DATA / "lqr-seeds" / "summaries"
+    for budget, label in (("10s", "10 s"), ("80ms", "80 ms (default)")):
+        found = [p.stem.removeprefix("c32-s").split("-", 1) for p in folder.glob(f"{budget}/*")]
+        order = list(LQR_VARIANTS)
+        for seed, variant in sorted(found, key=lambda sv: (int(sv[0]), order.index(sv[1]))):
+            path = folder / budget / f"c32-s{seed}-{variant}.json"
+            s = json.loads(path.read_text())
+            statuses: dict[str, int] = {}
+            for agent in s["agents"].values():
+                for name, count in agent["solver_statuses"].items():
+                    statuses[name] = statuses.get(name, 0) + count
+            gentle = sum(n for name, n in statuses.items() if "gentle" in name)
+            stuck = max((a["deadlock_s"] or 0.0) for a in s["agents"].values())
+            rows.append(
+                [
+                    label,
+                    seed,
+                    LQR_VARIANTS[variant],
+                    s["exit_status"],
+                    "yes" if s["collision"] else "no",
+                    number(s["min_point_to_shape_m"]),
+                    f"{100 * s['certified_share']:.1f}",
+                    number(s["time_to_all_goals_s"]),
+                    number(stuck),
+                    str(gentle),
+                    str(s["time_budget_cuts"]),
+                    number(s["min_altitude_m"]),
+                    number(s["max_tilt_rad"]),
+                ]
+            )
+    header = [
+        "budget",
+        "seed",
+        "LQR terminal weight",
+        "exit",
+        "collision",
+        "closest [m]",
+        "certified [%]",
+        "time to all goals [s]",
+        "most time stalled [s]",
+        "gentle plans",
+        "budget cuts",
+        "lowest z [m]",
+        "max tilt [rad]",
+    ]
+    return _rows(header, rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "alpha-theta": ("docs/results.md", alpha_theta),
     "noise-distance": ("docs/results.md", noise_distance),
@@ -593,6 +654,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "scaling-5seeds": ("docs/results.md", scaling_5seeds),
     "scaling-c64": ("docs/results.md", scaling_c64),
     "budget": ("docs/results.md", budget),
+    "lqr-seeds": ("docs/results.md", lqr_seeds),
     "baselines": ("docs/results.md", baselines),
     "timing": ("docs/results.md", timing),
     "scaling-readme": ("README.md", scaling_readme),
