@@ -416,23 +416,63 @@ def test_the_ways_round_are_the_reference_pushed_sideways_growing_along_the_hori
     np.testing.assert_allclose(
         c._guides("left", states, x0, up), states[1:, :3] + offset * ramp * [0.0, 1.0, 0.0]
     )
+    near = _state(c, [0.3, 0.4, 5.0])  # 0.5 m away horizontally: left is (-0.8, 0.6)
+    np.testing.assert_allclose(
+        c._guides("left", states, x0, near), states[1:, :3] + offset * ramp * [-0.8, 0.6, 0.0]
+    )
 
 
 def test_a_plan_s_cost_is_the_qp_s_objective_on_its_rollout():
     """sum_l (x_l - goal)^T Q (x_l - goal) over l = 1..T, plus (u - hover)^T R (u - hover) over
     the inputs, plus w_T ||v_T||^2, plus the bound penalty times how far the states leave their
-    bounds (here the speed bound, by 0.5 m/s at one step)."""
-    c = _controller()
+    bounds (here a speed bound, by 0.5 m/s above at one step and 0.25 m/s below at another), on
+    the quadrotor, whose hover input is not zero."""
+    c = _controller(Quadrotor())
     rng = np.random.default_rng(3)
     nx, nu = c.dynamics.n_x, c.dynamics.n_u
-    states = rng.normal(scale=0.3, size=(T + 1, nx))
+    states = rng.normal(scale=0.1, size=(T + 1, nx))
     states[4, 3] = c.dynamics.x_ub[3] + 0.5
-    inputs = rng.normal(size=(T, nu))
+    states[6, 4] = c.dynamics.x_lb[4] - 0.25
+    inputs = c._hover + rng.normal(size=(T, nu))
+    assert c._hover[0] > 1.0  # the thrust that holds it up [N]
     goal = _state(c, [2.0, -1.0, 0.5])
     Q, R = np.diag(c._q), np.diag(c._r)
     expected = sum((x - goal) @ Q @ (x - goal) for x in states[1:])
     expected += sum((u - c._hover) @ R @ (u - c._hover) for u in inputs)
     expected += c.config.terminal_velocity_weight * float(states[-1, 3:6] @ states[-1, 3:6])
-    expected += c.config.state_bound_penalty * 0.5
+    expected += c.config.state_bound_penalty * 0.75
     policy = Policy(inputs, states, np.zeros((T, nu, nx)))
     assert c._cost(policy, goal) == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_period_among_more_neighbours_than_the_cap_records_the_near_ones_only():
+    """Past `solver.max_neighbours` (16) neighbours the record keeps the near ones' data only
+    (`full_neighbours`, here none near); up to it, everyone's (None)."""
+
+    def controller(n):
+        return HalfspaceController(
+            DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
+            MPCConfig(horizon=T, time_budget_s=BUDGET_S),
+            SolverConfig(),
+            n_neighbours=n,
+        )
+
+    c = controller(17)
+    x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
+    crowd = [_forecast([60.0 + 5 * k, 60.0, 0.0]) for k in range(17)]
+    r = c.step(PeriodProblem(x0, goal, crowd, THETA, ALPHA, DMIN))
+    assert r.certified and r.full_neighbours == ()
+    few = controller(16).step(PeriodProblem(x0, goal, crowd[:16], THETA, ALPHA, DMIN))
+    assert few.full_neighbours is None
+
+
+def test_a_half_space_the_reference_already_meets_is_kept_untightened():
+    """`_relaxed(need, tightening)`: where the reference meets a row to within the tightening
+    (need <= tightening, the bound included), the QP's change may be as small as 0 (need
+    0) or move back by what the reference has to spare (need < 0); elsewhere the row keeps
+    its full need, tightening included."""
+    tightening = 0.01
+    need = np.array([-0.5, 0.0, 0.004, tightening, 0.02, 1.5])
+    np.testing.assert_array_equal(
+        halfspace._relaxed(need, tightening), [-0.5, 0.0, 0.0, 0.0, 0.02, 1.5]
+    )
