@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -476,3 +477,55 @@ def test_a_half_space_the_reference_already_meets_is_kept_untightened():
     np.testing.assert_array_equal(
         halfspace._relaxed(need, tightening), [-0.5, 0.0, 0.0, 0.0, 0.02, 1.5]
     )
+
+
+def test_each_way_round_asks_its_qps_for_what_it_is(monkeypatch):
+    """What `_candidate` hands the QP (a stand-in `_solve` that records its calls): the
+    committed way no pull and no retry; a side way its guides as the pull and, when its normals
+    cannot be met, one retry with the committed normals; a rollout that is not accepted, up to
+    `_SQP_STEPS` more QPs, each forced to keep the rows the last one missed, then counted as
+    rejected by its reason."""
+    c = _controller()
+    x0, goal = _state(c, [-3.0, 0.0, 0.0], [1.5, 0, 0]), _state(c, [6.0, 0.0, 0.0])
+    seen = {}
+    solve = HalfspaceController._solve
+
+    def first(self, name, period, *args, **kwargs):
+        seen.setdefault("period", period)
+        return solve(self, name, period, *args, **kwargs)
+
+    monkeypatch.setattr(HalfspaceController, "_solve", first)
+    c.step(PeriodProblem(x0, goal, [_forecast([0.0, 0.0, 0.0])], THETA, ALPHA, DMIN))
+    period = dataclasses.replace(seen["period"], deadline=np.inf)  # no budget in the way
+    lin, gains = c._model_along(period.reference, period.failures)
+    calls, answer = [], []
+
+    def fake(self, name, period, goal, reference, lin, gains, normals, pull, force=None, **kw):
+        calls.append(SimpleNamespace(name=name, normals=normals, pull=pull, force=force))
+        return answer[0] if answer else None
+
+    monkeypatch.setattr(HalfspaceController, "_solve", fake)
+    committed_normals = period.inflated.directions(period.reference.states[1:, :3])
+    assert c._candidate("committed", period, lin, gains) == (None, 1)
+    assert calls[0].pull is None and calls[0].force is None
+    np.testing.assert_allclose(calls[0].normals, committed_normals)
+    calls.clear()
+    assert c._candidate("right", period, lin, gains) == (None, 2)
+    guides = c._guides("right", period.reference.states, period.problem.x0, period.problem.goal)
+    np.testing.assert_allclose(calls[0].pull, guides)
+    np.testing.assert_allclose(calls[0].normals, period.inflated.directions(guides))
+    np.testing.assert_allclose(calls[1].normals, committed_normals)
+    np.testing.assert_allclose(calls[1].pull, guides)
+    calls.clear()
+    missed = np.zeros((1, T), bool)
+    missed[0, 3] = True
+    answer.append(
+        SimpleNamespace(accepted=False, policy=period.reference, missed=missed, rejection="bounds")
+    )
+    before = period.failures["rejected:bounds"]
+    assert c._candidate("right", period, lin, gains) == (None, 1 + halfspace._SQP_STEPS)
+    assert all(call.force is missed for call in calls[1:]) and calls[0].force is None
+    assert all(call.pull is calls[0].pull for call in calls)
+    assert period.failures["rejected:bounds"] == before + 1
+    c._candidate("committed", period, lin, gains)
+    assert period.failures["rejected:bounds"] == before + 2
