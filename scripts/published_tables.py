@@ -600,12 +600,11 @@ def lqr_seeds() -> str:
         for seed, variant in sorted(found, key=lambda sv: (int(sv[0]), order.index(sv[1]))):
             path = folder / budget / f"c32-s{seed}-{variant}.json"
             s = json.loads(path.read_text())
-            statuses: dict[str, int] = {}
-            for agent in s["agents"].values():
-                for name, count in agent["solver_statuses"].items():
-                    statuses[name] = statuses.get(name, 0) + count
-            gentle = sum(n for name, n in statuses.items() if "gentle" in name)
-            stuck = max((a["deadlock_s"] or 0.0) for a in s["agents"].values())
+            agents = s["agents"].values()
+            gentle = sum(
+                n for a in agents for name, n in a["solver_statuses"].items() if "gentle" in name
+            )
+            stuck = max(a["deadlock_s"] for a in agents)
             rows.append(
                 [
                     label,

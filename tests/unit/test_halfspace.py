@@ -28,13 +28,13 @@ BUDGET_S = 10.0
 ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
 
 
-def _controller(dynamics=None, robust=True, **mpc) -> HalfspaceController:
+def _controller(dynamics=None, robust=True, n_neighbours=1, **mpc) -> HalfspaceController:
     dynamics = dynamics or DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
     return HalfspaceController(
         dynamics,
         MPCConfig(horizon=T, **{"time_budget_s": BUDGET_S, **mpc}),
         SolverConfig(),
-        n_neighbours=1,
+        n_neighbours=n_neighbours,
         mode=Mode.DRCVAR if robust else Mode.DETERMINISTIC,
     )
 
@@ -450,20 +450,12 @@ def test_a_period_among_more_neighbours_than_the_cap_records_the_near_ones_only(
     """Past `solver.max_neighbours` (16) neighbours the record keeps the near ones' data only
     (`full_neighbours`, here none near); up to it, everyone's (None)."""
 
-    def controller(n):
-        return HalfspaceController(
-            DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
-            MPCConfig(horizon=T, time_budget_s=BUDGET_S),
-            SolverConfig(),
-            n_neighbours=n,
-        )
-
-    c = controller(17)
+    c = _controller(n_neighbours=17)
     x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
     crowd = [_forecast([60.0 + 5 * k, 60.0, 0.0]) for k in range(17)]
     r = c.step(PeriodProblem(x0, goal, crowd, THETA, ALPHA, DMIN))
     assert r.certified and r.full_neighbours == ()
-    few = controller(16).step(PeriodProblem(x0, goal, crowd[:16], THETA, ALPHA, DMIN))
+    few = _controller(n_neighbours=16).step(PeriodProblem(x0, goal, crowd[:16], THETA, ALPHA, DMIN))
     assert few.full_neighbours is None
 
 
