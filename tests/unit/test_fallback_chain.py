@@ -366,28 +366,49 @@ def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
     assert r.status is SolveStatus.FALLBACK_BRAKE and np.all(np.isfinite(r.command))
 
 
+class _QpClock:
+    """`time.perf_counter` on a machine where only the slowed QPs take time, and every reading
+    a microsecond (so that no two tie): what these tests see does not depend on the load."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        self.now += 1e-6
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+@pytest.fixture
+def clock(monkeypatch) -> _QpClock:
+    clock = _QpClock()
+    monkeypatch.setattr(halfspace.time, "perf_counter", clock)
+    return clock
+
+
 class _SlowFailingQP(DaqpQP):
-    def __init__(self, delay_s: float) -> None:
+    def __init__(self, delay_s: float, sleep) -> None:
         super().__init__()
-        self.delay_s, self.calls = delay_s, 0
+        self.delay_s, self.calls, self.sleep = delay_s, 0, sleep
         self.last_failure = "time_limit"
 
     def solve(self, *args, **kwargs):
         self.calls += 1
-        time.sleep(self.delay_s)
+        self.sleep(self.delay_s)
         return None
 
 
-def test_nothing_starts_after_the_time_budget():
+def test_nothing_starts_after_the_time_budget(clock):
     """A QP slower than the budget (and failing): it is the period's only QP (no other way
-    round, no braking QP), and the record says the budget cut the period short. The budget
-    (200 ms) leaves the set-up before the first QP a wide margin on a loaded machine."""
+    round, no braking QP), and the record says the budget cut the period short."""
     c = HalfspaceController(
         DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0),
         MPCConfig(horizon=T, time_budget_s=0.2),
         SolverConfig(),
     )
-    c._qp = slow = _SlowFailingQP(0.3)
+    c._qp = slow = _SlowFailingQP(0.3, clock.sleep)
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
     blocking = _forecast([[2.5, 0.0, 1.0]], size=(1.0, 1.0, 1.0))
     r = c.step(PeriodProblem(x0, goal, [blocking], THETA, ALPHA, DMIN))
@@ -396,22 +417,22 @@ def test_nothing_starts_after_the_time_budget():
 
 
 class _SlowQP(DaqpQP):
-    """DAQP, every solve `delay_s` slower: a loaded machine."""
+    """DAQP, every solve `delay_s` slower (on `clock`): a loaded machine."""
 
-    def __init__(self, delay_s: float) -> None:
+    def __init__(self, delay_s: float, clock: _QpClock) -> None:
         super().__init__()
-        self.delay_s, self.calls = delay_s, 0
+        self.delay_s, self.calls, self.clock = delay_s, 0, clock
 
     def solve(self, *args, **kwargs):
         self.calls += 1
-        time.sleep(self.delay_s)
+        self.clock.sleep(self.delay_s)
         return super().solve(*args, **kwargs)
 
 
 @pytest.mark.parametrize(
     ("share", "branch"), [(0.25, "fallback:brake"), (0.0, "fallback:brake-input")]
 )
-def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch):
+def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch, clock):
     """A robot inside a neighbour's shape, whose candidates all fail, on a machine where a QP
     takes 50 ms, with a 200 ms budget. The candidates may not start a QP in the last quarter,
     so the braking QP still runs (its plan keeps the robot's way out). Without that reserve the
@@ -421,7 +442,7 @@ def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch
     slab = NeighbourForecast(slab.centers, slab.A, slab.b, slab.samples, slab.weights, slab.centers)
     mpc = MPCConfig(horizon=T, time_budget_s=0.2, fallback_share=share)
     c = HalfspaceController(dyn, mpc, SolverConfig(), own_size=np.zeros(3), reciprocal="positions")
-    c._qp = slow = _SlowQP(0.05)
+    c._qp = slow = _SlowQP(0.05, clock)
     x0 = dyn.hover_state(np.zeros(3))
     x0[4] = 1.0
     r = c.step(PeriodProblem(x0, dyn.hover_state(np.zeros(3)), [slab], THETA, ALPHA, DMIN))
@@ -433,7 +454,7 @@ def test_the_candidates_leave_the_fallback_its_share_of_the_budget(share, branch
     assert 0.05 <= r.qp_time_max_s <= r.solve_time_s
 
 
-def test_the_braking_qps_leave_the_last_resort_its_time():
+def test_the_braking_qps_leave_the_last_resort_its_time(clock):
     """As above, with the reserve: had the braking law (with its checks) been measured to take
     longer than the whole budget, no braking QP starts, and the law is applied at once."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
@@ -441,7 +462,7 @@ def test_the_braking_qps_leave_the_last_resort_its_time():
     slab = NeighbourForecast(slab.centers, slab.A, slab.b, slab.samples, slab.weights, slab.centers)
     mpc = MPCConfig(horizon=T, time_budget_s=0.2, fallback_share=0.25)
     c = HalfspaceController(dyn, mpc, SolverConfig(), own_size=np.zeros(3), reciprocal="positions")
-    c._qp = slow = _SlowQP(0.05)
+    c._qp = slow = _SlowQP(0.05, clock)
     c._last_resort.seconds = 1.0
     x0 = dyn.hover_state(np.zeros(3))
     x0[4] = 1.0
@@ -450,13 +471,13 @@ def test_the_braking_qps_leave_the_last_resort_its_time():
     assert slow.calls == 3  # the candidates' QPs only
 
 
-def test_no_qp_starts_without_time_for_its_set_up_and_checks():
+def test_no_qp_starts_without_time_for_its_set_up_and_checks(clock):
     """A QP whose set-up and checks were measured to take longer than the budget left would
     end the period more than one QP late: none starts, and the budget is said to have cut it."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
     mpc = MPCConfig(horizon=T, time_budget_s=0.2)
     c = HalfspaceController(dyn, mpc, SolverConfig())
-    c._qp = slow = _SlowQP(0.0)
+    c._qp = slow = _SlowQP(0.0, clock)
     x0, goal = dyn.hover_state([0, 0, 1.0]), dyn.hover_state([5, 0, 1.0])
     c._before_qp.seconds = 0.5
     r = c.step(PeriodProblem(x0, goal, [_forecast([[2.5, 0.3, 1.0]])], THETA, ALPHA, DMIN))
