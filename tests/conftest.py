@@ -92,6 +92,30 @@ def count_daqp_solves(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     return iterations
 
 
+class StillClock:
+    """`time.perf_counter` on a machine where time passes only when a test says so (`sleep`),
+    and a microsecond at every reading (so that no two tie): what the controller's budget
+    checks see does not depend on the machine's load. Installed by the `clock` fixture."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        self.now += 1e-6
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+@pytest.fixture
+def clock(monkeypatch: pytest.MonkeyPatch) -> StillClock:
+    """A `StillClock` in place of `time.perf_counter` for the duration of a test."""
+    still = StillClock()
+    monkeypatch.setattr(time, "perf_counter", still)
+    return still
+
+
 def wait_for_journal_segments(folder: Path, count: int, proc: subprocess.Popen) -> None:
     """Wait (up to 90 s) until the run `proc` has written `count` journal segments into
     `folder`: past its imports and its first periods, however loaded the machine is."""

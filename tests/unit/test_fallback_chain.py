@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from conftest import count_daqp_solves, far_crossing, wait_for_journal_segments
+from conftest import StillClock, count_daqp_solves, far_crossing, wait_for_journal_segments
 from riskmpc.cli import app
 from riskmpc.config import MPCConfig, SolverConfig
 from riskmpc.constraints import NeighbourForecast
@@ -366,28 +366,6 @@ def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
     assert r.status is SolveStatus.FALLBACK_BRAKE and np.all(np.isfinite(r.command))
 
 
-class _QpClock:
-    """`time.perf_counter` on a machine where only the slowed QPs take time, and every reading
-    a microsecond (so that no two tie): what these tests see does not depend on the load."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        self.now += 1e-6
-        return self.now
-
-    def sleep(self, seconds: float) -> None:
-        self.now += seconds
-
-
-@pytest.fixture
-def clock(monkeypatch) -> _QpClock:
-    clock = _QpClock()
-    monkeypatch.setattr(halfspace.time, "perf_counter", clock)
-    return clock
-
-
 class _SlowFailingQP(DaqpQP):
     def __init__(self, delay_s: float, sleep) -> None:
         super().__init__()
@@ -419,7 +397,7 @@ def test_nothing_starts_after_the_time_budget(clock):
 class _SlowQP(DaqpQP):
     """DAQP, every solve `delay_s` slower (on `clock`): a loaded machine."""
 
-    def __init__(self, delay_s: float, clock: _QpClock) -> None:
+    def __init__(self, delay_s: float, clock: StillClock) -> None:
         super().__init__()
         self.delay_s, self.calls, self.clock = delay_s, 0, clock
 

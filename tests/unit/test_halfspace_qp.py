@@ -1,0 +1,313 @@
+"""What `HalfspaceController._solve` hands its QP, against independent computations.
+
+- The QP's objective 1/2 du^T H du + g^T du is the change of the plan's cost (paper eq.
+  stagecost, the terminal velocity penalty and a side way's pull) along the linear model,
+  computed here by its own recursion.
+- Its floor rows keep the descent envelope z + tau v_z above the floor, or no lower than the
+  reference's.
+- What it counts and returns when the data, the solution or the budget fail.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from riskmpc.config import MPCConfig, SolverConfig
+from riskmpc.constraints import NeighbourForecast
+from riskmpc.control import halfspace
+from riskmpc.control.halfspace import HalfspaceController
+from riskmpc.control.protocol import PeriodProblem, stage_weights
+from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor
+from riskmpc.geometry import box
+from riskmpc.solvers.qp import DaqpQP
+
+T, NS = 10, 4
+ALPHA, THETA, DMIN = 0.1, 1e-3, 0.3
+FLOOR_Z = 0.4
+
+
+def _forecast(center, size=(1.0, 1.0, 1.0)) -> NeighbourForecast:
+    shape = box(size)
+    samples = np.tile(np.random.default_rng(0).normal(scale=0.05, size=(NS, 3)), (T, 1, 1))
+    return NeighbourForecast(
+        np.tile(center, (T, 1)), shape.A, shape.b, samples, np.full((T, NS), 1.0 / NS)
+    )
+
+
+def _controller(dynamics, floor_z=None) -> HalfspaceController:
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    return HalfspaceController(dynamics, mpc, SolverConfig(), n_neighbours=1, floor_z=floor_z)
+
+
+_SOLVE = object()
+
+
+class _Recording(DaqpQP):
+    """DAQP, keeping each call's arguments; `answer` (unless `_SOLVE`) returned instead of its
+    solution; each call `seconds` long on `clock` (when given); `partial`: says its later
+    priority levels were left as they were."""
+
+    def __init__(self, answer=_SOLVE, clock=None, seconds=0.0, partial=False) -> None:
+        super().__init__()
+        self.calls: list[tuple] = []
+        self.answer, self.clock, self.seconds, self.partial = answer, clock, seconds, partial
+
+    def solve(self, *args):
+        self.calls.append(args)
+        if self.clock is not None:
+            self.clock.sleep(self.seconds)
+        solution = super().solve(*args)
+        if self.answer is not _SOLVE:
+            solution, self.last_failure = self.answer, None
+        self.last_partial = self.last_partial or self.partial
+        return solution
+
+
+def _first_solve(c, problem, monkeypatch) -> dict:
+    """The arguments of the first `_solve` of a period of `problem` (the committed way)."""
+    seen: dict = {}
+    solve = HalfspaceController._solve
+
+    def first(self, name, period, goal, reference, lin, gains, normals, pull, force=None, **kw):
+        seen.setdefault("args", dict(name=name, period=period, goal=goal, reference=reference,
+                                     lin=lin, gains=gains, normals=normals, pull=pull,
+                                     force=force, **kw))  # fmt: skip
+        return solve(self, name, period, goal, reference, lin, gains, normals, pull, force, **kw)
+
+    monkeypatch.setattr(HalfspaceController, "_solve", first)
+    c.step(problem)
+    monkeypatch.setattr(HalfspaceController, "_solve", solve)
+    return seen["args"]
+
+
+def _deviations(lin, du: np.ndarray) -> np.ndarray:
+    """dx_1..dx_T of dx_{l+1} = A_l dx_l + B_l du_l, dx_0 = 0, (T, n_x): the linear model."""
+    A, B = lin
+    dx, out = np.zeros(A.shape[1]), []
+    for l in range(len(B)):
+        dx = A[l] @ dx + B[l] @ du[l]
+        out.append(dx)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("pulled", [False, True])
+def test_the_qps_objective_is_the_change_of_the_plans_cost(pulled, monkeypatch):
+    """1/2 du^T H du + g^T du = J(ref + dx(du), ref_u + du) - J(ref, ref_u) for any du, with
+    J = sum_l ||x_l - x_goal||_Q^2 + ||u_l - u_hover||_R^2, + w_T ||v_T||^2, + w_p sum_l
+    ||z_l - pull_l||^2 for a side way; on the quadrotor, whose hover input is not zero."""
+    c = _controller(Quadrotor(FIREFLY))
+    dyn, cfg = c.dynamics, c.config
+    x0 = dyn.hover_state(np.array([0.0, 0.0, 1.5]))
+    x0[3:6] = [1.0, 0.3, -0.2]
+    goal = dyn.hover_state(np.array([6.0, 1.0, 2.0]))
+    args = _first_solve(c, PeriodProblem(x0, goal, [_forecast([30.0, 30.0, 1.5])], THETA,
+                                         ALPHA, DMIN), monkeypatch)  # fmt: skip
+    ref = args["reference"]
+    pull = ref.states[1:, :3] + np.array([0.0, 0.8, 0.1]) if pulled else None
+    c._qp = qp = _Recording()
+    c._solve(**{**args, "pull": pull})
+    H, g = qp.calls[0][:2]
+    q, r = stage_weights(dyn, cfg)
+    hover = dyn.hover_input()
+
+    def cost(states, inputs):
+        J = np.sum(q * (states - args["goal"]) ** 2) + np.sum(r * (inputs - hover) ** 2)
+        J += cfg.terminal_velocity_weight * np.sum(states[-1, dyn.velocity_index] ** 2)
+        if pulled:
+            J += cfg.position_weight * np.sum((states[:, :3] - pull) ** 2)
+        return J
+
+    base = cost(ref.states[1:], ref.inputs)
+    for seed in range(3):
+        du = np.random.default_rng(seed).normal(scale=0.3, size=ref.inputs.shape)
+        change = cost(ref.states[1:] + _deviations(args["lin"], du), ref.inputs + du) - base
+        v = du.ravel()
+        assert 0.5 * v @ H @ v + g @ v == pytest.approx(change, rel=1e-9, abs=1e-9)
+
+
+def _descending(monkeypatch, z: float, vz: float):
+    """A double integrator above the floor (z_floor + clearance = FLOOR_Z), descending, pulled
+    to a goal under it; the committed way's `_solve` arguments and the controller."""
+    c = _controller(DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0), floor_z=FLOOR_Z)
+    x0 = c.dynamics.hover_state(np.array([0.0, 0.0, z]))
+    x0[5] = vz
+    goal = c.dynamics.hover_state(np.array([1.0, 0.0, FLOOR_Z - 3.0]))
+    problem = PeriodProblem(x0, goal, [_forecast([30.0, 30.0, 1.5])], THETA, ALPHA, DMIN)
+    return c, _first_solve(c, problem, monkeypatch)
+
+
+def test_the_qps_floor_rows_keep_the_descent_envelope_above_the_floor(monkeypatch):
+    """Pulled down, the QP's plan keeps z_l + tau v_z,l >= floor + margin at every step whose
+    reference meets it, and no lower than the reference's where it does not (the relaxation
+    that du = 0 always meets); along the linear model, which is exact here."""
+    c, args = _descending(monkeypatch, z=FLOOR_Z + 1.2, vz=-0.8)
+    c._qp = qp = _Recording()
+    c._solve(**args)
+    ref = args["reference"].states[1:]
+    du = DaqpQP().solve(*qp.calls[0])[: T * 3].reshape(T, 3)
+    plan = ref + _deviations(args["lin"], du)
+    tau, floor = c._descent_tau, FLOOR_Z + halfspace._FLOOR_MARGIN_M
+    envelope, ref_envelope = plan[:, 2] + tau * plan[:, 5], ref[:, 2] + tau * ref[:, 5]
+    assert np.all(envelope >= np.minimum(floor, ref_envelope) - 1e-6)
+    assert np.any(envelope < ref_envelope - 0.05)  # the goal pulls it down, to the floor rows
+
+
+def test_the_qps_floor_rows_are_the_envelope_relaxed_to_the_reference(monkeypatch):
+    """A robot diving at the floor (its reference under the envelope at the first steps, above
+    it at the last): for every step l the QP has the row dz_l + tau dv_z,l >= min(floor + margin
+    - (z_l + tau v_z,l), 0) of the reference's z, v_z; the rows found by the linear model's
+    own recursion, so that du = 0 always meets them."""
+    c, args = _descending(monkeypatch, z=FLOOR_Z + 0.05, vz=-1.9)
+    c._qp = qp = _Recording()
+    c._solve(**args)
+    A, lba = qp.calls[0][2], qp.calls[0][3]
+    tau, ref = c._descent_tau, args["reference"].states[1:]
+    units = np.eye(T * 3).reshape(T * 3, T, 3)
+    dx = np.array([_deviations(args["lin"], e) for e in units])  # (T n_u, T, n_x)
+    rows = (dx[:, :, 2] + tau * dx[:, :, 5]).T  # (T, T n_u): d(z_l + tau v_z,l) / du
+    need = np.minimum(FLOOR_Z + halfspace._FLOOR_MARGIN_M - (ref[:, 2] + tau * ref[:, 5]), 0.0)
+    ref_envelope = ref[:, 2] + tau * ref[:, 5]
+    assert ref_envelope[0] < FLOOR_Z and ref_envelope[-1] > FLOOR_Z + 0.1  # both kinds of step
+    for row, low in zip(rows, need, strict=True):
+        match = np.flatnonzero(np.all(np.isclose(A, row, atol=1e-12), axis=1))
+        assert match.size == 1 and lba[match[0]] == pytest.approx(low, abs=1e-12)
+
+
+def test_qp_data_that_is_not_finite_is_counted_and_not_solved(monkeypatch):
+    """A reference with a NaN (so g has NaNs, H none) is not handed to the QP: counted once
+    as "qp_data"."""
+    c, args = _descending(monkeypatch, z=2.0, vz=0.0)
+    states = args["reference"].states.copy()
+    states[4, 0] = np.nan
+    reference = dataclasses.replace(args["reference"], states=states)
+    c._qp = qp = _Recording()
+    args["period"].failures["qp_data"] = 2  # counts add up over a period's QPs
+    assert c._solve(**{**args, "reference": reference}) is None
+    assert args["period"].failures["qp_data"] == 3 and qp.calls == []
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_a_model_that_overflows_the_qp_data_is_counted_quietly(monkeypatch):
+    """A model whose products overflow (finite, 1e200) makes H and g infinite: counted as
+    "qp_data", not solved, and without a floating-point warning (they are expected)."""
+    c, args = _descending(monkeypatch, z=2.0, vz=0.0)
+    A, B = args["lin"]
+    c._qp = qp = _Recording()
+    assert c._solve(**{**args, "lin": (np.full_like(A, 1e200), np.full_like(B, 1e200))}) is None
+    assert args["period"].failures["qp_data"] == 1 and qp.calls == []
+
+
+@pytest.mark.parametrize(
+    ("answer", "reason"), [(np.full(T * 3, np.nan), "qp:not finite"), (None, "qp:failed")]
+)
+def test_a_qp_that_gives_no_finite_solution_is_counted_by_its_reason(answer, reason, monkeypatch):
+    """A solution with NaNs, or none without a reason from the solver."""
+    c, args = _descending(monkeypatch, z=2.0, vz=0.0)
+    c._qp = _Recording(answer=answer)
+    assert c._solve(**args) is None
+    assert args["period"].failures[reason] == 1
+
+
+def test_a_partial_solution_of_the_braking_qp_is_counted(monkeypatch):
+    c, args = _descending(monkeypatch, z=2.0, vz=0.0)
+    c._qp = _Recording(partial=True)
+    args["period"].failures["qp:partial_accepted"] = 2
+    assert c._solve(**{**args, "levels": halfspace._BRAKE_LEVELS}) is not None
+    assert args["period"].failures["qp:partial_accepted"] == 3
+
+
+def _blocked(monkeypatch):
+    """A double integrator heading for a neighbour on its way, with no row in the first QP
+    (`_ROW_BAND_M` so low that no reference comes near one): rows only from the QP's breaks."""
+    c = _controller(DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0))
+    x0 = c.dynamics.hover_state(np.array([-1.5, 0.0, 0.0]))
+    x0[3] = 1.5
+    goal = c.dynamics.hover_state(np.array([6.0, 0.0, 0.0]))
+    problem = PeriodProblem(x0, goal, [_forecast([0.5, 0.2, 0.0])], THETA, ALPHA, DMIN)
+    args = _first_solve(c, problem, monkeypatch)
+    monkeypatch.setattr(halfspace, "_ROW_BAND_M", -1e9)
+    return c, args
+
+
+def test_rows_the_qp_breaks_are_added_until_it_breaks_none(monkeypatch, clock):
+    """With time for them: more than one QP, each with more rows than the last, and a plan
+    certified by its own rows (no exact check needed); the set-up time measured is that before
+    the first QP, not a QP's (here 1 s each)."""
+    c, args = _blocked(monkeypatch)
+    c._qp = qp = _Recording(clock=clock, seconds=1.0)
+    c._before_qp.seconds = 0.0
+    period = dataclasses.replace(args["period"], deadline=clock() + 100.0)
+    candidate = c._solve(**{**args, "period": period})
+    rows = [len(call[2]) for call in qp.calls]
+    assert len(rows) >= 2 and rows == sorted(set(rows))
+    assert candidate is not None and candidate.checks.certified and not candidate.missed.any()
+    assert candidate.checks.certificate.exact_checks == 0
+    assert candidate.cost == c._cost(candidate.policy, args["goal"]) < np.inf
+    assert 0.0 < c._before_qp.seconds < 0.5  # readings of the clock, no QP's second
+    assert "budget:row_rounds" not in period.failures and "qp_rows" not in period.failures
+
+
+@pytest.mark.parametrize(("qp_s", "cut"), [(0.001, False), (1.0, True)])
+def test_a_round_of_rows_starts_only_while_the_budget_lasts(qp_s, cut, monkeypatch, clock):
+    """A budget of 0.5 s: with QPs of 1 ms the rounds go on; with a QP of 1 s the deadline
+    passes during the first, so no second round; the period says the budget cut its rows
+    short, and the first QP's plan is still checked (here: not certified)."""
+    c, args = _blocked(monkeypatch)
+    c._qp = qp = _Recording(clock=clock, seconds=qp_s)
+    period = dataclasses.replace(args["period"], deadline=clock() + 0.5)
+    period.failures["budget:row_rounds"] = 3  # counts add up over a period's QPs
+    candidate = c._solve(**{**args, "period": period})
+    assert candidate is not None and candidate.checks.certified is not cut
+    assert (len(qp.calls) == 1) is cut and period.failures["budget:row_rounds"] == 3 + cut
+    # The (neighbour, step) pairs its certificate fails, which the next QP is forced to keep.
+    missed = candidate.checks.certificate.slack < -c.solver_config.feasibility_tol
+    np.testing.assert_array_equal(candidate.missed, missed)
+    assert bool(missed.any()) is cut
+
+
+def test_a_qp_that_keeps_breaking_rows_ends_after_its_rounds(monkeypatch):
+    """With one round of rows (`_ROW_ROUNDS`), a QP that broke rows is not solved again: its
+    plan is checked, and the period counts the rows left out ("qp_rows")."""
+    c, args = _blocked(monkeypatch)
+    monkeypatch.setattr(halfspace, "_ROW_ROUNDS", 1)
+    c._qp = qp = _Recording()
+    args["period"].failures["qp_rows"] = 2
+    candidate = c._solve(**args)
+    assert len(qp.calls) == 1 and candidate is not None and not candidate.checks.certified
+    assert args["period"].failures["qp_rows"] == 3
+
+
+def test_soft_rows_are_not_added_for_being_broken(monkeypatch):
+    """In the braking QP the robots' rows are soft (level 1): one its plan breaks is its choice,
+    not a missing row, so no second QP."""
+    c, args = _blocked(monkeypatch)
+    c._qp = qp = _Recording()
+    candidate = c._solve(**{**args, "levels": halfspace._BRAKE_LEVELS})
+    assert len(qp.calls) == 1 and candidate is not None and not candidate.checks.certified
+
+
+def test_a_qp_started_after_the_deadline_still_runs_its_first_round(monkeypatch, clock):
+    """The callers decide whether a QP starts (`_no_time`); once `_solve` is called its first
+    round runs, with DAQP's time limit at its floor (1 ms)."""
+    c, args = _blocked(monkeypatch)
+    c._qp = qp = _Recording(clock=clock, seconds=1.0)
+    period = dataclasses.replace(args["period"], deadline=clock() - 1.0)
+    assert c._solve(**{**args, "period": period}) is not None
+    assert len(qp.calls) == 1 and qp.calls[0][-1] == 1e-3
+
+
+@pytest.mark.parametrize("levels", ["hard", "braking"])
+def test_forced_rows_enter_the_first_qp(levels, monkeypatch):
+    """`force` (J, T) puts its rows into the first QP whatever the band says, in the committed
+    way (one family of rows) and in the braking QP (robots' rows a family of their own)."""
+    c, args = _blocked(monkeypatch)
+    c._qp = qp = _Recording()
+    chosen = halfspace._HARD_LEVELS if levels == "hard" else halfspace._BRAKE_LEVELS
+    c._solve(**{**args, "levels": chosen})
+    bare = len(qp.calls[0][2])
+    qp.calls.clear()
+    c._solve(**{**args, "levels": chosen, "force": np.ones((1, T), bool)})
+    assert len(qp.calls[0][2]) == bare + T
