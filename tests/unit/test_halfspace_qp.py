@@ -20,6 +20,7 @@ from riskmpc.constraints import NeighbourForecast
 from riskmpc.control import halfspace
 from riskmpc.control.halfspace import HalfspaceController
 from riskmpc.control.protocol import PeriodProblem, stage_weights
+from riskmpc.control.reciprocal import reciprocal_halfspaces
 from riskmpc.dynamics import FIREFLY, DoubleIntegrator, Quadrotor
 from riskmpc.geometry import box
 from riskmpc.solvers.qp import DaqpQP
@@ -311,3 +312,33 @@ def test_forced_rows_enter_the_first_qp(levels, monkeypatch):
     qp.calls.clear()
     c._solve(**{**args, "levels": chosen, "force": np.ones((1, T), bool)})
     assert len(qp.calls[0][2]) == bare + T
+
+
+def test_rows_from_present_positions_get_back_to_their_side_by_mid_horizon(monkeypatch):
+    """`reciprocal: positions`: the shared plane moves with both robots, so the committed plan
+    may be across it. Row l is held at the reference's own level r_l at once and moves to the
+    robot's full side c_l, plus its half of the shortfall s_l, by the middle of the horizon:
+    offset_l = h_l + ramp_l (c_l - h_l) + ramp_l s_l, h_l = min(c_l, r_l), ramp_l = min(2l/T, 1);
+    c, s from `reciprocal_halfspaces` (tested against brute force in test_swarm_geometry)."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1,
+                            own_size=np.full(3, 0.5), reciprocal="positions")  # fmt: skip
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[3] = 1.5  # its reference runs on towards the neighbour, across the plane
+    near = _forecast([1.2, 0.1, 0.0], size=(0.5, 0.5, 0.5))
+    near = NeighbourForecast(near.centers, near.A, near.b, near.samples, near.weights,
+                             near.centers)  # fmt: skip
+    goal = dyn.hover_state(np.array([5.0, 0.0, 0.0]))
+    args = _first_solve(c, PeriodProblem(x0, goal, [near], THETA, ALPHA, DMIN), monkeypatch)
+    period, problem = args["period"], args["period"].problem
+    normals, full, shortfall = reciprocal_halfspaces(
+        problem.own_plan, problem.own_half, problem.pair_plans, problem.pair_halves, DMIN
+    )
+    reached = np.einsum("rtk,tk->rt", normals, args["reference"].states[1:, :3])
+    held, ramp = np.minimum(full, reached), np.minimum(2 * np.arange(1, T + 1) / T, 1.0)
+    assert np.any(reached < full - 0.05)  # across it at some steps: held there at first
+    np.testing.assert_allclose(period.reciprocal_normals, normals)
+    np.testing.assert_allclose(
+        period.reciprocal_offsets, held + ramp * (full - held) + ramp * shortfall, atol=1e-12
+    )
