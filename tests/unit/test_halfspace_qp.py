@@ -342,3 +342,74 @@ def test_rows_from_present_positions_get_back_to_their_side_by_mid_horizon(monke
     np.testing.assert_allclose(
         period.reciprocal_offsets, held + ramp * (full - held) + ramp * shortfall, atol=1e-12
     )
+
+
+def test_a_far_obstacles_bound_is_the_plans_obstacle_slack(monkeypatch):
+    """Both a robot (15 m off) and a static obstacle (25 m off) too far to reach in the horizon:
+    the plan's slack to the obstacles is the obstacle's closed-form bound, not the robot's
+    (which `fallback:brake-soft` and the escape law read as the obstacles')."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    shape = box((1.0, 1.0, 1.0))
+    pillar = NeighbourForecast(np.tile([25.0, 0.0, 0.0], (T, 1)), shape.A, shape.b,
+                               np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1, obstacles=(pillar,))
+    x0 = dyn.hover_state(np.zeros(3))
+    problem = PeriodProblem(x0, x0, [_forecast([0.0, 15.0, 0.0])], THETA, ALPHA, DMIN)
+    args = _first_solve(c, problem, monkeypatch)
+    far = args["period"].problem.far
+    assert sorted(far.index) == [0, 1] and len(args["period"].problem.near_index) == 0
+    candidate = c._solve(**args)
+    bounds = far.slack(candidate.policy.states[1:, :3])
+    robot, obstacle = (bounds[list(far.index).index(k)].min() for k in (0, 1))
+    assert robot < obstacle - 5.0  # the robot's bound is the smaller one
+    assert candidate.checks.obstacle_slack == pytest.approx(obstacle, abs=1e-12)
+
+
+def test_a_neighbour_with_reciprocal_rows_is_not_counted_unpaired(monkeypatch):
+    """A near robot that shares its plan gets reciprocal rows: its certificate slack is not the
+    plan's `unpaired_slack` (the slack to neighbours no shared plane keeps apart), which is
+    then the obstacle's alone; without a plan, the robot's slack is."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    shape = box((1.0, 1.0, 1.0))
+    pillar = NeighbourForecast(np.tile([0.0, -2.0, 0.0], (T, 1)), shape.A, shape.b,
+                               np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    x0 = dyn.hover_state(np.zeros(3))
+    for shared in (True, False):
+        c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1, obstacles=(pillar,),
+                                own_size=np.full(3, 0.5), reciprocal="positions")  # fmt: skip
+        robot = _forecast([1.6, 0.0, 0.0], size=(0.5, 0.5, 0.5))
+        plan = robot.centers if shared else None
+        robot = NeighbourForecast(robot.centers, robot.A, robot.b, robot.samples, robot.weights,
+                                  plan)  # fmt: skip
+        problem = PeriodProblem(x0, x0, [robot], THETA, ALPHA, DMIN)
+        args = _first_solve(c, problem, monkeypatch)
+        assert list(args["period"].problem.near_index) == [0, 1]  # the robot, the pillar
+        checks = c._solve(**args).checks
+        robot_slack, pillar_slack = checks.certificate.slack.min(axis=1)
+        assert robot_slack < pillar_slack - 0.1  # the robot is the nearer
+        expected = pillar_slack if shared else robot_slack
+        assert checks.unpaired_slack == pytest.approx(expected, abs=1e-12)
+
+
+def test_a_braking_qp_adds_the_obstacles_rows_it_breaks_after_the_robots_soft_ones(monkeypatch):
+    """In the braking QP the robots' rows are soft and the obstacles' hard (`_BRAKE_LEVELS`),
+    a family each, the robots' first: the rows of a pillar on its way that the QP breaks are
+    added (a second QP) although a soft family came before them."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    shape = box((1.0, 1.0, 1.0))
+    pillar = NeighbourForecast(np.tile([0.5, 0.2, 0.0], (T, 1)), shape.A, shape.b,
+                               np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1, obstacles=(pillar,))
+    x0 = dyn.hover_state(np.array([-1.5, 0.0, 0.0]))
+    x0[3] = 1.5
+    goal = dyn.hover_state(np.array([6.0, 0.0, 0.0]))
+    problem = PeriodProblem(x0, goal, [_forecast([-1.0, 2.5, 0.0])], THETA, ALPHA, DMIN)
+    args = _first_solve(c, problem, monkeypatch)
+    assert sorted(args["period"].static) == [False, True]  # a robot and the pillar, both near
+    monkeypatch.setattr(halfspace, "_ROW_BAND_M", -1e9)
+    c._qp = qp = _Recording()
+    c._solve(**{**args, "levels": halfspace._BRAKE_LEVELS})
+    assert len(qp.calls) >= 2 and len(qp.calls[1][2]) > len(qp.calls[0][2])
