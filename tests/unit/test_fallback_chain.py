@@ -367,14 +367,16 @@ def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
 
 
 class _SlowFailingQP(DaqpQP):
-    def __init__(self, delay_s: float, sleep) -> None:
+    """A QP that fails by its time limit after `delay_s` (on `clock`)."""
+
+    def __init__(self, delay_s: float, clock: StillClock) -> None:
         super().__init__()
-        self.delay_s, self.calls, self.sleep = delay_s, 0, sleep
+        self.delay_s, self.calls, self.clock = delay_s, 0, clock
         self.last_failure = "time_limit"
 
     def solve(self, *args, **kwargs):
         self.calls += 1
-        self.sleep(self.delay_s)
+        self.clock.sleep(self.delay_s)
         return None
 
 
@@ -386,7 +388,7 @@ def test_nothing_starts_after_the_time_budget(clock):
         MPCConfig(horizon=T, time_budget_s=0.2),
         SolverConfig(),
     )
-    c._qp = slow = _SlowFailingQP(0.3, clock.sleep)
+    c._qp = slow = _SlowFailingQP(0.3, clock)
     x0, goal = c.dynamics.hover_state([0, 0, 1.0]), c.dynamics.hover_state([5, 0, 1.0])
     blocking = _forecast([[2.5, 0.0, 1.0]], size=(1.0, 1.0, 1.0))
     r = c.step(PeriodProblem(x0, goal, [blocking], THETA, ALPHA, DMIN))
