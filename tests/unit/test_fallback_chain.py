@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -364,6 +365,22 @@ def test_a_linearisation_that_diverges_is_counted_and_handled(monkeypatch):
     r = c.step(PeriodProblem(x0, goal, [_forecast([[40.0, 40.0, 1.0]])], THETA, ALPHA, DMIN))
     assert r.failures == {"linearisation": 1} and r.qps == 0
     assert r.status is SolveStatus.FALLBACK_BRAKE and np.all(np.isfinite(r.command))
+
+
+@pytest.mark.parametrize("stage", ["linearisation", "lqr"])
+def test_a_model_that_diverges_is_counted_once_more_by_its_stage(stage, monkeypatch):
+    """`_model_along` on a reference: a linearisation, or LQR gains, that are not finite give
+    no model, counted under the stage's name, added to what the period counted before."""
+    c = _quadrotor()
+    reference = c.brake_rollout(c.dynamics.hover_state([0.0, 0.0, 1.0]))
+    if stage == "linearisation":
+        blown = lambda policy: (np.full((T, 12, 12), np.inf), np.full((T, 12, 4), np.inf))  # noqa: E731
+        monkeypatch.setattr(c, "_linearisation", blown)
+    else:
+        monkeypatch.setattr(c, "_lqr", lambda lin: np.full((T, 4, 12), np.nan))
+    failures = Counter({stage: 2})
+    assert c._model_along(reference, failures) == (None, None)
+    assert failures == {stage: 3}
 
 
 class _SlowFailingQP(DaqpQP):

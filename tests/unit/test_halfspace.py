@@ -521,3 +521,21 @@ def test_each_way_round_asks_its_qps_for_what_it_is(monkeypatch):
     assert period.failures["rejected:bounds"] == before + 1
     c._candidate("committed", period, lin, gains)
     assert period.failures["rejected:bounds"] == before + 2
+
+
+def test_a_period_with_another_number_of_neighbours_than_its_slots_is_refused():
+    c = _controller(n_neighbours=1)
+    x0 = _state(c, [0, 0, 0])
+    with pytest.raises(ValueError, match=r"expected 1 neighbours, got 2"):
+        c.step(PeriodProblem(x0, x0, [FAR, FAR], THETA, ALPHA, DMIN))
+
+
+def test_a_periods_solve_time_is_how_long_its_step_took(clock):
+    """On a clock at 1000 s that moves only by its readings: the period's solve time is the
+    time between its step's first and last reading, a few microseconds."""
+    clock.now = 1000.0
+    c = _controller()
+    x0, goal = _state(c, [0, 0, 0]), _state(c, [5, 0, 0])
+    before = clock.now
+    r = c.step(PeriodProblem(x0, goal, [FAR], THETA, ALPHA, DMIN))
+    assert 0.0 < r.solve_time_s <= clock.now - before < 0.1
