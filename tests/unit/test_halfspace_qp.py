@@ -413,3 +413,28 @@ def test_a_braking_qp_adds_the_obstacles_rows_it_breaks_after_the_robots_soft_on
     c._qp = qp = _Recording()
     c._solve(**{**args, "levels": halfspace._BRAKE_LEVELS})
     assert len(qp.calls) >= 2 and len(qp.calls[1][2]) > len(qp.calls[0][2])
+
+
+def test_reciprocal_rows_from_plans_start_from_the_robots_last_shared_plan(monkeypatch):
+    """`reciprocal: plans`: the robot's side of each shared plane comes from p_i(l), its last
+    shared plan continued one step (its position at k + l + 1 of the last period's plan, the
+    last one held), and its own box half extents (here at yaw 0: half its size)."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    size = np.array([1.0, 0.8, 0.6])
+    c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1, own_size=size,
+                            reciprocal="plans")  # fmt: skip
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[3] = 1.0
+    robot = _forecast([3.0, 0.5, 0.0], size=(0.5, 0.5, 0.5))
+    robot = NeighbourForecast(robot.centers, robot.A, robot.b, robot.samples, robot.weights,
+                              robot.centers)  # fmt: skip
+    goal = dyn.hover_state(np.array([6.0, 0.0, 0.0]))
+    first = c.step(PeriodProblem(x0, goal, [robot], THETA, ALPHA, DMIN))
+    args = _first_solve(c, PeriodProblem(first.states[1], goal, [robot], THETA, ALPHA, DMIN),
+                        monkeypatch)  # fmt: skip
+    problem = args["period"].problem
+    shared = first.states[:, :3]  # z(k|k) .. z(k+T|k)
+    expected = shared[np.minimum(np.arange(2, T + 2), T)]
+    np.testing.assert_array_equal(problem.own_plan, expected)
+    np.testing.assert_allclose(problem.own_half, size / 2)
