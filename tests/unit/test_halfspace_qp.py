@@ -438,3 +438,31 @@ def test_reciprocal_rows_from_plans_start_from_the_robots_last_shared_plan(monke
     expected = shared[np.minimum(np.arange(2, T + 2), T)]
     np.testing.assert_array_equal(problem.own_plan, expected)
     np.testing.assert_allclose(problem.own_half, size / 2)
+
+
+def test_a_far_neighbours_bound_keeps_the_dr_cvar_margin_and_the_samples_spread(monkeypatch):
+    """The far neighbour's closed-form bound is that of K = O ⊕ S_alpha with the paper's margin:
+    d_min + theta / alpha, and the largest error sample's norm as the spread."""
+    c = _controller(DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0))
+    x0 = c.dynamics.hover_state(np.zeros(3))
+    robot = _forecast([20.0, 0.0, 0.0])
+    args = _first_solve(c, PeriodProblem(x0, x0, [robot], THETA, ALPHA, DMIN), monkeypatch)
+    far = args["period"].problem.far
+    assert list(far.index) == [0]
+    np.testing.assert_allclose(far.margin, DMIN + THETA / ALPHA)
+    np.testing.assert_allclose(far.spread, [np.linalg.norm(robot.samples, axis=-1).max(axis=-1)])
+
+
+def test_past_the_cap_the_nearest_neighbours_are_near_and_the_others_bounded(monkeypatch):
+    """`solver.max_neighbours = 1` with two neighbours within reach: the nearer one is worked
+    on in full, the other is bounded in closed form (the certificate still covers it)."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    c = HalfspaceController(dyn, mpc, SolverConfig(max_neighbours=1), n_neighbours=2)
+    x0 = dyn.hover_state(np.zeros(3))
+    x0[3] = 1.5
+    near, nearer = _forecast([2.5, 1.5, 0.0]), _forecast([2.0, -1.0, 0.0])
+    args = _first_solve(c, PeriodProblem(x0, x0, [near, nearer], THETA, ALPHA, DMIN),
+                        monkeypatch)  # fmt: skip
+    problem = args["period"].problem
+    assert list(problem.near_index) == [1] and list(problem.far.index) == [0]
