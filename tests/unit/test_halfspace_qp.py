@@ -466,3 +466,34 @@ def test_past_the_cap_the_nearest_neighbours_are_near_and_the_others_bounded(mon
                         monkeypatch)  # fmt: skip
     problem = args["period"].problem
     assert list(problem.near_index) == [1] and list(problem.far.index) == [0]
+
+
+def _beside(monkeypatch, y: float, speed: float, goal):
+    """A double integrator at `speed` along x, beside a long wall whose face is 0.5 m to its
+    side (y < 0), pulled to `goal`; the committed way's candidate and the controller."""
+    c = _controller(DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0))
+    x0 = c.dynamics.hover_state(np.array([0.0, y, 0.0]))
+    x0[3] = speed
+    wall = _forecast([0.0, y - 1.0, 0.0], size=(60.0, 1.0, 20.0))
+    goal = c.dynamics.hover_state(np.asarray(goal, float))
+    args = _first_solve(c, PeriodProblem(x0, goal, [wall], THETA, ALPHA, DMIN), monkeypatch)
+    return c, args, c._solve(**args)
+
+
+def test_a_plan_that_makes_no_way_without_a_row_in_its_way_is_not_blocked(monkeypatch):
+    """From rest, a plan that must end at rest within the horizon gets less far than the
+    stall rule asks, but no row holds it (the wall beside it is in the QP, not in its way):
+    `blocked` (which sends the robot round another way) is for plans held by a row."""
+    c, args, candidate = _beside(monkeypatch, y=0.0, speed=0.0, goal=[6.0, 0.0, 0.0])
+    x0 = args["period"].problem.x0
+    assert c._stalled(x0, candidate.policy.states[-1], args["goal"])  # it makes little way
+    assert len(args["period"].inflated) == 1 and not candidate.blocked
+
+
+def test_a_plan_held_by_a_row_that_still_makes_way_is_not_blocked(monkeypatch):
+    """At 2 m/s, pulled into the wall beside it: the wall's rows hold the plan, which still
+    gets as far as the stall rule asks by its end (not by its first step)."""
+    c, args, candidate = _beside(monkeypatch, y=0.0, speed=2.0, goal=[6.0, -3.0, 0.0])
+    x0, states = args["period"].problem.x0, candidate.policy.states
+    assert not c._stalled(x0, states[-1], args["goal"]) and c._stalled(x0, states[1], args["goal"])
+    assert candidate.checks.certified and not candidate.blocked
