@@ -539,3 +539,12 @@ def test_a_periods_solve_time_is_how_long_its_step_took(clock):
     before = clock.now
     r = c.step(PeriodProblem(x0, goal, [FAR], THETA, ALPHA, DMIN))
     assert 0.0 < r.solve_time_s <= clock.now - before < 0.1
+
+
+def test_a_reciprocal_basis_is_refused_unknown_or_without_the_robots_size():
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    mpc, solver = MPCConfig(horizon=T), SolverConfig()
+    with pytest.raises(ValueError, match=r"^reciprocal: must be one of .*'velocities'"):
+        HalfspaceController(dyn, mpc, solver, own_size=np.ones(3), reciprocal="velocities")
+    with pytest.raises(ValueError, match=r"^own_size: the reciprocal half-spaces need"):
+        HalfspaceController(dyn, mpc, solver, reciprocal="positions")

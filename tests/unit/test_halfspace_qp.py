@@ -154,6 +154,7 @@ def test_the_qps_floor_rows_keep_the_descent_envelope_above_the_floor(monkeypatc
     envelope, ref_envelope = plan[:, 2] + tau * plan[:, 5], ref[:, 2] + tau * ref[:, 5]
     assert np.all(envelope >= np.minimum(floor, ref_envelope) - 1e-6)
     assert np.any(envelope < ref_envelope - 0.05)  # the goal pulls it down, to the floor rows
+    _assert_floor_bound_rows(args, qp)  # here the reference is above it at every step
 
 
 def test_the_qps_floor_rows_are_the_envelope_relaxed_to_the_reference(monkeypatch):
@@ -172,6 +173,20 @@ def test_the_qps_floor_rows_are_the_envelope_relaxed_to_the_reference(monkeypatc
     need = np.minimum(FLOOR_Z + halfspace._FLOOR_MARGIN_M - (ref[:, 2] + tau * ref[:, 5]), 0.0)
     ref_envelope = ref[:, 2] + tau * ref[:, 5]
     assert ref_envelope[0] < FLOOR_Z and ref_envelope[-1] > FLOOR_Z + 0.1  # both kinds of step
+    for row, low in zip(rows, need, strict=True):
+        match = np.flatnonzero(np.all(np.isclose(A, row, atol=1e-12), axis=1))
+        assert match.size == 1 and lba[match[0]] == pytest.approx(low, abs=1e-12)
+    _assert_floor_bound_rows(args, qp)
+
+
+def _assert_floor_bound_rows(args, qp) -> None:
+    """The floor as a bound on z in the QP, with the envelope's margin: a row dz_l >=
+    min(floor + margin - z_l, 0) of the reference's z_l for every step (found by the linear
+    model's recursion); the rollout, checked to a millimetre, then keeps the floor."""
+    A, lba, ref = qp.calls[0][2], qp.calls[0][3], args["reference"].states[1:]
+    units = np.eye(T * 3).reshape(T * 3, T, 3)
+    rows = np.array([_deviations(args["lin"], e) for e in units])[:, :, 2].T
+    need = np.minimum(FLOOR_Z + halfspace._FLOOR_MARGIN_M - ref[:, 2], 0.0)
     for row, low in zip(rows, need, strict=True):
         match = np.flatnonzero(np.all(np.isclose(A, row, atol=1e-12), axis=1))
         assert match.size == 1 and lba[match[0]] == pytest.approx(low, abs=1e-12)
@@ -497,3 +512,20 @@ def test_a_plan_held_by_a_row_that_still_makes_way_is_not_blocked(monkeypatch):
     x0, states = args["period"].problem.x0, candidate.policy.states
     assert not c._stalled(x0, states[-1], args["goal"]) and c._stalled(x0, states[1], args["goal"])
     assert candidate.checks.certified and not candidate.blocked
+
+
+@pytest.mark.parametrize(("beyond_m", "far"), [(0.05, True), (-0.05, False)])
+def test_a_neighbour_is_far_only_beyond_the_robots_reach(beyond_m, far, monkeypatch):
+    """A neighbour is bounded in closed form only if its shape, grown by d_min, lies beyond
+    how far the robot can fly in the horizon: along the diagonal of its speed bounds, with the
+    rollout's tolerance, sqrt(3) v_max (1 + tol) T dt (4.33 m here). 5 cm beyond it: far;
+    5 cm short of it: near."""
+    c = _controller(DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0))
+    reach = np.sqrt(3.0) * 2.0 * (1 + halfspace._BOUND_TOL) * T * c.config.dt
+    shape = box((1.0, 1.0, 1.0))
+    x = 0.5 + DMIN + reach + beyond_m  # no samples yet: K = O, the margin d_min
+    neighbour = NeighbourForecast(np.tile([x, 0.0, 0.0], (T, 1)), shape.A, shape.b,
+                                  np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    x0 = c.dynamics.hover_state(np.zeros(3))
+    args = _first_solve(c, PeriodProblem(x0, x0, [neighbour], THETA, ALPHA, DMIN), monkeypatch)
+    assert (list(args["period"].problem.far.index) == [0]) is far
