@@ -38,6 +38,19 @@ def _forecast(center, size=(1.0, 1.0, 1.0)) -> NeighbourForecast:
     )
 
 
+def _static(center, size=(1.0, 1.0, 1.0)) -> NeighbourForecast:
+    """A box without error samples (K = O, the margin d_min) and without a plan: an obstacle."""
+    shape = box(size)
+    return NeighbourForecast(np.tile(center, (T, 1)), shape.A, shape.b, np.zeros((T, NS, 3)),
+                             np.zeros((T, NS)))  # fmt: skip
+
+
+def _sharing(forecast: NeighbourForecast) -> NeighbourForecast:
+    """`forecast` with its centres as its shared plan (it gets reciprocal rows)."""
+    f = forecast
+    return NeighbourForecast(f.centers, f.A, f.b, f.samples, f.weights, f.centers)
+
+
 def _controller(dynamics, floor_z=None) -> HalfspaceController:
     mpc = MPCConfig(horizon=T, time_budget_s=10.0)
     return HalfspaceController(dynamics, mpc, SolverConfig(), n_neighbours=1, floor_z=floor_z)
@@ -341,9 +354,7 @@ def test_rows_from_present_positions_get_back_to_their_side_by_mid_horizon(monke
                             own_size=np.full(3, 0.5), reciprocal="positions")  # fmt: skip
     x0 = dyn.hover_state(np.zeros(3))
     x0[3] = 1.5  # its reference runs on towards the neighbour, across the plane
-    near = _forecast([1.2, 0.1, 0.0], size=(0.5, 0.5, 0.5))
-    near = NeighbourForecast(near.centers, near.A, near.b, near.samples, near.weights,
-                             near.centers)  # fmt: skip
+    near = _sharing(_forecast([1.2, 0.1, 0.0], size=(0.5, 0.5, 0.5)))
     goal = dyn.hover_state(np.array([5.0, 0.0, 0.0]))
     args = _first_solve(c, PeriodProblem(x0, goal, [near], THETA, ALPHA, DMIN), monkeypatch)
     period, problem = args["period"], args["period"].problem
@@ -364,9 +375,7 @@ def test_a_far_obstacles_bound_is_the_plans_obstacle_slack(monkeypatch):
     the plan's slack to the obstacles is the obstacle's closed-form bound, not the robot's
     (which `fallback:brake-soft` and the escape law read as the obstacles')."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
-    shape = box((1.0, 1.0, 1.0))
-    pillar = NeighbourForecast(np.tile([25.0, 0.0, 0.0], (T, 1)), shape.A, shape.b,
-                               np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    pillar = _static([25.0, 0.0, 0.0])
     mpc = MPCConfig(horizon=T, time_budget_s=10.0)
     c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1, obstacles=(pillar,))
     x0 = dyn.hover_state(np.zeros(3))
@@ -387,17 +396,13 @@ def test_a_neighbour_with_reciprocal_rows_is_not_counted_unpaired(monkeypatch):
     then the obstacle's alone; without a plan, the robot's slack is."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
     mpc = MPCConfig(horizon=T, time_budget_s=10.0)
-    shape = box((1.0, 1.0, 1.0))
-    pillar = NeighbourForecast(np.tile([0.0, -2.0, 0.0], (T, 1)), shape.A, shape.b,
-                               np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    pillar = _static([0.0, -2.0, 0.0])
     x0 = dyn.hover_state(np.zeros(3))
     for shared in (True, False):
         c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1, obstacles=(pillar,),
                                 own_size=np.full(3, 0.5), reciprocal="positions")  # fmt: skip
         robot = _forecast([1.6, 0.0, 0.0], size=(0.5, 0.5, 0.5))
-        plan = robot.centers if shared else None
-        robot = NeighbourForecast(robot.centers, robot.A, robot.b, robot.samples, robot.weights,
-                                  plan)  # fmt: skip
+        robot = _sharing(robot) if shared else robot
         problem = PeriodProblem(x0, x0, [robot], THETA, ALPHA, DMIN)
         args = _first_solve(c, problem, monkeypatch)
         assert list(args["period"].problem.near_index) == [0, 1]  # the robot, the pillar
@@ -413,9 +418,7 @@ def test_a_braking_qp_adds_the_obstacles_rows_it_breaks_after_the_robots_soft_on
     a family each, the robots' first: the rows of a pillar on its way that the QP breaks are
     added (a second QP) although a soft family came before them."""
     dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
-    shape = box((1.0, 1.0, 1.0))
-    pillar = NeighbourForecast(np.tile([0.5, 0.2, 0.0], (T, 1)), shape.A, shape.b,
-                               np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    pillar = _static([0.5, 0.2, 0.0])
     mpc = MPCConfig(horizon=T, time_budget_s=10.0)
     c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=1, obstacles=(pillar,))
     x0 = dyn.hover_state(np.array([-1.5, 0.0, 0.0]))
@@ -441,9 +444,7 @@ def test_reciprocal_rows_from_plans_start_from_the_robots_last_shared_plan(monke
                             reciprocal="plans")  # fmt: skip
     x0 = dyn.hover_state(np.zeros(3))
     x0[3] = 1.0
-    robot = _forecast([3.0, 0.5, 0.0], size=(0.5, 0.5, 0.5))
-    robot = NeighbourForecast(robot.centers, robot.A, robot.b, robot.samples, robot.weights,
-                              robot.centers)  # fmt: skip
+    robot = _sharing(_forecast([3.0, 0.5, 0.0], size=(0.5, 0.5, 0.5)))
     goal = dyn.hover_state(np.array([6.0, 0.0, 0.0]))
     first = c.step(PeriodProblem(x0, goal, [robot], THETA, ALPHA, DMIN))
     args = _first_solve(c, PeriodProblem(first.states[1], goal, [robot], THETA, ALPHA, DMIN),
@@ -522,10 +523,8 @@ def test_a_neighbour_is_far_only_beyond_the_robots_reach(beyond_m, far, monkeypa
     5 cm short of it: near."""
     c = _controller(DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0))
     reach = np.sqrt(3.0) * 2.0 * (1 + halfspace._BOUND_TOL) * T * c.config.dt
-    shape = box((1.0, 1.0, 1.0))
     x = 0.5 + DMIN + reach + beyond_m  # no samples yet: K = O, the margin d_min
-    neighbour = NeighbourForecast(np.tile([x, 0.0, 0.0], (T, 1)), shape.A, shape.b,
-                                  np.zeros((T, NS, 3)), np.zeros((T, NS)))  # fmt: skip
+    neighbour = _static([x, 0.0, 0.0])
     x0 = c.dynamics.hover_state(np.zeros(3))
     args = _first_solve(c, PeriodProblem(x0, x0, [neighbour], THETA, ALPHA, DMIN), monkeypatch)
     assert (list(args["period"].problem.far.index) == [0]) is far
