@@ -348,6 +348,9 @@ def test_barrier_mode_with_16_agents_equals_lockstep(tmp_path):
         out = tmp_path / name
         args = [str(scenario), "--out", str(out), "--no-progress", *FAST_SET, *extra]
         args += ["--set", "sim.t_final=2.0", "--set", "sim.real_time_factor=0"]
+        # Seventeen processes starting on two cores: the default 60 s for them to come up was
+        # once not enough in CI (the barrier waits only when it has to; the run is the same).
+        args += ["--set", "runtime.barrier_timeout_s=300"]
         result = CliRunner().invoke(app, ["run", *args])
         assert result.exit_code == 0, result.output
         runs[name] = pd.read_parquet(out / "steps.parquet")
