@@ -528,3 +528,52 @@ def test_a_neighbour_is_far_only_beyond_the_robots_reach(beyond_m, far, monkeypa
     x0 = c.dynamics.hover_state(np.zeros(3))
     args = _first_solve(c, PeriodProblem(x0, x0, [neighbour], THETA, ALPHA, DMIN), monkeypatch)
     assert (list(args["period"].problem.far.index) == [0]) is far
+
+
+def test_a_rollout_clips_its_feedback_input_to_both_bounds():
+    """`track`: u_l = clip(u_ff,l + K_l (x_l - x_plan,l)) to [u_lb, u_ub], then the model step;
+    checked against the double integrator's exact step, at a state that asks for more than
+    the bound both ways."""
+    dyn = DoubleIntegrator()
+    c = _controller(dyn)
+    dt, nu, nx = c.config.dt, dyn.n_u, dyn.n_x
+    plan = np.zeros((T + 1, nx))
+    gains = np.zeros((T, nu, nx))
+    gains[:, 0, 0] = -100.0  # x: pushed back hard towards the plan
+    gains[:, 1, 1] = -100.0  # y likewise
+    x0 = np.array([1.0, -1.0, 0.0, 0.0, 0.0, 0.0])  # x asks for -100 m/s^2, y for +100
+    policy = c.track(x0, halfspace.Policy(np.zeros((T, nu)), plan, gains))
+    u0 = policy.inputs[0]
+    assert u0 == pytest.approx([dyn.u_lb[0], dyn.u_ub[1], 0.0])
+    np.testing.assert_allclose(policy.inputs, np.clip(policy.inputs, dyn.u_lb, dyn.u_ub))
+    step = np.concatenate([x0[:3] + 0.5 * dt**2 * u0, x0[3:] + dt * u0])
+    np.testing.assert_allclose(policy.states[1], step, atol=1e-12)
+    np.testing.assert_array_equal(policy.states[0], x0)
+    assert policy.gains is gains
+
+
+def test_a_policy_packs_and_unpacks_with_its_gains():
+    rng = np.random.default_rng(3)
+    nu, nx = 4, 12
+    policy = halfspace.Policy(
+        rng.normal(size=(T, nu)), rng.normal(size=(T + 1, nx)), rng.normal(size=(T, nu, nx))
+    )
+    data = halfspace._pack_policy(policy)
+    assert data.size == T * nu + (T + 1) * nx + T * nu * nx
+    back = halfspace._unpack_policy(data, T, nx, nu)
+    for name in ("inputs", "states", "gains"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(policy, name))
+
+
+def test_a_replanned_period_says_how_long_it_took(monkeypatch):
+    """`replan` (and `replay`) time the period again: solve_time_s is that replan's own."""
+    dyn = DoubleIntegrator()
+    c = _controller(dyn)
+    result = c.step(PeriodProblem(np.zeros(6), np.r_[5.0, 0, 0, 0, 0, 0], [_forecast([20.0, 0, 0])],
+                                  THETA, ALPHA, DMIN))  # fmt: skip
+    record = result.record
+    ticks = iter([100.0, 100.25])
+    monkeypatch.setattr(halfspace.time, "perf_counter", lambda: next(ticks, 100.25))
+    again = c.replan(record.params, record.initial_guess)
+    assert again.solve_time_s == pytest.approx(0.25)
+    np.testing.assert_array_equal(again.command, result.command)

@@ -7,6 +7,8 @@ the brake of a robot without a controller, deadline misses.
 
 from __future__ import annotations
 
+import json
+import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -25,7 +27,7 @@ from riskmpc.runtime.faults import Faults  # noqa: E402
 from riskmpc.runtime.node import NodeSpec, _Node  # noqa: E402
 from riskmpc.runtime.transport import Inbox, Keys  # noqa: E402
 from riskmpc.runtime.world import WorldSpec, _World  # noqa: E402
-from riskmpc.wire.messages import Command, Odometry, Plan, encode  # noqa: E402
+from riskmpc.wire.messages import Command, Heartbeat, Odometry, Plan, decode, encode  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {"model.kind": "double_integrator", "mpc.horizon": 10, "risk.n_samples": 5}
@@ -101,12 +103,26 @@ def test_inbox_drop_fault_spares_the_senders_it_is_told_to():
     assert inbox.seen("a2") == 199  # a dropped message still counts as come
 
 
-@pytest.fixture
-def node():
-    scenario = load_scenario(CROSSING, FAST)
-    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r1", "tcp/127.0.0.1:1", (), Faults())
+def _node(settings=None, run="r1"):
+    """Agent a1's node of the crossing (FAST, with `settings`) on a stand-in session."""
+    scenario = load_scenario(CROSSING, {**FAST, **(settings or {})})
+    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", run, "tcp/127.0.0.1:1", (), Faults())
     session = FakeSession()
     return _Node(spec, session), session
+
+
+@pytest.fixture
+def node():
+    return _node()
+
+
+def _heard_a2(session) -> Plan:
+    """a2's odometry of period 10 (at 3 m, flying -x at 1 m/s) and its plan of period 9."""
+    keys = Keys("r1")
+    session.deliver(keys.of("a2", "odom"), encode(_odom("a2", 10, (3.0, 0.2, 1.0), (-1.0, 0, 0))))
+    plan = Plan("a2", 9, 0.9, 0, tuple((3.0 - 0.1 * l, 0.2, 1.0) for l in range(11)))
+    session.deliver(keys.of("a2", "plan"), encode(plan))
+    return plan
 
 
 def _odom(agent, k, position, velocity, dt=0.1):
@@ -115,10 +131,7 @@ def _odom(agent, k, position, velocity, dt=0.1):
 
 def test_fresh_neighbour_comes_with_its_plan(node):
     n, session = node
-    keys = Keys("r1")
-    session.deliver(keys.of("a2", "odom"), encode(_odom("a2", 10, (3.0, 0.2, 1.0), (-1.0, 0, 0))))
-    plan = Plan("a2", 9, 0.9, 0, tuple((3.0 - 0.1 * l, 0.2, 1.0) for l in range(11)))
-    session.deliver(keys.of("a2", "plan"), encode(plan))
+    plan = _heard_a2(session)
     obs, stale = n.observe(_odom("a1", 10, (-3.0, -0.2, 1.0), (1.0, 0, 0)))
     (neighbour,) = obs.neighbours
     assert stale == ()
@@ -172,13 +185,261 @@ def test_paced_world_holds_the_last_command_then_brakes_and_counts_misses():
 
 
 def test_barrier_node_sees_the_plans_of_the_previous_period_as_lockstep_does():
-    scenario = load_scenario(CROSSING, {**FAST, "sim.real_time_factor": 0})
-    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r2", "tcp/127.0.0.1:1", (), Faults())
-    session, keys = FakeSession(), Keys("r2")
-    n = _Node(spec, session)
+    n, session = _node({"sim.real_time_factor": 0}, run="r2")
+    keys = Keys("r2")
     session.deliver(keys.of("a2", "odom"), encode(_odom("a2", 10, (3.0, 0.2, 1.0), (-1.0, 0, 0))))
     for k in (9, 10):  # a2 was faster and has already planned period 10
         rows = tuple((3.0 - 0.1 * (k + l), 0.2, 1.0) for l in range(11))
         session.deliver(keys.of("a2", "plan"), encode(Plan("a2", k, 0.1 * k, 0, rows)))
     obs, stale = n.observe(_odom("a1", 10, (-3.0, -0.2, 1.0), (1.0, 0, 0)))
     assert stale == () and obs.neighbours[0].plan.step == 9
+
+
+def test_a_neighbour_never_heard_is_at_rest_at_its_start_and_stale(node):
+    n, _ = node
+    obs, stale = n.observe(_odom("a1", 3, (-3.0, -0.2, 1.0), (1.0, 0, 0)))
+    (neighbour,) = obs.neighbours
+    a2 = n.scenario.agents[1]
+    assert stale == ("a2",) and neighbour.plan is None
+    np.testing.assert_allclose(neighbour.position, a2.start)  # not extrapolated: age unknown
+    np.testing.assert_allclose(neighbour.velocity, 0.0)
+    assert neighbour.yaw == pytest.approx(a2.start_yaw)
+    assert n.report.stale_periods["a2"] == 1
+    n.observe(_odom("a1", 4, (-2.9, -0.2, 1.0), (1.0, 0, 0)))
+    assert n.report.stale_periods["a2"] == 2  # counted per period
+
+
+def test_a_neighbours_odometry_of_a_later_period_is_not_used(node):
+    n, session = node
+    keys = Keys("r1")
+    for k, x in ((10, 3.0), (11, 2.9)):
+        session.deliver(keys.of("a2", "odom"), encode(_odom("a2", k, (x, 0.2, 1.0), (-1.0, 0, 0))))
+    plan = Plan("a2", 9, 0.9, 0, tuple((3.0 - 0.1 * l, 0.2, 1.0) for l in range(11)))
+    session.deliver(keys.of("a2", "plan"), encode(plan))
+    obs, stale = n.observe(_odom("a1", 10, (-3.0, -0.2, 1.0), (1.0, 0, 0)))
+    assert stale == ()
+    np.testing.assert_allclose(obs.neighbours[0].position, [3.0, 0.2, 1.0])
+
+
+def test_plans_are_due_from_period_1_and_stale_when_old(node):
+    n, session = node
+    keys = Keys("r1")
+    odom = lambda k: _odom("a2", k, (3.0, 0.2, 1.0), (0.0, 0, 0))  # noqa: E731
+    session.deliver(keys.of("a2", "odom"), encode(odom(0)))
+    # Period 0: nobody has planned yet, so a neighbour without a plan is not stale.
+    assert n.observe(_odom("a1", 0, (-3.0, -0.2, 1.0), (1.0, 0, 0)))[1] == ()
+    session.deliver(keys.of("a2", "odom"), encode(odom(1)))
+    assert n.observe(_odom("a1", 1, (-3.0, -0.2, 1.0), (1.0, 0, 0)))[1] == ("a2",)
+    # A plan of period 1, then fresh odometry of period 6: the plan is 0.5 s old (> 0.35 s).
+    rows = tuple((3.0, 0.2, 1.0) for _ in range(11))
+    session.deliver(keys.of("a2", "plan"), encode(Plan("a2", 1, 0.1, 0, rows)))
+    assert n.observe(_odom("a1", 2, (-3.0, -0.2, 1.0), (1.0, 0, 0)))[1] == ()
+    session.deliver(keys.of("a2", "odom"), encode(odom(6)))
+    obs, stale = n.observe(_odom("a1", 6, (-3.0, -0.2, 1.0), (1.0, 0, 0)))
+    assert stale == ("a2",) and obs.neighbours[0].plan is None
+
+
+def test_a_paced_node_uses_a_neighbours_plan_of_this_period_and_the_decentralized_none():
+    keys = Keys("r1")
+    plan_rows = lambda k: tuple((3.0 - 0.1 * (k + l), 0.2, 1.0) for l in range(11))  # noqa: E731
+    for setting, expected in (("distributed", 10), ("decentralized", None)):
+        n, session = _node({"sim.real_time_factor": 1.0, "prediction.setting": setting})
+        session.deliver(keys.of("a2", "odom"), encode(_odom("a2", 10, (3.0, 0.2, 1.0), (-1, 0, 0))))
+        for k in (9, 10):  # a2 has already planned period 10: paced mode takes the newest
+            session.deliver(keys.of("a2", "plan"), encode(Plan("a2", k, 0.1 * k, 0, plan_rows(k))))
+        obs, stale = n.observe(_odom("a1", 10, (-3.0, -0.2, 1.0), (1.0, 0, 0)))
+        plan = obs.neighbours[0].plan
+        assert stale == ()
+        assert (None if plan is None else plan.step) == expected
+
+
+def test_planning_ahead_extrapolates_the_neighbours_and_names_the_later_period(node):
+    n, session = node
+    _heard_a2(session)
+    obs, stale = n.observe(_odom("a1", 10, (-3.0, -0.2, 1.0), (1.0, 0, 0)), ahead=2)
+    assert obs.step == 12 and stale == ()
+    # Its odometry is of this period (age 0): moved on at -1 m/s for the two periods ahead.
+    np.testing.assert_allclose(obs.neighbours[0].position, [3.0 - 0.2, 0.2, 1.0])
+
+
+def test_the_command_message_carries_the_plan_its_feedback_and_the_brake_flag():
+    from riskmpc.runtime.node import _command
+    from riskmpc.types import SolveStatus
+
+    T, n_u, n_x = 3, 2, 4
+    states = np.arange((T + 1) * n_x, dtype=float).reshape(T + 1, n_x)
+    inputs = np.arange(T * n_u, dtype=float).reshape(T, n_u) / 10
+    gains = np.arange(T * n_u * n_x, dtype=float).reshape(T, n_u, n_x) / 100
+    result = SimpleNamespace(
+        command=inputs[0], inputs=inputs, states=states, gains=gains, status=SolveStatus.OK
+    )
+    c = _command("a1", 7, 0.7, result)
+    assert (c.agent, c.seq, c.stamp, c.brake) == ("a1", 7, 0.7, False)
+    assert c.sent_ns > 0
+    np.testing.assert_array_equal(c.command, inputs[0])
+    np.testing.assert_array_equal(c.inputs, inputs)
+    np.testing.assert_array_equal(c.states, states[:T])  # one state per input row
+    np.testing.assert_array_equal(c.gains, gains.reshape(T, n_u * n_x))  # row-major rows
+    # The world plays row l with its feedback: u_l + K_l (x - x_l).
+    x = states[1] + 1.0
+    np.testing.assert_allclose(c.input_for(8, x), inputs[1] + gains[1] @ np.ones(n_x))
+    # The model's braking law (no gains) is a brake the world applies itself; a braking QP's
+    # plan (with gains) and a plan without gains that is not a brake are played as planned.
+    for status, with_gains, brake in (
+        (SolveStatus.FALLBACK_BRAKE, False, True),
+        (SolveStatus.FALLBACK_BRAKE, True, False),
+        (SolveStatus.OK, False, False),
+    ):
+        r = SimpleNamespace(**{**vars(result), "status": status})
+        r.gains = gains if with_gains else None
+        c = _command("a1", 7, 0.7, r)
+        assert c.brake is brake
+        assert len(c.states) == len(c.gains) == (T if with_gains else 0)
+
+
+def test_the_session_config_is_a_loopback_peer_without_multicast_and_with_fast_retries():
+    require("zenoh")
+    from riskmpc.runtime.transport import session_config
+
+    config = session_config("tcp/127.0.0.1:7447", ["tcp/127.0.0.1:7448"], 4096)
+    expected = {
+        "mode": "peer",
+        "listen/endpoints": ["tcp/127.0.0.1:7447"],
+        "connect/endpoints": ["tcp/127.0.0.1:7448"],
+        "connect/timeout_ms": 30000,
+        "connect/exit_on_failure": False,
+        "connect/retry": {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2},
+        "scouting/multicast/enabled": False,
+        "scouting/gossip/enabled": True,
+        # Zenoh's own link cap: 16 x the riskmpc message cap (oversized ones reach us, counted).
+        "transport/link/rx/max_message_size": 16 * 4096,
+    }
+    for key, value in expected.items():
+        assert json.loads(config.get_json(key)) == value, key
+
+
+def test_free_ports_are_distinct_and_bindable():
+    from riskmpc.runtime.transport import free_ports
+
+    ports = free_ports(5)
+    assert len(set(ports)) == 5 and all(1024 <= p <= 65535 for p in ports)
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", ports[0]))  # still free
+
+
+def test_the_outbox_publishes_on_each_agents_key_once_per_key_and_counts_its_mirror():
+    from riskmpc.runtime.transport import Outbox
+
+    session, mirrored = FakeSession(), []
+    declared = []
+    declare = session.declare_publisher
+    session.declare_publisher = lambda key, express=True: (
+        declared.append((key, express)) or declare(key, express)
+    )
+
+    def mirror(topic, message):
+        mirrored.append((topic, message.agent))
+        return topic == "odom"  # the plan has no ROS 2 form here
+
+    out = Outbox(session, Keys("r1"), mirror)
+    for k in range(3):
+        out.put("odom", Odometry("a1", k, 0.1 * k, 0, (0.0,) * 6))
+    out.put("odom", Odometry("a2", 0, 0.0, 0, (0.0,) * 6))
+    out.put("plan", Plan("a1", 0, 0.0, 0, ((0.0, 0.0, 0.0),)))
+    assert declared == [("riskmpc/r1/a1/odom", True), ("riskmpc/r1/a2/odom", True),
+                        ("riskmpc/r1/a1/plan", True)]  # fmt: skip
+    assert [key for key, _ in session.sent] == ["riskmpc/r1/a1/odom"] * 3 + [
+        "riskmpc/r1/a2/odom",
+        "riskmpc/r1/a1/plan",
+    ]
+    assert decode(session.sent[2][1], Odometry, 4096).seq == 2
+    assert {t: s.sent for t, s in out.stats.items()} == {"odom": 4, "plan": 1, "ros2_odom": 4}
+    assert len(mirrored) == 5
+    plain = Outbox(FakeSession(), Keys("r1"))
+    plain.put("odom", Odometry("a1", 0, 0.0, 0, (0.0,) * 6))
+    assert set(plain.stats) == {"odom"}
+
+
+def test_topic_stats_as_a_dict_are_a_copy():
+    from riskmpc.runtime.transport import TopicStats
+
+    stats = TopicStats(sent=3, received=2, dropped_fault=1, dropped_bad={"malformed": 4})
+    stats.latency_ms.append(1.5)
+    d = stats.as_dict()
+    assert d == {"sent": 3, "received": 2, "dropped_fault": 1, "dropped_bad": {"malformed": 4},
+                 "latency_ms": [1.5]}  # fmt: skip
+    d["dropped_bad"]["malformed"] = 0
+    d["latency_ms"].append(9.0)
+    assert stats.dropped_bad == {"malformed": 4} and stats.latency_ms == [1.5]
+
+
+def test_the_inbox_keeps_its_newest_messages_and_waits_for_a_condition():
+    session, keys = FakeSession(), Keys("r1")
+    inbox = Inbox(session, keys, "odom", Odometry, max_bytes=4096, keep=3)
+    assert inbox.latest("a1") is None and inbox.seen("a1") == -1
+    for k in range(5):
+        session.deliver(keys.of("a1", "odom"), encode(Odometry("a1", k, 0.1 * k, 0, (0.0,) * 6)))
+    assert inbox.latest("a1").seq == 4 and inbox.seen("a1") == 4
+    assert inbox.latest("a1", max_seq=2).seq == 2
+    assert inbox.latest("a1", max_seq=1) is None  # only the newest 3 are kept
+    message, visible_ns = inbox.latest_arrival("a1")
+    assert message.seq == 4 and 0 < visible_ns <= time.time_ns()
+    # Latency: receive - send wall time [ms]; these were stamped as sent at 0 ns.
+    assert len(inbox.stats.latency_ms) == 5 and min(inbox.stats.latency_ms) > 1e9
+    assert inbox.wait(lambda: inbox.latest("a1").seq == 4, 5.0)  # true at once
+    began = time.monotonic()
+    assert not inbox.wait(lambda: inbox.latest("a1").seq == 5, 0.05)
+    assert time.monotonic() - began >= 0.05
+    # An arrival on another thread wakes the waiter.
+    later = threading.Timer(
+        0.05,
+        lambda: session.deliver(
+            keys.of("a1", "odom"), encode(Odometry("a1", 5, 0.5, 0, (0.0,) * 6))
+        ),
+    )
+    later.start()
+    assert inbox.wait(lambda: inbox.latest("a1").seq == 5, 30.0)
+    later.join()
+
+
+def test_an_injected_delay_hides_a_message_until_it_is_due():
+    session, keys = FakeSession(), Keys("r1")
+    inbox = Inbox(session, keys, "odom", Odometry, 4096, delay_s=0.05)
+    sent = time.time_ns()
+    session.deliver(keys.of("a1", "odom"), encode(Odometry("a1", 0, 0.0, 0, (0.0,) * 6)))
+    assert inbox.latest("a1") is None or time.time_ns() - sent >= 50_000_000
+    assert inbox.wait(lambda: inbox.latest("a1") is not None, 30.0)
+    assert time.time_ns() - sent >= 50_000_000
+    _, visible_ns = inbox.latest_arrival("a1")
+    assert visible_ns - sent >= 50_000_000
+
+
+def test_a_paced_node_with_a_long_dead_time_plans_for_a_later_period_and_says_so():
+    # rtf 2: odometry sent 40 ms of wall time ago is 0.08 s of plant time old; twice that
+    # plus the compute time is more than the 0.1 s period, so after its first 10 periods (the
+    # samples the dead time needs) the agent plans 2 or more periods ahead.
+    n, session = _node({"sim.real_time_factor": 2.0})
+    keys = Keys("r1")
+    for k in range(12):
+        session.deliver(keys.of("a2", "odom"), encode(_odom("a2", k, (3.0, 0.2, 1.0), (0, 0, 0))))
+        rows = tuple((3.0, 0.2, 1.0) for _ in range(11))
+        session.deliver(keys.of("a2", "plan"), encode(Plan("a2", k, 0.1 * k, 0, rows)))
+        mine = Odometry("a1", k, 0.1 * k, time.time_ns() - 40_000_000, (-3.0, -0.2, 1.0, 0, 0, 0))
+        before = len(session.sent)
+        report = n.step(mine)
+        sent = {key.rsplit("/", 1)[1]: payload for key, payload in session.sent[before:]}
+        plan, command = decode(sent["plan"], Plan, 1 << 20), decode(sent["cmd"], Command, 1 << 20)
+        m = n.dead_time.periods
+        assert plan.seq == command.seq == k + m == n.commanded_period
+        assert plan.stamp == pytest.approx(0.1 * (k + m)) == command.stamp
+        assert report.agent_id == "a1" and report.step.plan.step == k + m
+        assert decode(sent["heartbeat"], Heartbeat, 4096).seq == k  # the odometry's period
+        if k < 9:
+            assert m == 0
+        else:
+            assert m >= 2
+    final = n.close_report()
+    assert final.steps == 12 and final.dead_time_periods >= 2
+    assert final.largest_dead_time_s >= 0.16
+    assert final.topics["cmd"]["sent"] == final.topics["plan"]["sent"] == 12
+    assert final.topics["plan"]["received"] == 12 and final.topics["odom"]["received"] == 12

@@ -313,8 +313,15 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
     old[0] = 3
     with pytest.raises(ValueError, match="layout 3"):
         HalfspaceProblem.unpack(old, 12, T)
-    with pytest.raises(ValueError, match="cut short"):
+    with pytest.raises(ValueError, match=r"cut short \(\d+ numbers\)"):
         HalfspaceProblem.unpack(problem.pack()[:-5], 12, T)
+    longer = np.concatenate([problem.pack(), np.zeros(5)])
+    with pytest.raises(ValueError, match="has 5 more numbers than its header says"):
+        HalfspaceProblem.unpack(longer, 12, T)
+    with pytest.raises(ValueError, match="layout None"):
+        HalfspaceProblem.unpack(np.zeros(0), 12, T)
+    with pytest.raises(ValueError, match="layout 6; this riskmpc reads layouts"):
+        HalfspaceProblem.unpack(problem.pack()[:5], 12, T)  # shorter than its header
 
 
 @pytest.mark.parametrize("layout", [4, 5])

@@ -96,6 +96,20 @@ class WorldReport:
     max_lag_s: float = 0.0  # paced mode: how far the plant fell behind the paced clock [s]
     plant: dict[str, Any] = field(default_factory=dict)  # the plant's own report (contacts...)
 
+    @classmethod
+    def before_run(cls, pid: int, ids: list[str], clocks: dict[str, AgentClock]) -> WorldReport:
+        """A report with nothing recorded yet, for `_World.run` to fill in."""
+        return cls(
+            pid=pid,
+            times=[],
+            states={a: [] for a in ids},
+            exit_status=ExitStatus.RUNNING,
+            pairs={},
+            goal_times={},
+            path_length={},
+            clocks=clocks,
+        )
+
 
 def _ticks_per_period(scenario: ScenarioConfig) -> int:
     """Paced mode: ticks per control period, each a whole number of plant steps."""
@@ -295,16 +309,7 @@ def world_main(spec: WorldSpec, conn: Any, plant_time: Any, alive: Any, interrup
     config = run_session_config(spec.listen, [], scenario, WORLD, spec.run)
     with open_session(config) as session:
         world = _World(spec, session, plant_time, alive, interrupt)
-        report = WorldReport(
-            pid=os.getpid(),
-            times=[],
-            states={a: [] for a in world.ids},
-            exit_status=ExitStatus.RUNNING,
-            pairs={},
-            goal_times={},
-            path_length={},
-            clocks=world.clocks,
-        )
+        report = WorldReport.before_run(os.getpid(), world.ids, world.clocks)
         report.started = world.wait_for_agents()
         if report.started:
             world.run(report, conn)
