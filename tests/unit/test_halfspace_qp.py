@@ -577,3 +577,50 @@ def test_a_replanned_period_says_how_long_it_took(monkeypatch):
     again = c.replan(record.params, record.initial_guess)
     assert again.solve_time_s == pytest.approx(0.25)
     np.testing.assert_array_equal(again.command, result.command)
+
+
+def test_a_lone_robot_plans_certified_and_its_record_replays():
+    """No neighbour and no obstacle: the far set is empty, of the horizon's shapes, and the
+    period's record (which packs it) plans the same period again."""
+    from riskmpc.control.halfspace_problem import FarNeighbours, HalfspaceProblem
+
+    far = FarNeighbours.empty(T)
+    shapes = {"centers": (0, T, 3), "rotation": (0, 3, 3), "half": (0, 3), "spread": (0, T),
+              "margin": (0, T), "index": (0,)}  # fmt: skip
+    assert {name: getattr(far, name).shape for name in shapes} == shapes
+    assert len(far) == 0 and far.slack(np.zeros((T, 3))).shape == (0, T)
+    dyn = DoubleIntegrator()
+    mpc = MPCConfig(horizon=T, time_budget_s=10.0)
+    c = HalfspaceController(dyn, mpc, SolverConfig(), n_neighbours=0)
+    goal = np.r_[5.0, 0, 0, 0, 0, 0]
+    result = c.step(PeriodProblem(np.zeros(6), goal, [], THETA, ALPHA, DMIN))
+    assert result.certified and result.command[0] > 0  # towards the goal
+    problem = HalfspaceProblem.unpack(result.record.params, dyn.n_x, T)
+    assert len(problem.neighbours) == 0 and len(problem.far) == 0
+    again = c.replan(result.record.params, result.record.initial_guess)
+    np.testing.assert_array_equal(again.command, result.command)
+
+
+def test_replay_plans_a_period_of_the_audit_record_from_its_padded_row():
+    """The audit record keeps each period's params and initial guess as rows padded with NaN
+    to the longest; `replay` takes row `step` without its padding and plans it again."""
+    dyn = DoubleIntegrator()
+    c = _controller(dyn)
+    goal = np.r_[5.0, 0, 0, 0, 0, 0]
+    results = [
+        c.step(PeriodProblem(x0, goal, [_forecast([20.0, 0, 0])], THETA, ALPHA, DMIN))
+        for x0 in (np.zeros(6), np.r_[0.1, 0, 0, 0.5, 0, 0])
+    ]
+
+    def padded(rows):
+        width = 5 + max(row.size for row in rows)
+        return np.array([np.r_[row, np.full(width - row.size, np.nan)] for row in rows])
+
+    audit = {
+        "params": padded([r.record.params for r in results]),
+        "initial_guess": padded([r.record.initial_guess for r in results]),
+    }
+    for step, result in enumerate(results):
+        again = c.replay(audit, step)
+        np.testing.assert_array_equal(again.command, result.command)
+        np.testing.assert_array_equal(again.states, result.states)

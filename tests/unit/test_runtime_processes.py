@@ -8,6 +8,7 @@ the brake of a robot without a controller, deadline misses.
 from __future__ import annotations
 
 import json
+import os
 import socket
 import threading
 import time
@@ -103,10 +104,18 @@ def test_inbox_drop_fault_spares_the_senders_it_is_told_to():
     assert inbox.seen("a2") == 199  # a dropped message still counts as come
 
 
-def _node(settings=None, run="r1"):
+def _node(settings=None, run="r1", faults=None, incarnation=0):
     """Agent a1's node of the crossing (FAST, with `settings`) on a stand-in session."""
     scenario = load_scenario(CROSSING, {**FAST, **(settings or {})})
-    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", run, "tcp/127.0.0.1:1", (), Faults())
+    spec = NodeSpec(
+        scenario.model_dump(mode="json"),
+        "a1",
+        run,
+        "tcp/127.0.0.1:1",
+        (),
+        faults or Faults(),
+        incarnation,
+    )
     session = FakeSession()
     return _Node(spec, session), session
 
@@ -443,3 +452,117 @@ def test_a_paced_node_with_a_long_dead_time_plans_for_a_later_period_and_says_so
     assert final.largest_dead_time_s >= 0.16
     assert final.topics["cmd"]["sent"] == final.topics["plan"]["sent"] == 12
     assert final.topics["plan"]["received"] == 12 and final.topics["odom"]["received"] == 12
+
+
+def test_a_node_drops_odometry_of_another_width_and_never_its_own_to_a_drop_fault():
+    n, session = _node(faults=Faults(drop=0.99))
+    keys = Keys("r1")
+    session.deliver(keys.of("a1", "odom"), encode(Odometry("a1", 0, 0.0, 0, (0.0,) * 7)))
+    assert n.odom.stats.dropped_bad == {"wrong_shape": 1}
+    for k in range(20):
+        for agent in ("a1", "a2"):
+            session.deliver(keys.of(agent, "odom"), encode(_odom(agent, k, (0, 0, 1), (0, 0, 0))))
+    # Its own odometry is the robot's onboard estimate: never lost. The neighbour's is.
+    assert n.odom.latest("a1").seq == 19
+    assert n.odom.stats.dropped_fault >= 15 and n.odom.stats.received <= 25
+
+
+def test_the_drop_faults_of_each_agent_and_incarnation_are_their_own_reproducible_streams():
+    from riskmpc.runtime.node import _fault_rngs
+
+    scenario = load_scenario(CROSSING, FAST)
+    draws = {
+        (agent, life): [rng.random(8) for rng in _fault_rngs(scenario, agent, life)]
+        for agent in ("a1", "a2")
+        for life in (0, 1)
+    }
+    again = [rng.random(8) for rng in _fault_rngs(scenario, "a1", 0)]
+    np.testing.assert_array_equal(np.array(again), np.array(draws[("a1", 0)]))
+    flat = [tuple(d) for streams in draws.values() for d in streams]
+    assert len(set(flat)) == len(flat) == 8  # odometry and plans, 2 agents, 2 incarnations
+
+
+def test_a_paced_node_plans_for_its_own_period_without_dead_time_or_compensation():
+    """Fresh odometry (sent now): the dead time is the compute time, well under a period, so
+    the node plans for the odometry's period; and with `delay_compensation` off it does so
+    even when the odometry is old."""
+    for settings, age_ns in (({}, 0), ({"runtime.delay_compensation": False}, 80_000_000)):
+        n, session = _node({"sim.real_time_factor": 1.0, **settings})
+        for k in range(12):
+            mine = Odometry("a1", k, 0.1 * k, time.time_ns() - age_ns, (-3.0, -0.2, 1.0, 0, 0, 0))
+            report = n.step(mine)
+            assert n.dead_time.periods == 0 and report.step.plan.step == k
+        assert n.close_report().dead_time_periods == 0
+
+
+def test_the_node_report_names_its_process_and_counts_what_it_heard():
+    n, session = _node(incarnation=2)
+    keys = Keys("r1")
+    session.deliver(keys.of("a2", "heartbeat"), encode(Heartbeat("a2", 0, 0.0, 0, 0, True)))
+    n.heartbeat(0, 0.0)
+    final = n.close_report()
+    assert (final.agent_id, final.pid, final.incarnation) == ("a1", os.getpid(), 2)
+    assert final.topics["heartbeat"]["received"] == 1 and final.topics["heartbeat"]["sent"] == 1
+    beat = decode(session.sent[-1][1], Heartbeat, 4096)
+    assert beat.ready and beat.incarnation == 2  # it has heard every neighbour
+
+
+def _barrier_node(settings=None):
+    return _node({"sim.real_time_factor": 0, "runtime.barrier_timeout_s": 0.05, **(settings or {})})
+
+
+def test_the_barrier_waits_for_the_neighbours_odometry_and_the_plans_due_from_them():
+    keys = Keys("r1")
+    rows = tuple((3.0, 0.2, 1.0) for _ in range(11))
+    mine = _odom("a1", 10, (-3.0, -0.2, 1.0), (0, 0, 0))
+
+    def neighbour(session, odom_seq, plan_seq, commanded=True):
+        odom = Odometry("a2", odom_seq, 0.1 * odom_seq, 0, (3.0, 0.2, 1.0, 0, 0, 0), commanded)
+        session.deliver(keys.of("a2", "odom"), encode(odom))
+        if plan_seq is not None:
+            plan = Plan("a2", plan_seq, 0.1 * plan_seq, 0, rows)
+            session.deliver(keys.of("a2", "plan"), encode(plan))
+
+    # (odometry's period, plan's period, a2 commanded, first step, setting) -> times out?
+    cases = [
+        ((10, 9, True, False, "distributed"), False),  # all there
+        ((9, 9, True, False, "distributed"), True),  # a2's odometry of period 10 missing
+        ((10, 8, True, False, "distributed"), True),  # its plan of period 9 missing
+        ((10, 8, True, True, "distributed"), False),  # a late joiner waits for odometry only
+        ((10, 8, False, False, "distributed"), False),  # a2 had no command: no plan is due
+        ((10, None, True, False, "decentralized"), False),  # no plans at all
+    ]
+    for (odom_seq, plan_seq, commanded, first, setting), times_out in cases:
+        n, session = _barrier_node({"prediction.setting": setting})
+        neighbour(session, odom_seq, plan_seq, commanded)
+        n.wait_for_barrier(mine, first=first)
+        assert n.report.barrier_timeouts == int(times_out), (odom_seq, plan_seq, first, setting)
+    # Period 0: no plan exists yet.
+    n, session = _barrier_node()
+    neighbour(session, 0, None)
+    n.wait_for_barrier(_odom("a1", 0, (-3.0, -0.2, 1.0), (0, 0, 0)), first=False)
+    n.wait_for_barrier(mine, first=False)  # and period 10 without a2's odometry: a timeout
+    assert n.report.barrier_timeouts == 1
+
+
+def test_a_node_waiting_for_its_first_odometry_sends_heartbeats_and_gives_up_when_told():
+    n, session = _barrier_node()
+    stop = threading.Event()
+    threading.Timer(0.5, stop.set).start()
+    assert n.next_odometry(-1, stop) is None
+    beats = [decode(payload, Heartbeat, 4096) for key, payload in session.sent]
+    assert len(beats) >= 2  # one per 0.2 s of waiting
+    assert {(b.seq, b.stamp, b.ready) for b in beats} == {(0, 0.0, False)}  # a2 not heard yet
+
+
+def test_a_node_whose_world_falls_silent_stops_after_the_barrier_timeout_and_a_second():
+    for last in (0, 5):
+        n, session = _barrier_node()  # barrier timeout 0.05 s: silent for 1.05 s ends it
+        keys = Keys("r1")
+        session.deliver(keys.of("a1", "odom"), encode(_odom("a1", last, (0, 0, 1), (0, 0, 0))))
+        began = time.monotonic()
+        assert n.next_odometry(last, threading.Event()) is None
+        assert time.monotonic() - began >= 1.05
+        assert session.sent == []  # no heartbeats once it has stepped
+        session.deliver(keys.of("a1", "odom"), encode(_odom("a1", last + 1, (0, 0, 1), (0, 0, 0))))
+        assert n.next_odometry(last, threading.Event()).seq == last + 1

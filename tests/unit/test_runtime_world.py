@@ -11,6 +11,7 @@ tests/integration/test_runtime_zenoh.py runs the same over real Zenoh.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections import Counter
@@ -62,6 +63,7 @@ class Bus:
         self._lock = threading.Lock()
         self.put_count: Counter[str] = Counter()
         self.odometry: list[Odometry] = []
+        self.configs: list[tuple] = []  # run_session_config's arguments, per process
 
     def declare_subscriber(self, key: str, callback) -> object:
         with self._lock:
@@ -140,9 +142,13 @@ def bus(monkeypatch) -> Bus:
         assert config == ("session of", RUN)
         yield shared
 
+    def config(*args):
+        shared.configs.append(args)
+        return ("session of", args[-1])
+
     for module in (world_module, node_module):
         monkeypatch.setattr(module, "open_session", opened)
-        monkeypatch.setattr(module, "run_session_config", lambda *args: ("session of", args[-1]))
+        monkeypatch.setattr(module, "run_session_config", config)
     return shared
 
 
@@ -233,7 +239,17 @@ def test_the_world_and_nodes_in_barrier_mode_fly_the_lockstep_run(bus):
         assert topics["plan"]["received"] == 2 * topics["plan"]["sent"] == 2 * (n - 1)
         assert topics["cmd"]["sent"] == n - 1
         assert topics["heartbeat"]["sent"] >= n - 1
-    # The world's report: the plant's metrics, as lockstep measured them.
+    # Each process asked for its own session: its endpoints, the run's scenario, its name.
+    assert sorted(args[3] for args in bus.configs) == ["a1", "a2", "world"]
+    for listen, connect, given, _, run in bus.configs:
+        assert (listen, tuple(connect), run) == ("tcp/127.0.0.1:1", (), RUN)
+        assert given == scenario
+    # The world's report: its process, and the plant's metrics, as lockstep measured them.
+    assert report.pid == os.getpid()
+    assert report.plant.keys() == lockstep.plant_report.keys() >= {"min_altitude_plant_m"}
+    assert report.plant["min_altitude_plant_m"] == pytest.approx(
+        lockstep.plant_report["min_altitude_plant_m"], abs=1e-9
+    )
     assert report.pairs.keys() == lockstep.pairs.keys()
     for pair, metrics in lockstep.pairs.items():
         got = report.pairs[pair]

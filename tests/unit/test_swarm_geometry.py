@@ -311,7 +311,7 @@ def test_a_period_problem_packs_and_unpacks_exactly_and_refuses_another_layout()
     assert HalfspaceProblem.unpack(data, 12, T).alpha == 0.1
     old = problem.pack()
     old[0] = 3
-    with pytest.raises(ValueError, match="layout 3"):
+    with pytest.raises(ValueError, match="layout 3; .*run the scenario again to record it anew"):
         HalfspaceProblem.unpack(old, 12, T)
     with pytest.raises(ValueError, match=r"cut short \(\d+ numbers\)"):
         HalfspaceProblem.unpack(problem.pack()[:-5], 12, T)
