@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import stat
 import threading
 import time
@@ -57,6 +58,13 @@ def test_listening_off_loopback_needs_tls_or_insecure():
     with pytest.raises(ValueError, match="off loopback every process must authenticate"):
         check_endpoints("tcp/0.0.0.0:7447", [], runtime)
     check_endpoints("tcp/127.0.0.1:7447", [], runtime)
+    # Loopback by name, by any 127/8 address and by IPv6 (bracketed); a host name that is not
+    # localhost may resolve anywhere, so it is refused like an address off loopback.
+    for host in ("localhost", "127.0.0.5", "[::1]"):
+        check_endpoints(f"tcp/{host}:7447", [], runtime)
+    for host in ("example.org", "10.0.0.1", "[fe80::1]", "LOCALHOST.example"):
+        with pytest.raises(ValueError, match=f"listen tcp/{re.escape(host)}:7447: off loopback"):
+            check_endpoints(f"tcp/{host}:7447", [], runtime)
     check_endpoints("tcp/0.0.0.0:7447", [], runtime.model_copy(update={"insecure": True}))
     secured = runtime.model_copy(update={"tls_dir": "/certs"})
     with pytest.raises(ValueError, match="every endpoint is tls/HOST:PORT"):

@@ -342,8 +342,8 @@ def test_the_outbox_publishes_on_each_agents_key_once_per_key_and_counts_its_mir
     session, mirrored = FakeSession(), []
     declared = []
     declare = session.declare_publisher
-    session.declare_publisher = lambda key, express=True: (
-        declared.append((key, express)) or declare(key, express)
+    session.declare_publisher = lambda key, **options: (
+        declared.append((key, options.get("express"))) or declare(key)
     )
 
     def mirror(topic, message):
@@ -526,6 +526,7 @@ def test_the_barrier_waits_for_the_neighbours_odometry_and_the_plans_due_from_th
     # (odometry's period, plan's period, a2 commanded, first step, setting) -> times out?
     cases = [
         ((10, 9, True, False, "distributed"), False),  # all there
+        ((1, None, True, False, "distributed"), True),  # period 1: the plan of period 0 is due
         ((9, 9, True, False, "distributed"), True),  # a2's odometry of period 10 missing
         ((10, 8, True, False, "distributed"), True),  # its plan of period 9 missing
         ((10, 8, True, True, "distributed"), False),  # a late joiner waits for odometry only
@@ -535,7 +536,8 @@ def test_the_barrier_waits_for_the_neighbours_odometry_and_the_plans_due_from_th
     for (odom_seq, plan_seq, commanded, first, setting), times_out in cases:
         n, session = _barrier_node({"prediction.setting": setting})
         neighbour(session, odom_seq, plan_seq, commanded)
-        n.wait_for_barrier(mine, first=first)
+        k = max(odom_seq, 10) if odom_seq != 1 else 1
+        n.wait_for_barrier(_odom("a1", k, (-3.0, -0.2, 1.0), (0, 0, 0)), first=first)
         assert n.report.barrier_timeouts == int(times_out), (odom_seq, plan_seq, first, setting)
     # Period 0: no plan exists yet.
     n, session = _barrier_node()
@@ -543,6 +545,8 @@ def test_the_barrier_waits_for_the_neighbours_odometry_and_the_plans_due_from_th
     n.wait_for_barrier(_odom("a1", 0, (-3.0, -0.2, 1.0), (0, 0, 0)), first=False)
     n.wait_for_barrier(mine, first=False)  # and period 10 without a2's odometry: a timeout
     assert n.report.barrier_timeouts == 1
+    n.wait_for_barrier(mine, first=False)  # counted per period
+    assert n.report.barrier_timeouts == 2
 
 
 def test_a_node_waiting_for_its_first_odometry_sends_heartbeats_and_gives_up_when_told():
@@ -566,3 +570,48 @@ def test_a_node_whose_world_falls_silent_stops_after_the_barrier_timeout_and_a_s
         assert session.sent == []  # no heartbeats once it has stepped
         session.deliver(keys.of("a1", "odom"), encode(_odom("a1", last + 1, (0, 0, 1), (0, 0, 0))))
         assert n.next_odometry(last, threading.Event()).seq == last + 1
+
+
+def test_inbox_drops_by_its_own_reproducible_stream_and_counts_a_dropped_message_as_come():
+    keys = Keys("r1")
+
+    def decisions(rng, n=64):
+        session = FakeSession()
+        inbox = Inbox(session, keys, "odom", Odometry, 4096, drop=0.5, rng=rng)
+        kept = []
+        for k in range(n):
+            session.deliver(
+                keys.of("a2", "odom"), encode(Odometry("a2", k, 0.1 * k, 0, (0.0,) * 6))
+            )
+            kept.append(inbox.stats.received)
+        return kept
+
+    # Without a generator of its own an inbox draws from a fixed seed: the same decisions
+    # every time; a given generator is the one used.
+    assert decisions(None) == decisions(None)
+    assert decisions(np.random.default_rng(5)) == decisions(np.random.default_rng(5))
+    assert decisions(np.random.default_rng(5)) != decisions(np.random.default_rng(6))
+    assert decisions(np.random.default_rng(0)) == decisions(None)
+    # Everything of a2's dropped: what it sent still counts as come, from its first message on.
+    session = FakeSession()
+    inbox = Inbox(
+        session, keys, "odom", Odometry, 4096, drop=0.999999, rng=np.random.default_rng(1)
+    )
+    assert inbox.seen("a2") == -1
+    session.deliver(keys.of("a2", "odom"), encode(Odometry("a2", 0, 0.0, 0, (0.0,) * 6)))
+    assert inbox.latest("a2") is None and inbox.seen("a2") == 0 and inbox.seen("a3") == -1
+    for k in (3, 2):
+        session.deliver(keys.of("a2", "odom"), encode(Odometry("a2", k, 0.1 * k, 0, (0.0,) * 6)))
+    assert inbox.seen("a2") == 3 and inbox.stats.dropped_fault == 3
+
+
+def test_inbox_hands_each_message_it_keeps_to_its_listener_and_measures_its_latency_in_ms():
+    session, keys, heard = FakeSession(), Keys("r1"), []
+    inbox = Inbox(session, keys, "odom", Odometry, 4096, listener=heard.append)
+    sent = time.time_ns() - 2_000_000_000  # sent 2 s ago
+    message = Odometry("a1", 0, 0.0, sent, (0.0,) * 6)
+    session.deliver(keys.of("a1", "odom"), encode(message))
+    session.deliver(keys.of("a2", "odom"), encode(message))  # a sender mismatch: not kept
+    assert heard == [message]
+    (latency,) = inbox.stats.latency_ms
+    assert 2000.0 <= latency < 3000.0

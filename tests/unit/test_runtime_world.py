@@ -310,7 +310,7 @@ def test_a_dead_agents_robot_brakes_to_rest_in_barrier_mode_without_holding_the_
 
 
 def test_a_barrier_that_times_out_counts_the_agent_and_brakes_its_robot():
-    scenario = load_scenario(CROSSING, {**FAST, "runtime.barrier_timeout_s": 0.7})
+    scenario = load_scenario(CROSSING, {**FAST, "runtime.barrier_timeout_s": 0.9})
     bus = Bus()
     world = _world(scenario, bus, [1, 1])
     world.states = world.plant.reset(seed=0)
@@ -322,7 +322,7 @@ def test_a_barrier_that_times_out_counts_the_agent_and_brakes_its_robot():
     )
     began = time.monotonic()
     status = world._barrier_period(0)
-    assert time.monotonic() - began >= 0.7  # it waited for a2 up to the timeout
+    assert time.monotonic() - began >= 0.9  # it waited for a2 up to the timeout
     assert status is ExitStatus.RUNNING
     assert world.clocks["a2"].barrier_timeouts == 1 and world.clocks["a1"].barrier_timeouts == 0
     assert world.commanded == {"a1": True, "a2": False}
@@ -480,13 +480,15 @@ def test_the_world_accounts_late_commands_against_the_paced_deadline():
     world, bus, scenario = _paced_world()
     put = bus.declare_publisher(Keys(RUN).of("a1", "cmd")).put
     # The paced clock started 0.05 s of wall time ago: 0.5 s of plant time at rtf 10, so a
-    # command for period 1 (deadline 0.2 s) comes 0.3 s late, one for period 7 is on time.
+    # command for period 1 (deadline 0.2 s) comes 0.3 s late (and a little more, for the
+    # wall time between these lines, times 10), one for period 7 is on time.
     start_ns = now_ns() - 50_000_000
     put(encode(_command("a1", 1, 0.0)))
     world._take_newest("a1", 1, start_ns)
     clock = world.clocks["a1"]
     assert (clock.commands, clock.late_commands) == (1, 1)
-    assert clock.worst_lateness_s == pytest.approx(0.3, abs=0.05)
+    lateness = clock.worst_lateness_s
+    assert 0.3 <= lateness < 0.6
     world._take_newest("a1", 1, start_ns)  # the same command again: not counted twice
     assert clock.commands == 1
     put(encode(_command("a1", 7, 0.0)))
@@ -495,20 +497,25 @@ def test_the_world_accounts_late_commands_against_the_paced_deadline():
     world._take_newest("a1", 7, start_ns)
     assert world.held["a1"].seq == 7 and world.held_since["a1"] == world.plant.time
     assert (clock.commands, clock.late_commands) == (2, 1)
-    assert clock.worst_lateness_s == pytest.approx(0.3, abs=0.05)
+    assert clock.worst_lateness_s == lateness
     put(encode(_command("a1", 2, 0.0)))  # overtaken by the one of period 7: ignored
     world._take_newest("a1", 7, start_ns)
     assert world.held["a1"].seq == 7 and clock.commands == 2
+    # Against a clock started 0.15 s ago, period 8's command (deadline 0.9 s) is late too.
+    put(encode(_command("a1", 8, 0.0)))
+    world._take_newest("a1", 8, now_ns() - 150_000_000)
+    assert (clock.commands, clock.late_commands) == (3, 2)
+    assert clock.worst_lateness_s > 0.55  # 1.5 s - 0.9 s, less the wall time since the put
 
 
 def test_a_command_past_its_paced_deadline_is_a_miss_and_not_commanded():
-    # Period 0's deadline is 0.1 s of plant time after the paced clock's start: 10 ms of wall
-    # time at rtf 10. A clock started 15 ms before the commands came makes them 5 ms late
-    # (and on time if the deadline were a period later).
-    world, bus, _ = _paced_world()
+    # At rtf 1 period 0's deadline is 0.1 s of wall time after the paced clock's start. A clock
+    # started 150 ms before the commands came makes them 50 ms late (and on time if the
+    # deadline were a period later).
+    world, bus, _ = _paced_world({"sim.real_time_factor": 1.0})
     for agent in ("a1", "a2"):
         bus.declare_publisher(Keys(RUN).of(agent, "cmd")).put(encode(_command(agent, 0, 0.0)))
-    world._paced_period(0, time.monotonic(), now_ns() - 15_000_000)
+    world._paced_period(0, time.monotonic(), now_ns() - 150_000_000)
     assert world.commanded == {"a1": False, "a2": False}
     assert world.clocks["a1"].deadline_misses == world.clocks["a2"].deadline_misses == 1
     # A clock started as the command came: on time. No command from a live a2: a miss.
@@ -540,3 +547,94 @@ def test_an_interrupted_world_ends_after_the_period_it_is_in():
     assert all(len(states) == 2 for states in report.states.values())
     # Odometry of period 0 only: nothing is published after the run ended.
     assert sorted((o.agent, o.seq) for o in bus.odometry) == [("a1", 0), ("a2", 0)]
+
+
+# --- the lockstep loop, which the runs above are compared with ---
+
+
+def _lockstep_parts(settings=None):
+    from riskmpc.runner import build_agents, make_dynamics, make_plant
+
+    scenario = load_scenario(CROSSING, {**FAST, **(settings or {})})
+    dynamics = make_dynamics(scenario.model)
+    agents, _ = build_agents(scenario, dynamics)
+    return scenario, make_plant(scenario, dynamics), agents
+
+
+def test_the_lockstep_loop_calls_its_hooks_each_period_and_ends_when_asked():
+    from riskmpc.runtime.lockstep import run_closed_loop
+    from riskmpc.types import Setting
+
+    scenario, sim, agents = _lockstep_parts()
+    steps, periods, asked = [], [], []
+
+    def stop() -> bool:
+        asked.append(len(steps))
+        return len(steps) == 3
+
+    rollout = run_closed_loop(
+        sim,
+        agents,
+        Setting.DISTRIBUTED,  # no observation noise given: none
+        on_step=lambda k, t: steps.append((k, t)),
+        stop=stop,
+        on_period=lambda k, t, states, outputs: periods.append((k, t, sorted(outputs))),
+    )
+    assert rollout.exit_status is ExitStatus.INTERRUPTED
+    assert rollout.error == "stopped by SIGINT or SIGTERM"
+    assert steps == [(1, pytest.approx(0.1)), (2, pytest.approx(0.2)), (3, pytest.approx(0.3))]
+    assert periods == [(k, pytest.approx(0.1 * k), ["a1", "a2"]) for k in range(3)]
+    assert asked == [1, 2, 3]  # after every period
+    # The run's metrics are kept when it is stopped, as at any other end.
+    assert len(rollout.times) == 4 and set(rollout.pairs) == {("a1", "a2")}
+    assert rollout.path_length.keys() == {"a1", "a2"} and rollout.goal_times.keys() == {"a1", "a2"}
+    assert "min_altitude_plant_m" in rollout.plant_report
+
+
+def test_the_lockstep_loop_shows_the_neighbours_plans_only_in_the_distributed_setting():
+    from riskmpc.prediction import NoNoise, SharedPlan
+    from riskmpc.runtime.lockstep import _observe
+    from riskmpc.types import Setting
+
+    _, sim, _ = _lockstep_parts()
+    states = sim.reset(seed=0)
+    plans = {"a2": SharedPlan(4, np.zeros((11, 3)))}
+    for setting, expected in ((Setting.DISTRIBUTED, 4), (Setting.DECENTRALIZED, None)):
+        obs = _observe(5, "a1", states, sim, plans, setting, NoNoise())
+        (neighbour,) = obs.neighbours
+        assert obs.step == 5 and neighbour.id == "a2"
+        assert (None if neighbour.plan is None else neighbour.plan.step) == expected
+
+
+def test_run_scenario_hands_its_hooks_to_the_loop_and_times_the_run(monkeypatch):
+    from riskmpc.runtime import lockstep
+
+    scenario = load_scenario(CROSSING, FAST)
+    steps, periods = [], []
+    ticks = iter([50.0, 52.5])
+    monkeypatch.setattr(lockstep.time, "perf_counter", lambda: next(ticks, 52.5))
+    result = lockstep.run_scenario(
+        scenario,
+        on_step=lambda k, t: steps.append(k),
+        stop=lambda: len(steps) == 2,
+        on_period=lambda k, t, states, outputs: periods.append(k),
+    )
+    assert result.scenario is scenario and set(result.agents) == {"a1", "a2"}
+    assert result.rollout.exit_status is ExitStatus.INTERRUPTED
+    assert (steps, periods) == ([1, 2], [0, 1])
+    assert result.wall_time_s == pytest.approx(2.5)
+    assert result.runtime == {"runtime": "lockstep"}
+
+
+def test_a_command_for_a_later_period_waits_for_its_period_and_does_not_hide_this_ones():
+    """An agent that plans ahead (dead-time compensation) sends period 1's command during
+    period 0: the world plays period 0's command in period 0 and counts it on time."""
+    world, bus, scenario = _paced_world({"sim.real_time_factor": 1.0})
+    put = bus.declare_publisher(Keys(RUN).of("a1", "cmd")).put
+    start_ns = now_ns() - 50_000_000  # 50 ms into period 0 (0.1 s of wall time at rtf 1)
+    put(encode(_command("a1", 0, 1.0)))
+    put(encode(_command("a1", 1, -1.0)))
+    world._paced_period(0, time.monotonic(), start_ns)
+    assert world.states["a1"][3] == pytest.approx(1.0 * scenario.mpc.dt)
+    assert world.commanded["a1"] and world.clocks["a1"].deadline_misses == 0
+    assert world.held["a1"].seq == 0
