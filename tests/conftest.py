@@ -62,6 +62,17 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
 
 
 CROSSING = Path(__file__).resolve().parents[1] / "scenarios" / "crossing.yaml"
+# The crossing made quick for runs compared across runtimes: noise on perception and prediction,
+# so that a run in processes must draw the lockstep loop's streams, and no wall-clock cut of the
+# planning, so that the runs do not depend on the load.
+COMPARABLE_CROSSING = {
+    "model.kind": "double_integrator",
+    "mpc.horizon": 10,
+    "risk.n_samples": 5,
+    "noise.observation_std": 0.02,
+    "noise.prediction_std": 0.02,
+    "mpc.time_budget_s": 10.0,
+}
 
 
 def far_crossing(folder: Path, half_m: float) -> Path:

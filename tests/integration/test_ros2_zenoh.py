@@ -20,7 +20,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from conftest import require
+from conftest import COMPARABLE_CROSSING, require
 
 require("zenoh")
 require("rosbags")
@@ -40,12 +40,7 @@ from riskmpc.wire.messages import Odometry  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {
-    "model.kind": "double_integrator",
-    "mpc.horizon": 10,
-    "risk.n_samples": 5,
-    "noise.observation_std": 0.02,
-    "noise.prediction_std": 0.02,
-    "mpc.time_budget_s": 10.0,  # runs compared must not depend on load
+    **COMPARABLE_CROSSING,
     "sim.real_time_factor": 0,
     "sim.t_final": 2.0,
 }

@@ -20,7 +20,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from conftest import far_crossing, orphans_after_killing, require  # noqa: E402
+from conftest import COMPARABLE_CROSSING, far_crossing, orphans_after_killing, require  # noqa: E402
 
 require("zenoh")
 msgspec = require("msgspec")
@@ -35,16 +35,7 @@ from riskmpc.types import ExitStatus  # noqa: E402
 from riskmpc.wire.messages import Command, Odometry, Plan, encode  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
-# Noise on perception and prediction: the barrier runs must draw the lockstep loop's streams.
-FAST = {
-    "model.kind": "double_integrator",
-    "mpc.horizon": 10,
-    "risk.n_samples": 5,
-    "noise.observation_std": 0.02,
-    "noise.prediction_std": 0.02,
-    # No wall-clock cut of the planning: runs compared across processes must not depend on load.
-    "mpc.time_budget_s": 10.0,
-}
+FAST = dict(COMPARABLE_CROSSING)
 FAST_SET = [f"--set={k}={v}" for k, v in FAST.items()]
 STATE = ["px", "py", "pz", "vx", "vy", "vz"]
 

@@ -22,7 +22,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from conftest import require  # noqa: E402
+from conftest import COMPARABLE_CROSSING, require  # noqa: E402
 
 require("msgspec")
 
@@ -38,15 +38,8 @@ from riskmpc.types import ExitStatus  # noqa: E402
 from riskmpc.wire.messages import Command, Odometry, decode, encode, now_ns  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
-# Noise on perception and prediction, so that the processes must draw the lockstep loop's
-# streams; no wall-clock cut of the planning, so that the runs do not depend on the load.
 FAST = {
-    "model.kind": "double_integrator",
-    "mpc.horizon": 10,
-    "risk.n_samples": 5,
-    "noise.observation_std": 0.02,
-    "noise.prediction_std": 0.02,
-    "mpc.time_budget_s": 10.0,
+    **COMPARABLE_CROSSING,
     "sim.real_time_factor": 0.0,
     # A world that hears no command (a bug) gives up on a period after this long [s].
     "runtime.barrier_timeout_s": 5.0,
