@@ -127,6 +127,15 @@ def clock(monkeypatch: pytest.MonkeyPatch) -> StillClock:
     return still
 
 
+@pytest.fixture
+def bus(monkeypatch: pytest.MonkeyPatch):
+    """The stand-in Zenoh session (tests/stand_in_bus.py) that every process of the test opens."""
+    require("msgspec")
+    from stand_in_bus import patch_sessions
+
+    return patch_sessions(monkeypatch)
+
+
 def wait_for_journal_segments(folder: Path, count: int, proc: subprocess.Popen) -> None:
     """Wait (up to 90 s) until the run `proc` has written `count` journal segments into
     `folder`: past its imports and its first periods, however loaded the machine is."""

@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 import threading
 import time
-from collections import Counter
 from contextlib import contextmanager
 from pathlib import Path
 from types import SimpleNamespace
@@ -35,7 +34,8 @@ from riskmpc.runtime.node import NodeReport, NodeSpec  # noqa: E402
 from riskmpc.runtime.transport import Keys  # noqa: E402
 from riskmpc.runtime.world import WorldReport, WorldSpec, _ticks_per_period, _World  # noqa: E402
 from riskmpc.types import ExitStatus  # noqa: E402
-from riskmpc.wire.messages import Command, Odometry, decode, encode, now_ns  # noqa: E402
+from riskmpc.wire.messages import Command, encode, now_ns  # noqa: E402
+from stand_in_bus import RUN, Bus, Pipe  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {
@@ -45,40 +45,6 @@ FAST = {
     "runtime.barrier_timeout_s": 5.0,
 }
 WATCHDOG_S = 20.0  # a run that is not over by then is interrupted after its period
-RUN = "r1"
-
-
-class Bus:
-    """One stand-in Zenoh session for every process of a run; counts what was put per topic."""
-
-    def __init__(self) -> None:
-        self._subscribers: list[tuple[list[str], object]] = []
-        self._lock = threading.Lock()
-        self.put_count: Counter[str] = Counter()
-        self.odometry: list[Odometry] = []
-        self.configs: list[tuple] = []  # run_session_config's arguments, per process
-
-    def declare_subscriber(self, key: str, callback) -> object:
-        with self._lock:
-            self._subscribers.append((key.split("/"), callback))
-        return object()
-
-    def declare_publisher(self, key: str, express: bool = True) -> SimpleNamespace:
-        return SimpleNamespace(put=lambda payload: self._put(key, payload))
-
-    def _put(self, key: str, payload: bytes) -> None:
-        parts = key.split("/")
-        with self._lock:
-            self.put_count[parts[-1]] += 1
-            if parts[-1] == "odom":
-                self.odometry.append(decode(payload, Odometry, 1 << 20))
-            subscribers = list(self._subscribers)
-        sample = SimpleNamespace(key_expr=key, payload=SimpleNamespace(to_bytes=lambda: payload))
-        for pattern, callback in subscribers:
-            if len(pattern) == len(parts) and all(
-                p in ("*", q) for p, q in zip(pattern, parts, strict=True)
-            ):
-                callback(sample)
 
 
 def _world(scenario, bus, alive, interrupt=None) -> _World:
@@ -109,40 +75,6 @@ def _moving(world: _World, agent: str, vx: float) -> None:
 
 def _report(world: _World) -> WorldReport:
     return WorldReport.before_run(0, world.ids, world.clocks)
-
-
-class Pipe:
-    """Stands in for a process's pipe to the launcher: keeps what was sent."""
-
-    def __init__(self) -> None:
-        self.sent: list[object] = []
-        self.closed = False
-
-    def send(self, item: object) -> None:
-        self.sent.append(item)
-
-    def close(self) -> None:
-        self.closed = True
-
-
-@pytest.fixture
-def bus(monkeypatch) -> Bus:
-    """The bus every process of the test opens as its session (no Zenoh, no TLS)."""
-    shared = Bus()
-
-    @contextmanager
-    def opened(config):
-        assert config == ("session of", RUN)
-        yield shared
-
-    def config(*args):
-        shared.configs.append(args)
-        return ("session of", args[-1])
-
-    for module in (world_module, node_module):
-        monkeypatch.setattr(module, "open_session", opened)
-        monkeypatch.setattr(module, "run_session_config", config)
-    return shared
 
 
 def _nodes(scenario, live, stop):

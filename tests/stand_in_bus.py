@@ -1,0 +1,97 @@
+"""A stand-in for the Zenoh sessions of a run's processes, for tests that run them in one process.
+
+`Bus` is one session shared by every process of a run: a put reaches every matching subscriber
+at once, on the putting thread, as Zenoh's callback threads would hand it over. `patch_sessions`
+has `open_session` and `run_session_config` of the world and the node modules hand it out. A
+thread can be muted, as a SIGKILLed process falls silent: what it publishes and what it
+subscribed to are cut off.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import Counter
+from contextlib import contextmanager
+from types import SimpleNamespace
+
+import pytest
+
+from riskmpc.runtime import node as node_module
+from riskmpc.runtime import world as world_module
+from riskmpc.wire.messages import Odometry, decode
+
+RUN = "r1"  # the run's name (its key prefix is riskmpc/r1)
+
+
+class Bus:
+    """One stand-in Zenoh session for every process of a run; counts what was put per topic."""
+
+    def __init__(self) -> None:
+        self._subscribers: list[tuple[list[str], object, threading.Thread]] = []
+        self._lock = threading.Lock()
+        self.muted: set[threading.Thread] = set()
+        self.put_count: Counter[str] = Counter()
+        self.odometry: list[Odometry] = []
+        self.configs: list[tuple] = []  # run_session_config's arguments, per process
+
+    def declare_subscriber(self, key: str, callback) -> object:
+        with self._lock:
+            self._subscribers.append((key.split("/"), callback, threading.current_thread()))
+        return object()
+
+    def declare_publisher(self, key: str, express: bool = True) -> SimpleNamespace:
+        owner = threading.current_thread()
+        return SimpleNamespace(put=lambda payload: self._put(key, payload, owner))
+
+    def mute(self, thread: threading.Thread) -> None:
+        with self._lock:
+            self.muted.add(thread)
+
+    def _put(self, key: str, payload: bytes, owner: threading.Thread | None = None) -> None:
+        parts = key.split("/")
+        with self._lock:
+            if owner in self.muted:
+                return
+            self.put_count[parts[-1]] += 1
+            if parts[-1] == "odom":
+                self.odometry.append(decode(payload, Odometry, 1 << 20))
+            subscribers = [s for s in self._subscribers if s[2] not in self.muted]
+        sample = SimpleNamespace(key_expr=key, payload=SimpleNamespace(to_bytes=lambda: payload))
+        for pattern, callback, _ in subscribers:
+            if len(pattern) == len(parts) and all(
+                p in ("*", q) for p, q in zip(pattern, parts, strict=True)
+            ):
+                callback(sample)
+
+
+class Pipe:
+    """Stands in for a process's pipe to the launcher: keeps what was sent."""
+
+    def __init__(self) -> None:
+        self.sent: list[object] = []
+        self.closed = False
+
+    def send(self, item: object) -> None:
+        self.sent.append(item)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def patch_sessions(monkeypatch: pytest.MonkeyPatch, run: str = RUN) -> Bus:
+    """Every process of the test opens the returned bus as its session (no Zenoh, no TLS)."""
+    shared = Bus()
+
+    @contextmanager
+    def opened(config):
+        assert config == ("session of", run)
+        yield shared
+
+    def config(*args):
+        shared.configs.append(args)
+        return ("session of", args[-1])
+
+    for module in (world_module, node_module):
+        monkeypatch.setattr(module, "open_session", opened)
+        monkeypatch.setattr(module, "run_session_config", config)
+    return shared
