@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import stat
 import threading
 import time
@@ -22,7 +21,6 @@ from riskmpc.config import load_scenario  # noqa: E402
 from riskmpc.runtime.launch import run_zenoh  # noqa: E402
 from riskmpc.runtime.security import (  # noqa: E402
     WORLD,
-    check_endpoints,
     make_certificates,
     run_session_config,
 )
@@ -53,22 +51,8 @@ def test_certificates_are_signed_by_the_run_ca_and_name_each_process(certificate
         make_certificates(certificates, ["a3"])
 
 
-def test_listening_off_loopback_needs_tls_or_insecure():
-    runtime = load_scenario(CROSSING).runtime
-    with pytest.raises(ValueError, match="off loopback every process must authenticate"):
-        check_endpoints("tcp/0.0.0.0:7447", [], runtime)
-    check_endpoints("tcp/127.0.0.1:7447", [], runtime)
-    # Loopback by name, by any 127/8 address and by IPv6 (bracketed); a host name that is not
-    # localhost may resolve anywhere, so it is refused like an address off loopback.
-    for host in ("localhost", "127.0.0.5", "[::1]"):
-        check_endpoints(f"tcp/{host}:7447", [], runtime)
-    for host in ("example.org", "10.0.0.1", "[fe80::1]", "LOCALHOST.example"):
-        with pytest.raises(ValueError, match=f"listen tcp/{re.escape(host)}:7447: off loopback"):
-            check_endpoints(f"tcp/{host}:7447", [], runtime)
-    check_endpoints("tcp/0.0.0.0:7447", [], runtime.model_copy(update={"insecure": True}))
-    secured = runtime.model_copy(update={"tls_dir": "/certs"})
-    with pytest.raises(ValueError, match="every endpoint is tls/HOST:PORT"):
-        check_endpoints("tls/0.0.0.0:7447", ["tcp/10.0.0.1:7447"], secured)
+def test_the_cli_refuses_endpoints_that_do_not_fit_the_security_settings():
+    # (tests/unit/test_security_checks.py checks the endpoints themselves.)
     done = CliRunner().invoke(
         app,
         ["run", str(CROSSING), "--runtime", "zenoh", "--out", "unused"]
