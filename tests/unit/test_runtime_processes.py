@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
 import threading
 import time
@@ -24,6 +25,7 @@ from conftest import require  # noqa: E402
 require("msgspec")
 
 from riskmpc.config import load_scenario  # noqa: E402
+from riskmpc.runtime import node as node_module  # noqa: E402
 from riskmpc.runtime.faults import Faults  # noqa: E402
 from riskmpc.runtime.node import NodeSpec, _Node  # noqa: E402
 from riskmpc.runtime.transport import Inbox, Keys  # noqa: E402
@@ -615,3 +617,126 @@ def test_inbox_hands_each_message_it_keeps_to_its_listener_and_measures_its_late
     assert heard == [message]
     (latency,) = inbox.stats.latency_ms
     assert 2000.0 <= latency < 3000.0
+
+
+class FakeMirror:
+    """Stands in for the ROS 2 mirror of a process (riskmpc.ros2.mirror): records its use."""
+
+    def __init__(self, *args) -> None:
+        self.args = args
+        self.published: list[tuple[str, object]] = []
+        self.taken: list[tuple] = []
+        self.odom_in = {"received": 3, "forwarded": 2, "malformed": 1}
+
+    def publish(self, topic: str, message) -> bool:
+        self.published.append((topic, message))
+        return topic == "odom"  # the mirror has a ROS 2 form of odometry only, here
+
+    def take_odometry(self, agent, commanded, forward) -> None:
+        self.taken.append((agent, commanded, forward))
+
+
+def _ros2_node(monkeypatch, odom_from_ros2: bool):
+    mirrors: list[FakeMirror] = []
+
+    def mirror_for(*args):
+        mirrors.append(FakeMirror(*args))
+        return mirrors[-1]
+
+    monkeypatch.setattr(node_module, "mirror_for", mirror_for)
+    scenario = load_scenario(CROSSING, {**FAST, "runtime.ros2": True})
+    spec = NodeSpec(
+        scenario.model_dump(mode="json"),
+        "a1",
+        "r1",
+        "tcp/127.0.0.1:1",
+        (),
+        Faults(),
+        odom_from_ros2=odom_from_ros2,
+    )
+    session = FakeSession()
+    node = _Node(spec, session)
+    (mirror,) = mirrors
+    assert mirror.args == (session, scenario, node.dynamics, "a1")
+    return node, session, mirror
+
+
+def test_a_node_takes_its_own_odometry_from_ros2_only_when_asked_and_only_with_the_mirror(
+    monkeypatch,
+):
+    scenario = load_scenario(CROSSING, FAST)
+    spec = NodeSpec(
+        scenario.model_dump(mode="json"),
+        "a1",
+        "r1",
+        "tcp/127.0.0.1:1",
+        (),
+        Faults(),
+        odom_from_ros2=True,
+    )
+    with pytest.raises(ValueError) as refused:
+        _Node(spec, FakeSession())
+    assert str(refused.value) == "odom_from_ros2 needs runtime.ros2 (riskmpc agent --ros2)"
+    _, _, mirror = _ros2_node(monkeypatch, odom_from_ros2=False)
+    assert mirror.taken == []
+    node, session, mirror = _ros2_node(monkeypatch, odom_from_ros2=True)
+    ((agent, commanded, forward),) = mirror.taken
+    assert agent == "a1"
+    # Period k's odometry says "commanded" when the command of period k-1 went out.
+    node.commanded_period = 4
+    assert [commanded(k) for k in (4, 5, 6)] == [False, True, False]
+    # What ROS 2 sent goes out as the agent's odometry on the run's keys, and to the mirror.
+    odom = _odom("a1", 5, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+    forward(odom)
+    ((key, payload),) = session.sent
+    assert key == Keys("r1").of("a1", "odom") and decode(payload, Odometry, 4096) == odom
+    assert mirror.published == [("odom", odom)]
+    report = node.close_report()
+    assert report.topics["odom"]["sent"] == report.topics["ros2_odom"]["sent"] == 1
+    # The report keeps what the mirror counted at the end, as a copy.
+    assert report.odom_in == {"received": 3, "forwarded": 2, "malformed": 1}
+    mirror.odom_in["received"] += 1
+    assert report.odom_in["received"] == 3
+
+
+def test_a_node_without_ros2_reports_no_ros2_odometry():
+    node, _ = _node()
+    assert node.ros2 is None and node.close_report().odom_in == {}
+
+
+def test_an_agent_run_on_its_own_ends_on_sigterm_and_restores_the_handler(bus, monkeypatch):
+    scenario = load_scenario(CROSSING, FAST)
+    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r1", "tcp/127.0.0.1:1", (), Faults())
+
+    def before(*_):
+        raise AssertionError("the agent's own handler should have been called")
+
+    previous = signal.signal(signal.SIGTERM, before)
+    try:
+        # No world: the agent waits for its odometry until SIGTERM (its handler called as
+        # the signal would, without signalling the test's process).
+        timer = threading.Timer(0.5, lambda: signal.getsignal(signal.SIGTERM)(signal.SIGTERM, None))
+        timer.start()
+        began = time.monotonic()
+        report = node_module.run_standalone(spec)
+        timer.join()
+        assert time.monotonic() - began >= 0.5
+        assert signal.getsignal(signal.SIGTERM) is before
+        assert (report.agent_id, report.steps, report.pid) == ("a1", 0, os.getpid())
+        assert bus.put_count["heartbeat"] >= 1  # it announced itself while it waited
+        # Interrupted after its report (Ctrl-C at the end): the report; before it: an error.
+        sent = node_module.NodeReport("a1", 1, 0, steps=7)
+
+        def interrupted(spec, sink, stop, report=None):
+            if report is not None:
+                sink.send(report)
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(node_module, "node_main", lambda *a: interrupted(*a, report=sent))
+        assert node_module.run_standalone(spec) is sent
+        monkeypatch.setattr(node_module, "node_main", interrupted)
+        with pytest.raises(RuntimeError, match="agent a1 stopped before it could report"):
+            node_module.run_standalone(spec)
+        assert signal.getsignal(signal.SIGTERM) is before
+    finally:
+        signal.signal(signal.SIGTERM, previous)

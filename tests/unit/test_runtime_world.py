@@ -563,3 +563,30 @@ def test_a_command_for_a_later_period_waits_for_its_period_and_does_not_hide_thi
     assert world.states["a1"][3] == pytest.approx(1.0 * scenario.mpc.dt)
     assert world.commanded["a1"] and world.clocks["a1"].deadline_misses == 0
     assert world.held["a1"].seq == 0
+
+
+def test_the_world_mirrors_its_odometry_to_ros2_when_the_run_asks(monkeypatch):
+    mirrors = []
+
+    class Mirror:
+        def __init__(self, *args) -> None:
+            self.args, self.published = args, []
+            mirrors.append(self)
+
+        def publish(self, topic, message) -> bool:
+            self.published.append((topic, message))
+            return True
+
+    monkeypatch.setattr(world_module, "mirror_for", Mirror)
+    scenario = load_scenario(CROSSING, {**FAST, "runtime.ros2": True})
+    bus = Bus()
+    world = _world(scenario, bus, [1, 1])
+    (mirror,) = mirrors
+    assert mirror.args == (bus, scenario, world.dynamics, "world")
+    world.states = world.plant.reset(seed=0)
+    world.publish(0)
+    assert [(t, m.agent, m.seq) for t, m in mirror.published] == [
+        ("odom", "a1", 0),
+        ("odom", "a2", 0),
+    ]
+    assert world.out.stats["ros2_odom"].sent == world.out.stats["odom"].sent == 2
