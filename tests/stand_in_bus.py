@@ -94,4 +94,24 @@ def patch_sessions(monkeypatch: pytest.MonkeyPatch, run: str = RUN) -> Bus:
     for module in (world_module, node_module):
         monkeypatch.setattr(module, "open_session", opened)
         monkeypatch.setattr(module, "run_session_config", config)
+    monkeypatch.setattr(world_module, "_World", _one_at_a_time(world_module._World))
+    monkeypatch.setattr(node_module, "_Node", _one_at_a_time(node_module._Node))
     return shared
+
+
+_BUILDING = threading.Lock()
+
+
+def _one_at_a_time(cls: type) -> type:
+    """`cls`, built by one thread at a time: the world and the agents build CasADi functions,
+    and CasADi's symbolic graphs are not thread-safe (two threads building at once can crash
+    the interpreter). Processes never share them; threads standing in for processes must not
+    build them at once."""
+
+    class Built(cls):  # type: ignore[misc, valid-type]
+        def __init__(self, *args, **kwargs) -> None:
+            with _BUILDING:
+                super().__init__(*args, **kwargs)
+
+    Built.__name__ = Built.__qualname__ = cls.__name__
+    return Built

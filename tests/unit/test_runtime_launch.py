@@ -34,6 +34,7 @@ from riskmpc.runtime.lockstep import run_scenario  # noqa: E402
 from riskmpc.runtime.node import NodeReport, NodeSpec, StepReport  # noqa: E402
 from riskmpc.runtime.transport import free_ports  # noqa: E402
 from riskmpc.runtime.world import AgentClock, WorldReport, WorldTick  # noqa: E402
+from riskmpc.sim.monitor import PairMetrics  # noqa: E402
 from riskmpc.types import ExitStatus  # noqa: E402
 from stand_in_bus import RUN  # noqa: E402
 
@@ -112,10 +113,21 @@ class ThreadProcess:
         self.sigkill()
 
     def is_alive(self) -> bool:
-        return self.thread.is_alive()
+        # Killed, it is dead at once, as a SIGKILLed process is; its muted thread ends later.
+        return self.thread.is_alive() and not self.killed.is_set()
 
     def join(self, timeout: float | None = None) -> None:
-        self.thread.join(timeout)
+        if not self.killed.is_set():
+            self.thread.join(timeout)
+
+
+class _Bytes(list):
+    """A shared array of signed chars, as `Array("b", ...)`: it holds integers only."""
+
+    def __setitem__(self, index, value) -> None:
+        if not isinstance(value, int):
+            raise TypeError(f"an integer is required, not {type(value).__name__}")
+        super().__setitem__(index, value)
 
 
 class ThreadContext:
@@ -132,9 +144,9 @@ class ThreadContext:
         assert code == "d"
         return SimpleNamespace(value=initial)
 
-    def Array(self, code: str, initial: list[int]) -> list[int]:  # noqa: N802
+    def Array(self, code: str, initial: list[int]) -> _Bytes:  # noqa: N802
         assert code == "b"
-        return list(initial)
+        return _Bytes(initial)
 
     def Event(self) -> threading.Event:  # noqa: N802
         return threading.Event()
@@ -177,11 +189,14 @@ def _watchdog():
     return lambda: time.monotonic() > deadline
 
 
-def test_run_zenoh_flies_the_lockstep_run_and_collects_every_processs_record(threads, bus):
+def test_run_zenoh_flies_the_lockstep_run_and_collects_every_processs_record(
+    threads, bus, monkeypatch
+):
     port = free_ports(1)[0]
     scenario = _scenario({"runtime.world_port": port})
     lockstep = run_scenario(scenario).rollout
     started, stepped, periods = [], [], []
+    monkeypatch.setattr(launch, "check_ros2", lambda s: pytest.fail("runtime.ros2 is off"))
     result = launch.run_zenoh(
         scenario,
         on_step=lambda k, t: stepped.append((k, t)),
@@ -215,12 +230,19 @@ def test_run_zenoh_flies_the_lockstep_run_and_collects_every_processs_record(thr
     assert rollout.goal_tolerance == scenario.sim.goal_tolerance
     assert rollout.time_budget_s == scenario.mpc.time_budget_s
     # The controllers of the audit record, one per agent, and the run's wall time.
-    assert sorted(result.controllers) == ["a1", "a2"]
+    assert result.scenario is scenario and sorted(result.controllers) == ["a1", "a2"]
     assert 0 < result.wall_time_s < WATCHDOG_S + 30
     # One world and one process per agent, each tied to the launcher, all ended normally.
     world, *agents = threads.processes
     assert len(agents) == 2 and threads.tied == [os.getpid()] * 3
     assert [p.exitcode for p in threads.processes] == [0, 0, 0] and not threads.signals
+    # The world listens on the run's endpoint; each agent on its own, connecting to it.
+    sessions = {name: (listen, tuple(connect)) for listen, connect, _, name, _ in bus.configs}
+    assert sessions["world"] == (f"tcp/127.0.0.1:{port}", ())
+    for a in ("a1", "a2"):
+        listen, connect = sessions[a]
+        assert listen.startswith("tcp/127.0.0.1:") and listen != sessions["world"][0]
+        assert connect == (f"tcp/127.0.0.1:{port}",)
     # The hooks: the endpoint once, the plant's progress period by period, and the journal's
     # periods in order (each with its states and steps), a couple of periods behind the world.
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -354,22 +376,23 @@ def test_a_restart_fault_starts_a_fresh_process_whose_steps_continue_the_record(
     assert len(periods) < n and periods[0] == 0
 
 
+NAME_AND_PORT = (
+    "--remote: set runtime.run_name and runtime.world_port, so that the remote agents know "
+    "where to connect and which keys to use"
+)
+
+
 @pytest.mark.parametrize(
     ("settings", "remote", "fault", "message"),
     [
-        ({}, ("a3",), None, r"--remote: unknown agents \['a3'\] \(agents: \['a1', 'a2'\]\)"),
-        (
-            {"runtime.run_name": "", "runtime.world_port": 7447},
-            ("a2",),
-            None,
-            "set runtime.run_name and runtime.world_port",
-        ),
-        ({}, ("a2",), None, "set runtime.run_name and runtime.world_port"),
+        ({}, ("a3",), None, "--remote: unknown agents ['a3'] (agents: ['a1', 'a2'])"),
+        ({"runtime.run_name": "", "runtime.world_port": 7447}, ("a2",), None, NAME_AND_PORT),
+        ({}, ("a2",), None, NAME_AND_PORT),
         (
             {"runtime.world_port": 7447},
             ("a2",),
             ProcessFault("a2", 1.0, restart=True),
-            "only for agents started here, not --remote ones",
+            "--fault kill/restart: only for agents started here, not --remote ones",
         ),
     ],
 )
@@ -377,8 +400,9 @@ def test_run_zenoh_refuses_bad_remote_settings_before_it_starts_a_process(
     threads, settings, remote, fault, message
 ):
     faults = Faults(processes=(fault,)) if fault else None
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError) as refused:
         launch.run_zenoh(_scenario(settings), faults, remote=remote)
+    assert str(refused.value) == message
     assert threads.processes == []
 
 
@@ -454,8 +478,8 @@ def test_the_feed_hands_each_period_on_once_two_periods_behind_the_world():
     assert got[1][3] == {"a1": second.received[0].step, "a2": None}
     assert got[2][3] == {"a1": None, "a2": None}
     np.testing.assert_array_equal(got[2][2]["a1"], np.full(6, 2))
-    feed()  # nothing new: nothing handed on twice
-    assert len(got) == 3
+    feed()  # nothing new: nothing handed on twice, and no step kept once handed on
+    assert len(got) == 3 and feed.steps == {"a1": {}, "a2": {}}
 
 
 def test_shutdown_stops_the_children_and_kills_one_that_does_not_exit(monkeypatch):
@@ -623,3 +647,47 @@ def test_the_launcher_listens_with_tls_when_the_run_has_certificates(threads, tm
     secure.stop.set()
     process.join(10)
     assert not process.is_alive() and process.exitcode == 0
+
+
+def test_the_rollout_takes_each_periods_newest_step_and_none_past_the_last_period():
+    scenario = _scenario()
+    report = WorldReport.before_run(7, ["a1", "a2"], {})
+    report.times = [0.0, 0.1, 0.2]  # two periods
+    report.states = {"a1": [np.zeros(6)] * 3, "a2": [np.ones(6)] * 3}
+    report.exit_status = ExitStatus.TIME_LIMIT
+    report.goal_times, report.path_length = {"a1": None, "a2": 0.15}, {"a1": 0.0, "a2": 1.0}
+    report.plant = {"min_altitude_plant_m": 0.9}
+    s0, s1, late, again = _step(0), _step(1), _step(2), _step(1)
+    first = SimpleNamespace(received=[StepReport("a1", s0, ()), StepReport("a1", s1, ())])
+    # A restarted process stepped period 1 again, and on odometry of the final state.
+    second = SimpleNamespace(
+        received=["x", StepReport("a1", again, ()), StepReport("a1", late, ())]
+    )
+    launcher = SimpleNamespace(scenario=scenario, agents={"a1": [first, second], "a2": []})
+    rollout = launch._rollout(report, launcher)
+    assert rollout.steps == {"a1": [s0, again], "a2": []}
+    assert rollout.times == [0.0, 0.1, 0.2] and rollout.states is report.states
+    assert rollout.exit_status is ExitStatus.TIME_LIMIT and rollout.error is None
+    assert rollout.goal_times == {"a1": None, "a2": 0.15}
+    assert rollout.path_length == {"a1": 0.0, "a2": 1.0}
+    assert rollout.plant_report == {"min_altitude_plant_m": 0.9}
+    assert rollout.goal_tolerance == scenario.sim.goal_tolerance
+    # The metrics a summary takes from it.
+    np.testing.assert_array_equal(rollout.state_array("a2"), np.ones((3, 6)))
+    assert not rollout.collided
+    rollout.pairs = {("a1", "a2"): PairMetrics(2.0, 0.7), ("a1", "a3"): PairMetrics(1.0, 0.4)}
+    assert rollout.min_pairwise_distance() == 0.4
+
+
+def test_a_ros2_run_is_checked_before_any_process_starts(threads, monkeypatch):
+    checked = []
+
+    def check_ros2(scenario):
+        checked.append(scenario)
+        raise ValueError("runtime.ros2: refused here")
+
+    monkeypatch.setattr(launch, "check_ros2", check_ros2)
+    scenario = _scenario({"runtime.ros2": True})
+    with pytest.raises(ValueError, match="refused here"):
+        launch.run_zenoh(scenario)
+    assert checked == [scenario] and threads.processes == []

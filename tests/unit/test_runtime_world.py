@@ -50,7 +50,7 @@ WATCHDOG_S = 20.0  # a run that is not over by then is interrupted after its per
 def _world(scenario, bus, alive, interrupt=None) -> _World:
     spec = WorldSpec(scenario.model_dump(mode="json"), RUN, "tcp/127.0.0.1:1", Faults())
     interrupt = threading.Event() if interrupt is None else interrupt
-    return _World(spec, bus, SimpleNamespace(value=0.0), alive, interrupt)
+    return world_module._World(spec, bus, SimpleNamespace(value=0.0), alive, interrupt)
 
 
 @contextmanager
