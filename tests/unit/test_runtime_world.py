@@ -186,7 +186,9 @@ def test_the_world_and_nodes_in_barrier_mode_fly_the_lockstep_run(bus):
     assert report.max_lag_s == 0.0  # barrier mode keeps no pace
     assert report.topics["cmd"]["received"] == 2 * (n - 1)
     assert report.topics["odom"]["sent"] == bus.put_count["odom"] >= 2 * n - 2
-    assert report.topics["heartbeat"]["received"] == bus.put_count["heartbeat"]
+    # Each node's heartbeat after its last command may come after the world's report.
+    heard = report.topics["heartbeat"]["received"]
+    assert bus.put_count["heartbeat"] - 2 <= heard <= bus.put_count["heartbeat"]
     # One tick per period, carrying the states at its start, for the launcher's journal.
     assert [t.k for t in ticks] == list(range(n - 1))
     for tick in ticks:
