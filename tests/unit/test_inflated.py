@@ -379,3 +379,39 @@ def test_certificate_is_the_exact_slack_near_the_margin_for_every_neighbour_and_
                 np.testing.assert_allclose(slack, deltas, atol=1e-5)
             else:
                 assert np.all(slack >= -1e-7)
+
+
+def test_inside_a_box_the_direction_is_the_nearest_faces_normal_and_the_gap_its_depth():
+    shape = box((2.0, 4.0, 6.0), yaw=0.7)
+    frame = box_frame(shape.A, shape.b)
+    R = shape.A[:3].T  # body to world
+    # Body points inside, each nearest to another face: +x, -y, +z, -x.
+    body = np.array([[0.8, 0.1, 0.2], [0.1, -1.9, 0.3], [-0.2, 0.5, 2.9], [-0.95, 0.0, 0.0]])
+    faces = [
+        np.array([1.0, 0, 0]),
+        np.array([0, -1.0, 0]),
+        np.array([0, 0, 1.0]),
+        np.array([-1.0, 0, 0]),
+    ]
+    points = body @ R.T
+    normals = frame.outward_directions(points)
+    for point, q, face, normal in zip(points, body, faces, normals, strict=True):
+        np.testing.assert_allclose(normal, R @ face, atol=1e-12)
+        depth = np.min(np.array([1.0, 2.0, 3.0]) - np.abs(q))  # to the nearest face
+        gap = normal @ point - frame.support(normal)
+        assert gap == pytest.approx(-depth, abs=1e-12)
+
+
+def test_the_projections_caps_are_refused_by_their_rule_and_a_zero_cap_is_allowed():
+    shape = box((1.0, 1.0, 1.0))
+    samples = np.array([[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]])
+    for caps in ([1.0], [1.2, -0.1], [0.4, 0.5], [[1.0, 1.0, 1.0]]):
+        with pytest.raises(ValueError) as refused:
+            project_inflated(np.array([3.0, 0, 0]), shape, samples, caps)
+        got = np.asarray(caps, float).reshape(-1)
+        assert str(refused.value) == (f"caps must be (n,) = (2,), >= 0, summing to >= 1; got {got}")
+    # A cap of 0 leaves that sample out: K is the box shifted by the other one only, to
+    # x in [-1, 0] (the left-out sample would have brought it to x = 1).
+    projection = project_inflated(np.array([3.0, 0, 0]), shape, samples, [0.0, 1.0])
+    assert projection.distance == pytest.approx(3.0, abs=1e-7)
+    np.testing.assert_allclose(projection.weights, [0.0, 1.0], atol=1e-7)
