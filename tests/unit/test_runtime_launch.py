@@ -2,10 +2,11 @@
 
 `ThreadContext` stands in for the `spawn` context: each "process" runs its entry point on a
 thread of the test's process with its own copy of its pipe's end, as a spawned child has, and
-the stand-in bus (tests/stand_in_bus.py) as its Zenoh session. A SIGKILL mutes the thread on the
-bus and cuts its pipe off, as the kernel would; the thread itself ends when it next looks at its
-stop event. So `run_zenoh` is checked end to end (the records it collects, its faults, its
-hooks, its errors) in seconds; tests/integration/test_runtime_zenoh.py runs real processes.
+the stand-in bus (tests/stand_in_bus.py) as its Zenoh session. A SIGKILLed process is dead at
+once: its thread is muted on the bus and its pipe cut off, as the kernel would do, and the thread
+ends when it next looks at its stop event. So `run_zenoh` is checked end to end (the records it
+collects, its faults, its hooks, its errors) in seconds; tests/integration/test_runtime_zenoh.py
+runs real processes.
 """
 
 from __future__ import annotations
@@ -350,7 +351,7 @@ def test_a_kill_fault_sigkills_the_agent_whose_robot_then_brakes(threads):
 
 
 def test_a_restart_fault_starts_a_fresh_process_whose_steps_continue_the_record(threads):
-    scenario = _scenario({"sim.t_final": 3.0})
+    scenario = _scenario({"sim.t_final": 4.0})
     faults = Faults(
         processes=(ProcessFault("a2", 0.5, restart=False), ProcessFault("a2", 1.0, restart=True))
     )
