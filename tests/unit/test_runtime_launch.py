@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import multiprocessing as mp
 import os
+import re
 import signal
 import threading
 import time
@@ -242,7 +243,7 @@ def test_run_zenoh_flies_the_lockstep_run_and_collects_every_processs_record(
     assert sessions["world"] == (f"tcp/127.0.0.1:{port}", ())
     for a in ("a1", "a2"):
         listen, connect = sessions[a]
-        assert listen.startswith("tcp/127.0.0.1:") and listen != sessions["world"][0]
+        assert re.fullmatch(r"tcp/127\.0\.0\.1:\d+", listen) and listen != sessions["world"][0]
         assert connect == (f"tcp/127.0.0.1:{port}",)
     # The hooks: the endpoint once, the plant's progress period by period, and the journal's
     # periods in order (each with its states and steps), a couple of periods behind the world.
@@ -353,23 +354,31 @@ def test_a_kill_fault_sigkills_the_agent_whose_robot_then_brakes(threads):
 def test_a_restart_fault_starts_a_fresh_process_whose_steps_continue_the_record(threads):
     scenario = _scenario({"sim.t_final": 4.0})
     faults = Faults(
-        processes=(ProcessFault("a2", 0.5, restart=False), ProcessFault("a2", 1.0, restart=True))
+        processes=(
+            ProcessFault("a2", 0.5, restart=False),
+            ProcessFault("a2", 1.0, restart=True),
+            ProcessFault("a2", 1.5, restart=True),
+        )
     )
     result = launch.run_zenoh(scenario, faults, stop=_watchdog())
     assert not threads.errors
-    world, a1, first, second = threads.processes
-    assert second.args[2].agent_id == "a2" and second.args[2].incarnation == 1
-    assert first.args[2].incarnation == 0 and threads.tied == [os.getpid()] * 4
-    killed, restarted = result.runtime["faults"]["applied"]
+    world, a1, first, second, third = threads.processes
+    assert [p.args[2].incarnation for p in (first, second, third)] == [0, 1, 2]
+    assert {p.args[2].agent_id for p in (first, second, third)} == {"a2"}
+    assert threads.tied == [os.getpid()] * 5
+    killed, restarted, again = result.runtime["faults"]["applied"]
     assert killed["pid"] == first.pid and killed["killed"] is True and "new_pid" not in killed
-    # By the restart the process was dead already: it is not killed again, only replaced.
+    # By the first restart the process was dead already: it is not killed again, only replaced.
     assert restarted["pid"] == first.pid and "killed" not in restarted
     assert restarted["new_pid"] == second.pid and restarted["kind"] == "restart"
-    assert threads.signals == [(first.pid, signal.SIGKILL)]
+    # The second restart kills the running incarnation and starts the next.
+    assert (again["pid"], again["killed"], again["new_pid"]) == (second.pid, True, third.pid)
+    assert threads.signals == [(first.pid, signal.SIGKILL), (second.pid, signal.SIGKILL)]
     record = result.runtime["agents"]["a2"]
-    assert record["pids"] == [first.pid, second.pid] and record["exit_codes"] == [-9, 0]
-    assert result.runtime["processes"]["agents"]["a2"] == [first.pid, second.pid]
-    assert record["reports_complete"] is False  # the killed incarnation's report never came
+    pids = [first.pid, second.pid, third.pid]
+    assert record["pids"] == pids and record["exit_codes"] == [-9, -9, 0]
+    assert result.runtime["processes"]["agents"]["a2"] == pids
+    assert record["reports_complete"] is False  # the killed incarnations' reports never came
     # The steps of both incarnations, by period: a gap while no process ran, none twice.
     periods = [s.plan.step for s in result.rollout.steps["a2"]]
     n = len(result.rollout.times) - 1
@@ -429,6 +438,7 @@ def test_a_childs_reader_keeps_its_reports_and_says_why_the_last_one_was_lost():
     child.send({"report": 1})
     child.send_bytes(b"cut off mid-send")  # what a SIGKILL can leave in the pipe
     reader.start_reading()
+    assert reader.reader.daemon  # a pipe that never closes cannot hold the launcher's exit
     reader.reader.join(5)
     assert not reader.reader.is_alive()
     assert reader.received == [{"report": 1}]
@@ -629,6 +639,25 @@ def test_the_runtime_record_sums_the_processes_and_the_incarnations_of_each_agen
     assert remote["remote"] is True and remote["reports_complete"] is True
     assert (remote["dead_time_periods"], remote["largest_dead_time_s"]) == (0, 0.0)
     assert remote["stale_neighbour_periods"] == {} and remote["steps"] == 0
+
+
+def test_the_launcher_asks_for_free_ports_on_the_listen_host(threads, monkeypatch):
+    asked = []
+
+    def free_ports(n, host):
+        asked.append((n, host))
+        return [7100 + len(asked)]
+
+    monkeypatch.setattr(launch, "free_ports", free_ports)
+    launcher = launch._Launcher(_scenario({"runtime.listen_host": "localhost"}), Faults(), ())
+    assert launcher.world_endpoint == "tcp/localhost:7101"
+    launcher.start_agent("a1")
+    (process,) = threads.processes
+    assert process.args[2].listen == "tcp/localhost:7102"
+    assert asked == [(1, "localhost"), (1, "localhost")]
+    launcher.stop.set()
+    process.join(10)
+    assert not process.is_alive()
 
 
 def test_the_launcher_listens_with_tls_when_the_run_has_certificates(threads, tmp_path):
