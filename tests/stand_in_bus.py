@@ -26,7 +26,9 @@ RUN = "r1"  # the run's name (its key prefix is riskmpc/r1)
 class Bus:
     """One stand-in Zenoh session for every process of a run; counts what was put per topic."""
 
-    def __init__(self) -> None:
+    def __init__(self, late_s: dict[str, float] | None = None) -> None:
+        # Per topic, how long a put takes to reach the subscribers [s] (on a timer's thread).
+        self.late_s = late_s or {}
         self._subscribers: list[tuple[list[str], object, threading.Thread]] = []
         self._lock = threading.Lock()
         self.muted: set[threading.Thread] = set()
@@ -57,11 +59,19 @@ class Bus:
                 self.odometry.append(decode(payload, Odometry, 1 << 20))
             subscribers = [s for s in self._subscribers if s[2] not in self.muted]
         sample = SimpleNamespace(key_expr=key, payload=SimpleNamespace(to_bytes=lambda: payload))
-        for pattern, callback, _ in subscribers:
-            if len(pattern) == len(parts) and all(
-                p in ("*", q) for p, q in zip(pattern, parts, strict=True)
-            ):
-                callback(sample)
+
+        def deliver() -> None:
+            for pattern, callback, _ in subscribers:
+                if len(pattern) == len(parts) and all(
+                    p in ("*", q) for p, q in zip(pattern, parts, strict=True)
+                ):
+                    callback(sample)
+
+        late = self.late_s.get(parts[-1])
+        if late is None:
+            deliver()
+        else:
+            threading.Timer(late, deliver).start()
 
 
 class Pipe:
@@ -78,9 +88,10 @@ class Pipe:
         self.closed = True
 
 
-def patch_sessions(monkeypatch: pytest.MonkeyPatch, run: str = RUN) -> Bus:
-    """Every process of the test opens the returned bus as its session (no Zenoh, no TLS)."""
-    shared = Bus()
+def patch_sessions(monkeypatch: pytest.MonkeyPatch, run: str = RUN, bus: Bus | None = None) -> Bus:
+    """Every process of the test opens `bus` (a new one by default) as its session (no Zenoh,
+    no TLS); returns it."""
+    shared = Bus() if bus is None else bus
 
     @contextmanager
     def opened(config):

@@ -379,6 +379,9 @@ def test_a_restart_fault_starts_a_fresh_process_whose_steps_continue_the_record(
     assert record["pids"] == pids and record["exit_codes"] == [-9, -9, 0]
     assert result.runtime["processes"]["agents"]["a2"] == pids
     assert record["reports_complete"] is False  # the killed incarnations' reports never came
+    # A restarted process steps on its first odometry without waiting for plans it cannot
+    # have heard (it subscribed after they were sent): no barrier ran out.
+    assert record["barrier_timeouts"] == 0
     # The steps of both incarnations, by period: a gap while no process ran, none twice.
     periods = [s.plan.step for s in result.rollout.steps["a2"]]
     n = len(result.rollout.times) - 1

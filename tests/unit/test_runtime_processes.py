@@ -740,3 +740,20 @@ def test_an_agent_run_on_its_own_ends_on_sigterm_and_restores_the_handler(bus, m
         assert signal.getsignal(signal.SIGTERM) is before
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_a_neighbour_not_heard_yet_is_seen_at_rest_at_its_start_with_its_start_heading():
+    scenario = load_scenario(CROSSING, {**FAST, "model.kind": "quadrotor"})
+    a1, a2 = scenario.agents
+    scenario = scenario.model_copy(
+        update={"agents": [a1, a2.model_copy(update={"start_yaw": 0.5})]}
+    )
+    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r1", "tcp/127.0.0.1:1", (), Faults())
+    node = _Node(spec, FakeSession())
+    state = (*a1.start, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    obs, stale = node.observe(Odometry("a1", 0, 0.0, 0, state))
+    (neighbour,) = obs.neighbours
+    assert stale == ("a2",)  # nothing heard of it
+    np.testing.assert_allclose(neighbour.position, a2.start, atol=1e-12)
+    np.testing.assert_allclose(neighbour.velocity, 0.0, atol=1e-12)
+    assert neighbour.yaw == pytest.approx(0.5, abs=1e-12)

@@ -35,7 +35,7 @@ from riskmpc.runtime.transport import Keys  # noqa: E402
 from riskmpc.runtime.world import WorldReport, WorldSpec, _ticks_per_period, _World  # noqa: E402
 from riskmpc.types import ExitStatus  # noqa: E402
 from riskmpc.wire.messages import Command, encode, now_ns  # noqa: E402
-from stand_in_bus import RUN, Bus, Pipe  # noqa: E402
+from stand_in_bus import RUN, Bus, Pipe, patch_sessions  # noqa: E402
 
 CROSSING = Path(__file__).resolve().parents[2] / "scenarios" / "crossing.yaml"
 FAST = {
@@ -205,6 +205,22 @@ def test_the_world_and_nodes_in_barrier_mode_fly_the_lockstep_run(bus):
             np.testing.assert_allclose(odom.state, report.states[a][k], rtol=0, atol=1e-12)
             assert odom.commanded == (k > 0)
     assert bus.put_count["cmd"] == bus.put_count["plan"] == 2 * (n - 1)
+
+
+def test_a_barrier_run_whose_plans_come_late_waits_for_them_and_still_flies_lockstep(monkeypatch):
+    # Each plan reaches the other node 30 ms after it was sent (the odometry and commands at
+    # once): from period 1 on, a node must wait for its neighbour's plan of the period before.
+    bus = patch_sessions(monkeypatch, bus=Bus(late_s={"plan": 0.03}))
+    scenario = load_scenario(CROSSING, {**FAST, "sim.t_final": 2.0})
+    lockstep = run_scenario(scenario).rollout
+    report, _, nodes = _run(scenario, bus)
+    for a, states in lockstep.states.items():
+        np.testing.assert_allclose(report.states[a], states, rtol=0, atol=1e-9)
+        steps, final = nodes[a]
+        assert [s.stale for s in steps] == [()] * len(steps)
+        assert final.barrier_timeouts == 0
+        for s, lock in zip(steps, lockstep.steps[a], strict=True):
+            np.testing.assert_allclose(s.step.plan.positions, lock.plan.positions, atol=1e-9)
 
 
 def test_a_dead_agents_robot_brakes_to_rest_in_barrier_mode_without_holding_the_others_up(bus):
