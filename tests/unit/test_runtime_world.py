@@ -47,8 +47,8 @@ FAST = {
 WATCHDOG_S = 20.0  # a run that is not over by then is interrupted after its period
 
 
-def _world(scenario, bus, alive, interrupt=None) -> _World:
-    spec = WorldSpec(scenario.model_dump(mode="json"), RUN, "tcp/127.0.0.1:1", Faults())
+def _world(scenario, bus, alive, interrupt=None, faults=None) -> _World:
+    spec = WorldSpec(scenario.model_dump(mode="json"), RUN, "tcp/127.0.0.1:1", faults or Faults())
     interrupt = threading.Event() if interrupt is None else interrupt
     return world_module._World(spec, bus, SimpleNamespace(value=0.0), alive, interrupt)
 
@@ -608,3 +608,71 @@ def test_the_world_mirrors_its_odometry_to_ros2_when_the_run_asks(monkeypatch):
         ("odom", "a2", 0),
     ]
     assert world.out.stats["ros2_odom"].sent == world.out.stats["odom"].sent == 2
+
+
+def test_every_barrier_timeout_of_an_agent_is_counted():
+    scenario = load_scenario(CROSSING, {**FAST, "runtime.barrier_timeout_s": 0.2})
+    world = _world(scenario, Bus(), [1, 1])
+    world.states = world.plant.reset(seed=0)
+    for k in range(2):  # neither agent ever commands
+        world._barrier_period(k)
+    assert world.clocks["a1"].barrier_timeouts == world.clocks["a2"].barrier_timeouts == 2
+
+
+def test_a_delay_fault_holds_each_command_back_from_the_world():
+    scenario = load_scenario(CROSSING, FAST)
+    bus = Bus()
+    world = _world(scenario, bus, [1, 1], faults=Faults(delay_s=0.05))
+    bus.declare_publisher(Keys(RUN).of("a1", "cmd")).put(encode(_command("a1", 0, 1.0)))
+    assert world.commands.latest("a1") is None  # not yet visible
+    time.sleep(0.08)
+    assert world.commands.latest("a1").seq == 0
+
+
+def test_the_paced_deadline_is_a_period_of_the_paced_clock_at_any_real_time_factor():
+    # At rtf 2 period 0's deadline is 50 ms of wall time after the paced clock's start: a
+    # command 80 ms after it is late (it would be on time by the plant's 100 ms).
+    world, bus, _ = _paced_world({"sim.real_time_factor": 2.0})
+    bus.declare_publisher(Keys(RUN).of("a1", "cmd")).put(encode(_command("a1", 0, 0.0)))
+    world._paced_period(0, time.monotonic(), now_ns() - 80_000_000)
+    assert world.commanded["a1"] is False and world.clocks["a1"].deadline_misses == 1
+
+
+def test_a_paced_period_in_which_the_run_ends_stops_there_and_still_keeps_its_books(monkeypatch):
+    world, _, _ = _paced_world()
+    step = world.plant.step
+    ticks = []
+
+    def ending(commands):
+        ticks.append(commands)
+        states, status, info = step(commands)
+        return states, (ExitStatus.COLLISION if len(ticks) == 2 else status), info
+
+    monkeypatch.setattr(world.plant, "step", ending)
+    status = world._paced_period(0, time.monotonic(), now_ns())
+    assert status is ExitStatus.COLLISION and len(ticks) == 2 < world.ticks
+    # Neither agent commanded: both braked, and both missed the period's deadline.
+    assert world.clocks["a1"].deadline_misses == world.clocks["a2"].deadline_misses == 1
+    assert world.clocks["a1"].hold_periods == world.clocks["a2"].hold_periods == 1
+
+
+def test_a_command_that_comes_during_the_last_tick_is_adopted_in_its_period(monkeypatch):
+    world, bus, _ = _paced_world()
+    put = bus.declare_publisher(Keys(RUN).of("a1", "cmd")).put
+    sleep_until = world_module._sleep_until
+    wakes = []
+
+    def command_at_the_last_tick(wall):
+        wakes.append(wall)
+        if len(wakes) == world.ticks:
+            put(encode(_command("a1", 0, 1.0)))
+        sleep_until(wall)
+
+    monkeypatch.setattr(world_module, "_sleep_until", command_at_the_last_tick)
+    start, start_ns = time.monotonic(), now_ns()
+    world._paced_period(0, start, start_ns)
+    # It was not played (it came after the last input), but it is a1's command of period 0,
+    # counted (its lateness taken against the paced clock's start).
+    assert world.held["a1"].seq == 0 and world.clocks["a1"].commands == 1
+    assert world.clocks["a1"].hold_periods == 1  # the period was flown on the brake
+    assert world.held_since["a1"] == pytest.approx(world.plant.time)
