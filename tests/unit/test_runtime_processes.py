@@ -757,3 +757,25 @@ def test_a_neighbour_not_heard_yet_is_seen_at_rest_at_its_start_with_its_start_h
     np.testing.assert_allclose(neighbour.position, a2.start, atol=1e-12)
     np.testing.assert_allclose(neighbour.velocity, 0.0, atol=1e-12)
     assert neighbour.yaw == pytest.approx(0.5, abs=1e-12)
+
+
+def test_a_nodes_drop_faults_follow_its_own_seeded_streams_for_odometry_and_plans():
+    keys = Keys("r1")
+
+    def kept(incarnation):
+        """Which of a2's odometry and plans of periods 0-59 a node of a1 keeps."""
+        n, session = _node(faults=Faults(drop=0.5), incarnation=incarnation)
+        odometry, plans = [], []
+        for k in range(60):
+            session.deliver(keys.of("a2", "odom"), encode(_odom("a2", k, (0, 0, 1), (0, 0, 0))))
+            plan = Plan("a2", k, 0.1 * k, 0, tuple((0.0, 0.0, 1.0) for _ in range(11)))
+            session.deliver(keys.of("a2", "plan"), encode(plan))
+            odometry.append(n.odom.latest("a2") is not None and n.odom.latest("a2").seq == k)
+            plans.append(n.plans.latest("a2") is not None and n.plans.latest("a2").seq == k)
+        return odometry, plans
+
+    first, again, restarted = kept(0), kept(0), kept(1)
+    assert first == again  # the same run's same process drops the same messages
+    assert 10 <= sum(first[0]) <= 50 and 10 <= sum(first[1]) <= 50  # about half of each
+    assert first[0] != first[1]  # odometry and plans draw from streams of their own
+    assert restarted[0] != first[0] and restarted[1] != first[1]  # a restart draws anew
