@@ -317,6 +317,10 @@ def test_the_paced_period_is_cut_into_ticks_of_whole_plant_steps():
     assert _ticks_per_period(scenario) == 5  # 20 ms ticks of 20 plant steps
     odd = load_scenario(CROSSING, {**PACED, "mpc.dt": 0.07})  # 70 plant steps
     assert _ticks_per_period(odd) == 2  # 35 ms ticks: 70 / 3 is not whole
+    # 90 steps: 4 ticks would be nearest 20 ms, 90 / 4 is not whole, so 3 of 30 ms.
+    assert _ticks_per_period(load_scenario(CROSSING, {**PACED, "mpc.dt": 0.09})) == 3
+    # A period shorter than a tick is one tick.
+    assert _ticks_per_period(load_scenario(CROSSING, {**PACED, "mpc.dt": 0.008})) == 1
     world, _, _ = _paced_world()
     assert world.ticks == 5 and world.plant.control_dt == pytest.approx(0.02)
     barrier = _world(load_scenario(CROSSING, FAST), Bus(), [1, 1])
