@@ -49,7 +49,7 @@ class Bus:
         with self._lock:
             self.muted.add(thread)
 
-    def _put(self, key: str, payload: bytes, owner: threading.Thread | None = None) -> None:
+    def _put(self, key: str, payload: bytes, owner: threading.Thread) -> None:
         parts = key.split("/")
         with self._lock:
             if owner in self.muted:

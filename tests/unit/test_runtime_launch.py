@@ -107,12 +107,10 @@ class ThreadProcess:
         finally:
             self.conn.close()
 
-    def sigkill(self) -> None:
+    def kill(self) -> None:
+        """SIGKILL: dead at once, cut off the bus and its pipe."""
         self.killed.set()
         self.context.bus.mute(self.thread)
-
-    def kill(self) -> None:
-        self.sigkill()
 
     def is_alive(self) -> bool:
         # Killed, it is dead at once, as a SIGKILLed process is; its muted thread ends later.
@@ -164,7 +162,7 @@ class ThreadContext:
 
     def kill(self, pid: int, sig: int) -> None:
         self.signals.append((pid, sig))
-        next(p for p in self.processes if p.pid == pid).sigkill()
+        next(p for p in self.processes if p.pid == pid).kill()
 
 
 @pytest.fixture

@@ -106,10 +106,9 @@ def test_inbox_drop_fault_spares_the_senders_it_is_told_to():
     assert inbox.seen("a2") == 199  # a dropped message still counts as come
 
 
-def _node(settings=None, run="r1", faults=None, incarnation=0):
-    """Agent a1's node of the crossing (FAST, with `settings`) on a stand-in session."""
-    scenario = load_scenario(CROSSING, {**FAST, **(settings or {})})
-    spec = NodeSpec(
+def _spec(scenario, run="r1", faults=None, incarnation=0, odom_from_ros2=False) -> NodeSpec:
+    """Agent a1's process of `scenario`, listening on a port nobody connects to."""
+    return NodeSpec(
         scenario.model_dump(mode="json"),
         "a1",
         run,
@@ -117,7 +116,14 @@ def _node(settings=None, run="r1", faults=None, incarnation=0):
         (),
         faults or Faults(),
         incarnation,
+        odom_from_ros2,
     )
+
+
+def _node(settings=None, run="r1", faults=None, incarnation=0):
+    """Agent a1's node of the crossing (FAST, with `settings`) on a stand-in session."""
+    scenario = load_scenario(CROSSING, {**FAST, **(settings or {})})
+    spec = _spec(scenario, run, faults, incarnation)
     session = FakeSession()
     return _Node(spec, session), session
 
@@ -645,15 +651,7 @@ def _ros2_node(monkeypatch, odom_from_ros2: bool):
 
     monkeypatch.setattr(node_module, "mirror_for", mirror_for)
     scenario = load_scenario(CROSSING, {**FAST, "runtime.ros2": True})
-    spec = NodeSpec(
-        scenario.model_dump(mode="json"),
-        "a1",
-        "r1",
-        "tcp/127.0.0.1:1",
-        (),
-        Faults(),
-        odom_from_ros2=odom_from_ros2,
-    )
+    spec = _spec(scenario, odom_from_ros2=odom_from_ros2)
     session = FakeSession()
     node = _Node(spec, session)
     (mirror,) = mirrors
@@ -665,15 +663,7 @@ def test_a_node_takes_its_own_odometry_from_ros2_only_when_asked_and_only_with_t
     monkeypatch,
 ):
     scenario = load_scenario(CROSSING, FAST)
-    spec = NodeSpec(
-        scenario.model_dump(mode="json"),
-        "a1",
-        "r1",
-        "tcp/127.0.0.1:1",
-        (),
-        Faults(),
-        odom_from_ros2=True,
-    )
+    spec = _spec(scenario, odom_from_ros2=True)
     with pytest.raises(ValueError) as refused:
         _Node(spec, FakeSession())
     assert str(refused.value) == "odom_from_ros2 needs runtime.ros2 (riskmpc agent --ros2)"
@@ -706,7 +696,7 @@ def test_a_node_without_ros2_reports_no_ros2_odometry():
 
 def test_an_agent_run_on_its_own_ends_on_sigterm_and_restores_the_handler(bus, monkeypatch):
     scenario = load_scenario(CROSSING, FAST)
-    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r1", "tcp/127.0.0.1:1", (), Faults())
+    spec = _spec(scenario)
 
     def before(*_):
         raise AssertionError("the agent's own handler should have been called")
@@ -748,7 +738,7 @@ def test_a_neighbour_not_heard_yet_is_seen_at_rest_at_its_start_with_its_start_h
     scenario = scenario.model_copy(
         update={"agents": [a1, a2.model_copy(update={"start_yaw": 0.5})]}
     )
-    spec = NodeSpec(scenario.model_dump(mode="json"), "a1", "r1", "tcp/127.0.0.1:1", (), Faults())
+    spec = _spec(scenario)
     node = _Node(spec, FakeSession())
     state = (*a1.start, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     obs, stale = node.observe(Odometry("a1", 0, 0.0, 0, state))
