@@ -63,8 +63,7 @@ def test_a_feasible_problem_is_the_same_with_or_without_levels():
 
 
 def _hard_soft_qp():
-    """20 variables and 200 soft rows, most of them violated: DAQP takes 216 iterations on
-    the QP with their slacks."""
+    """20 variables and 200 soft rows, most of them violated: DAQP takes 201 iterations."""
     rng = np.random.default_rng(1)
     M = rng.normal(size=(20, 20))
     rows = rng.normal(size=(200, 20))
@@ -81,7 +80,7 @@ def test_a_time_limit_caps_the_iterations_at_the_time_left_over_their_measured_c
     assert qp.solve(*args, soft) is not None and 0 < qp.iteration_s < 1.0  # measured
     qp.iteration_s = 1.0  # as if every iteration took a second: 120 of them in 100 s
     assert qp.iteration_limit(100.0) == 120
-    assert qp.solve(*args, soft, 100.0) is None  # stopped at 120 of the 216 it needs
+    assert qp.solve(*args, soft, 100.0) is None  # stopped at 120 of the 201 it needs
     qp.iteration_s = 1e-9
     assert qp.iteration_limit(100.0) == 10_000 and qp.iteration_limit(None) == 10_000
     assert qp.solve(*args, soft, 100.0) is not None
@@ -180,113 +179,3 @@ def test_daqp_gets_the_time_limit_and_its_own_iteration_cost_is_learned(monkeypa
         seconds, iterations = 0.8 * seconds + s, 0.8 * iterations + n
     assert all(n > 0 and s > 0 for _, n, s in calls)
     assert qp.iteration_s == pytest.approx(seconds / iterations, rel=1e-12)
-
-
-def _penalised_minimum(H_, g, A_, lba, uba, lbx, ubx, soft, rho=1e-6):
-    """min 1/2 x^T H x + g^T x + 1/(2 rho) sum_i t_i^2 over x and t >= 0, with every soft row's
-    violation below t_i (normalised: (lba_i - a_i x) / ||a_i|| <= t_i, and the same at its upper
-    side), the other rows and the bounds hard; by Clarabel, an interior-point solver."""
-    import clarabel
-    import scipy.sparse as sp
-
-    n, rows = H_.shape[0], np.flatnonzero(soft)
-    m = rows.size
-    unit = A_[rows] / np.linalg.norm(A_[rows], axis=1, keepdims=True)
-    hard = np.flatnonzero(~soft)
-    # Constraints as M (x, t) <= b.
-    M, b = [], []
-    for i in hard:
-        if np.isfinite(lba[i]):
-            M.append(np.r_[-A_[i], np.zeros(m)])
-            b.append(-lba[i])
-        if np.isfinite(uba[i]):
-            M.append(np.r_[A_[i], np.zeros(m)])
-            b.append(uba[i])
-    for k, i in enumerate(rows):
-        scale = np.linalg.norm(A_[i])
-        if np.isfinite(lba[i]):  # lba/|a| - u x <= t
-            M.append(np.r_[-unit[k], -np.eye(m)[k]])
-            b.append(-lba[i] / scale)
-        if np.isfinite(uba[i]):  # u x - uba/|a| <= t
-            M.append(np.r_[unit[k], -np.eye(m)[k]])
-            b.append(uba[i] / scale)
-    eye = np.eye(n + m)
-    for k in range(n):
-        if np.isfinite(lbx[k]):
-            M.append(-eye[k])
-            b.append(-lbx[k])
-        if np.isfinite(ubx[k]):
-            M.append(eye[k])
-            b.append(ubx[k])
-    for k in range(m):
-        M.append(-eye[n + k])
-        b.append(0.0)
-    P = sp.csc_matrix(np.block([[H_, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m) / rho]]))
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
-    solver = clarabel.DefaultSolver(
-        sp.triu(P).tocsc(),
-        np.r_[g, np.zeros(m)],
-        sp.csc_matrix(np.array(M)),
-        np.array(b),
-        [clarabel.NonnegativeConeT(len(b))],
-        settings,
-    )
-    solution = solver.solve()
-    assert str(solution.status) == "Solved"
-    x = np.array(solution.x)[:n]
-    return x, 0.5 * x @ H_ @ x + g @ x + 0.5 / rho * np.sum(np.array(solution.x)[n:] ** 2)
-
-
-def _penalised_cost(x, H_, g, A_, lba, uba, soft, rho=1e-6):
-    norms = np.linalg.norm(A_, axis=1)
-    below = np.maximum((lba - A_ @ x) / norms, 0.0)
-    above = np.maximum((A_ @ x - uba) / norms, 0.0)
-    t = np.where(soft, np.maximum(below, above), 0.0)
-    return 0.5 * x @ H_ @ x + g @ x + 0.5 / rho * np.sum(t**2)
-
-
-@pytest.mark.parametrize("seed", range(3))
-def test_soft_rows_give_the_minimiser_of_the_cost_plus_their_squared_violations(seed):
-    """Level 1 only: the point that minimises the cost plus 1/(2 rho) times each soft row's
-    normalised violation squared, the hard rows and the bounds kept: Clarabel's minimum, to
-    1e-6 in cost and 1e-5 in x. Rows of many lengths, a few two-sided, most soft rows broken
-    at the minimum. (DAQP's own soft rows, which this replaced, stopped up to 42 % above it on
-    the braking QPs of a 16-robot circle.)"""
-    rng = np.random.default_rng(seed)
-    n, m = 12, 60
-    M = rng.normal(size=(n, n))
-    H_ = M @ M.T + np.eye(n)
-    g = rng.normal(size=n)
-    A_ = rng.normal(size=(m, n)) * rng.uniform(0.1, 10.0, size=(m, 1))
-    scale = np.linalg.norm(A_, axis=1)
-    lba = (rng.normal(size=m) + 1.5) * scale
-    uba = np.full(m, np.inf)
-    uba[:6] = lba[:6] + 0.2 * scale[:6]  # two-sided rows, narrow bands
-    lba[6:10], uba[6:10] = -np.inf, -1.0 * scale[6:10]  # upper side only
-    soft = np.ones(m, bool)
-    soft[:3] = False  # three hard two-sided rows
-    lba[:3], uba[:3] = -scale[:3], scale[:3]
-    lbx, ubx = np.full(n, -3.0), np.full(n, 3.0)
-    x = DaqpQP().solve(H_, g, A_, lba, uba, lbx, ubx, soft.astype(int))
-    assert x is not None and x.shape == (n,)
-    best, minimum = _penalised_minimum(H_, g, A_, lba, uba, lbx, ubx, soft)
-    cost = _penalised_cost(x, H_, g, A_, lba, uba, soft)
-    assert cost == pytest.approx(minimum, rel=1e-6)
-    np.testing.assert_allclose(x, best, atol=1e-5)
-    hard = ~soft
-    assert np.all(A_[hard] @ x >= lba[hard] - 1e-6) and np.all(A_[hard] @ x <= uba[hard] + 1e-6)
-    assert np.all(np.abs(x) <= 3.0 + 1e-9)
-    broken = soft & ((A_ @ x < lba - 1e-6 * scale) | (A_ @ x > uba + 1e-6 * scale))
-    assert broken.sum() > 10  # the penalty, not feasibility, decides
-
-
-def test_the_many_soft_rows_qp_is_solved_to_its_minimum():
-    """The 200-row QP of the time-limit test: Clarabel's minimum, to 1e-6 in cost."""
-    H_, g, rows, low = _hard_soft_qp()
-    up, soft = np.full(200, np.inf), np.ones(200, bool)
-    free = np.full(20, -np.inf), np.full(20, np.inf)
-    x = DaqpQP().solve(H_, g, rows, low, up, *free, soft.astype(int))
-    _, minimum = _penalised_minimum(H_, g, rows, low, up, *free, soft)
-    assert _penalised_cost(x, H_, g, rows, low, up, soft) == pytest.approx(minimum, rel=1e-6)

@@ -21,15 +21,14 @@ __all__ = ["DaqpQP"]
 # DAQP takes finite bounds; this stands for "no bound".
 _INF = 1e30
 _OPTIMAL = 1
-_SOFT_OPTIMAL = 2  # optimal, with rows of a later level violated (hierarchical)
+_SOFT_OPTIMAL = 2  # optimal, with soft rows violated
 # Hierarchical only (daqp's hierarchical.c): a level's solve failed (its iterations ran out, or
 # it cycled), and DAQP returned the point it had before that level, which keeps the earlier
 # levels only where they were solved. It is accepted where it keeps the hard rows and the
 # bounds (`_HARD_TOL`), and flagged (`last_partial`): the caller checks what it keeps.
 _PARTIAL = 3
 _HARD_TOL = 1e-6
-# A soft row's violation costs 1 / (2 _RHO_SOFT) per unit of its normalised slack squared (the
-# weight of DAQP's own soft rows by default).
+_SOFT = 8  # DAQP's sense flag of a soft row
 _RHO_SOFT = 1e-6
 _ITER_LIMIT = 10_000  # DAQP's default
 # DAQP looks at its clock only every 32nd iteration, and not on every path through its loop
@@ -92,39 +91,20 @@ class DaqpQP:
             lbx, ubx: Variable bounds, (n,) (always hard).
             priority: Each row's level, (m,) int, or None: every row hard. Level 0 is hard;
                 the rows of level 1, 2, ... may be violated, the earlier level first kept as
-                well as it can be (least squares), then the next. With level 1 only, one
-                slack s_i >= 0 per soft row, a_i x + ||a_i|| s_i >= lba_i (and
-                a_i x - ||a_i|| s_i <= uba_i), and 1/(2 rho) sum s_i^2 added to the cost
-                (`_with_slacks`, rho = 1e-6): a hard QP; with more, DAQP's hierarchical QP
-                (lexicographic: no violation of a level is traded for a later level, whatever
-                the sizes). Either way a row's violation is measured normalised, so scaling a
-                row cannot weight it.
+                well as it can be (least squares), then the next. With level 1 only, DAQP's
+                soft rows (its `rho_soft`), meant to minimise the cost plus 1/(2 rho_soft)
+                times each row's normalised violation squared: DAQP 0.11 stops short of that
+                minimum (on the braking QPs of a 16-robot circle, a median 42 % above it;
+                `scripts/soft_qp_optimality.py`), and the fallback chain was tuned with what
+                it gives (the exact minimum, tried in b6ede91, certified fewer periods:
+                docs/performance.md). With more levels, its hierarchical QP (lexicographic:
+                no violation of a level is traded for a later level, whatever the sizes).
+                DAQP normalises every row, so scaling a row cannot weight it. A solution that
+                uses them is "soft optimal" (exit flag 2), accepted here.
             time_limit_s: Wall time DAQP may take [s] (it stops, and this returns None); None:
                 no limit. It also caps the iterations (`iteration_limit`).
         """
         levels = np.zeros(A.shape[0], int) if priority is None else np.asarray(priority, int)
-        if levels.size and levels.max() == 1:
-            H2, g2, A2, lba2, uba2, lbx2, ubx2 = _with_slacks(
-                H, g, A, lba, uba, lbx, ubx, levels == 1
-            )
-            hard = np.zeros(len(A2), int)
-            x = self._daqp(H2, g2, A2, lba2, uba2, lbx2, ubx2, hard, time_limit_s)
-            return None if x is None else x[: H.shape[0]]
-        return self._daqp(H, g, A, lba, uba, lbx, ubx, levels, time_limit_s)
-
-    def _daqp(
-        self,
-        H: FloatArray,
-        g: FloatArray,
-        A: FloatArray,
-        lba: FloatArray,
-        uba: FloatArray,
-        lbx: FloatArray,
-        ubx: FloatArray,
-        levels: np.ndarray,
-        time_limit_s: float | None,
-    ) -> FloatArray | None:
-        """One DAQP call: hard (levels all 0) or hierarchical (`solve`)."""
         top = int(levels.max()) if levels.size else 0
         options = {}
         if top > 1:  # DAQP's levels are contiguous: sort the rows by level
@@ -136,6 +116,8 @@ class DaqpQP:
         upper = np.minimum(np.concatenate([ubx, uba]), _INF)
         lower = np.maximum(np.concatenate([lbx, lba]), -_INF)
         sense = np.zeros(upper.size, dtype=c_int)
+        if top == 1:
+            sense[lbx.size :][levels == 1] = _SOFT
         x, _, flag, info = daqp.solve(
             np.ascontiguousarray(H),
             np.ascontiguousarray(g),
@@ -143,6 +125,7 @@ class DaqpQP:
             upper,
             lower,
             sense,
+            rho_soft=_RHO_SOFT,
             time_limit=0.0 if time_limit_s is None else max(float(time_limit_s), 1e-4),
             iter_limit=self.iteration_limit(time_limit_s),
             **options,
@@ -153,62 +136,16 @@ class DaqpQP:
             self._seconds = _ITER_MEMORY * self._seconds + seconds
             self._iterations = _ITER_MEMORY * self._iterations + iterations
             self.iteration_s = self._seconds / self._iterations
+        accepted = (_OPTIMAL,) if top == 0 else (_OPTIMAL, _SOFT_OPTIMAL)
         x = np.asarray(x, float)
         self.last_partial = (
             flag == _PARTIAL and top > 1 and _keeps_hard(x, A, lba, uba, lbx, ubx, levels)
         )
-        accepted = (_OPTIMAL,) if top == 0 else (_OPTIMAL, _SOFT_OPTIMAL)
         if flag in accepted or self.last_partial:
             self.last_failure = None
             return x
         self.last_failure = FAILURE_NAMES.get(flag, f"flag {flag}")
         return None
-
-
-def _with_slacks(
-    H: FloatArray,
-    g: FloatArray,
-    A: FloatArray,
-    lba: FloatArray,
-    uba: FloatArray,
-    lbx: FloatArray,
-    ubx: FloatArray,
-    soft: np.ndarray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The QP with its `soft` rows ((m,) bool) relaxed by slacks s >= 0, variables after x:
-    a_i x + ||a_i|| s_i >= lba_i, a_i x - ||a_i|| s_i <= uba_i, and 1/(2 _RHO_SOFT) ||s||^2
-    added to the cost; a hard QP in (x, s).
-
-    DAQP's own soft rows (its sense flag 8) minimise the same cost in theory; on the braking QPs
-    of a 16-robot circle they stopped at points whose cost was a median 42 % above this QP's
-    minimum (found by Clarabel too), after five times the iterations (docs/performance.md).
-    """
-    n, rows = H.shape[0], np.flatnonzero(soft)
-    m = rows.size
-    norms = np.linalg.norm(A[rows], axis=1)
-    scale = np.where(norms > 0, norms, 1.0)
-    H2 = np.zeros((n + m, n + m))
-    H2[:n, :n] = H
-    H2[n:, n:] = np.eye(m) / _RHO_SOFT
-    slack = np.zeros((A.shape[0], m))
-    slack[rows, np.arange(m)] = scale
-    # A soft row keeps its lower side, with +s; its upper side, where finite, becomes a row of
-    # its own, with -s.
-    upper = np.isfinite(uba[rows])
-    uba2 = uba.copy()
-    uba2[rows] = np.inf
-    extra = np.zeros((int(upper.sum()), n + m))
-    extra[:, :n] = A[rows[upper]]
-    extra[np.arange(len(extra)), n + np.flatnonzero(upper)] = -scale[upper]
-    return (
-        H2,
-        np.concatenate([g, np.zeros(m)]),
-        np.vstack([np.hstack([A, slack]), extra]),
-        np.concatenate([lba, np.full(len(extra), -np.inf)]),
-        np.concatenate([uba2, uba[rows[upper]]]),
-        np.concatenate([lbx, np.zeros(m)]),
-        np.concatenate([ubx, np.full(m, np.inf)]),
-    )
 
 
 def _keeps_hard(x, A, lba, uba, lbx, ubx, levels) -> bool:
