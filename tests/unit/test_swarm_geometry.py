@@ -440,3 +440,46 @@ def test_a_neighbour_is_far_exactly_when_its_bound_less_the_reach_stays_above_th
         4,
     )
     assert split.near == [1, 0]  # bounds 2.1 - 0.5 = 1.6 m and 2.0 - 0.3 = 1.7 m
+
+
+def _capped_hull_points(weights, samples, alpha):
+    """The extreme points of S_alpha = {sum p_n w_n : sum p = 1, 0 <= p <= pi / alpha}: the
+    caps filled greedily in every order of the atoms."""
+    import itertools
+
+    caps, points = weights / alpha, []
+    for order in itertools.permutations(range(len(weights))):
+        p, mass = np.zeros(len(weights)), 1.0
+        for k in order:
+            p[k] = min(caps[k], mass)
+            mass -= p[k]
+        points.append(p @ samples)
+    return np.array(points)
+
+
+@pytest.mark.parametrize("mode", [Mode.DRCVAR, Mode.DETERMINISTIC])
+def test_offsets_of_several_normal_sets_at_once_are_each_sets_support_by_brute_force(mode):
+    """`halfspace_offsets` of normals (S, J, T, 3) (the certificate passes its two sets at
+    once): for each set, n^T c_jl + max over the vertices of O_j ⊕ S_alpha,jl of n^T v +
+    d_min + theta / alpha (without S and theta when deterministic)."""
+    from riskmpc.control.certificate import InflatedForecasts
+
+    rng = np.random.default_rng(5)
+    T, alpha, theta, d_min = 4, 0.3, 0.02, 0.3
+    forecasts = [_forecast(rng, [2.0 * j, 1.0, 0.0], T=T) for j in range(3)]
+    inflated = InflatedForecasts.from_forecasts(forecasts, theta, alpha, d_min, mode, T)
+    normals = rng.normal(size=(2, 3, T, 3))
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    offsets = inflated.halfspace_offsets(normals)
+    assert offsets.shape == (2, 3, T)
+    for s, j, l in np.ndindex(2, 3, T):
+        f, n = forecasts[j], normals[s, j, l]
+        box_vertices = Polytope(f.A, f.b).vertices()
+        h = np.max(box_vertices @ n)
+        margin = d_min
+        if mode is Mode.DRCVAR:
+            h += np.max(_capped_hull_points(f.weights[l], f.samples[l], alpha) @ n)
+            margin += theta / alpha
+        expected = n @ f.centers[l] + h + margin
+        assert offsets[s, j, l] == pytest.approx(expected, abs=1e-9)
+        np.testing.assert_array_equal(offsets[s], inflated.halfspace_offsets(normals[s]))

@@ -116,22 +116,26 @@ class InflatedForecasts:
         return int(self.centers.shape[0])
 
     def support(self, normals: FloatArray) -> FloatArray:
-        """h_K(n_jl) for unit normals (J, T, 3) -> (J, T) [m]."""
-        local = np.einsum("jtk,jkm->jtm", normals, self.rotations)
-        h: FloatArray = np.einsum("jtm,jm->jt", np.abs(local), self.half)
+        """h_K(n_jl) for unit normals (..., J, T, 3) -> (..., J, T) [m] (leading axes: several
+        sets of normals at once)."""
+        local = np.einsum("...jtk,jkm->...jtm", normals, self.rotations)
+        h: FloatArray = np.einsum("...jtm,jm->...jt", np.abs(local), self.half)
         if self.mode is Mode.DETERMINISTIC:
             return h
         if self.mode is Mode.CHANCE:
-            spread = np.linalg.norm(np.einsum("jtkm,jtm->jtk", self.root, normals), axis=-1)
-            chance: FloatArray = h + np.einsum("jtk,jtk->jt", self.mean, normals) + spread
+            spread = np.linalg.norm(np.einsum("jtkm,...jtm->...jtk", self.root, normals), axis=-1)
+            chance: FloatArray = h + np.einsum("jtk,...jtk->...jt", self.mean, normals) + spread
             return chance
-        projections = np.einsum("jtnk,jtk->jtn", self.samples, normals)
+        projections = np.einsum("jtnk,...jtk->...jtn", self.samples, normals)
         return h + tail_mean(projections, self.weights, self.alpha)
 
     def halfspace_offsets(self, normals: FloatArray) -> FloatArray:
-        """c_jl with n_jl^T z_i >= c_jl the certified half-space of each (j, l), (J, T) [m]."""
+        """c_jl with n_jl^T z_i >= c_jl the certified half-space of each (j, l), (..., J, T) [m]
+        for normals (..., J, T, 3)."""
         offsets: FloatArray = (
-            np.einsum("jtk,jtk->jt", normals, self.centers) + self.support(normals) + self.margin
+            np.einsum("...jtk,jtk->...jt", normals, self.centers)
+            + self.support(normals)
+            + self.margin
         )
         return offsets
 
@@ -231,10 +235,10 @@ def certify(
         deadline: `time.perf_counter()` value after which no exact check starts.
     """
     positions = np.asarray(positions, float)
-    tries = [neighbours.directions(positions)] + ([] if normals is None else [normals])
+    # The normals through the closest points, and the plan's own: both sets in one pass.
+    tries = np.stack([neighbours.directions(positions)] + ([] if normals is None else [normals]))
     slack = np.max(
-        [np.einsum("jtk,tk->jt", n, positions) - neighbours.halfspace_offsets(n) for n in tries],
-        axis=0,
+        np.einsum("sjtk,tk->sjt", tries, positions) - neighbours.halfspace_offsets(tries), axis=0
     ).reshape(len(neighbours), len(positions))
     close = np.argwhere((slack < -tolerance) & (slack >= -_EXACT_BAND))
     failed = skipped = 0
