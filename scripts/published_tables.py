@@ -640,6 +640,57 @@ def lqr_seeds() -> str:
     return _rows(header, rows)
 
 
+SOFT_ROW_VARIANTS = {
+    "soft": "DAQP's soft rows (shipped)",
+    "slack": "explicit slacks, exact (b6ede91)",
+}
+
+
+def braking_soft_rows() -> str:
+    """performance.md: the braking QP's soft rows, DAQP's against explicit slacks, per budget,
+    case and seed (docs/data/braking-soft-rows/summaries/<budget>/<case>-s<seed>-<variant>.json,
+    the runs' summary.json)."""
+    rows = []
+    order = list(SOFT_ROW_VARIANTS)
+    for budget, label in (("10s", "10 s"), ("80ms", "80 ms (default)")):
+        folder = DATA / "braking-soft-rows" / "summaries" / budget
+        found = sorted(p.stem.rsplit("-", 1) for p in folder.glob("*.json"))
+        for case_seed, variant in sorted(found, key=lambda cv: (cv[0], order.index(cv[1]))):
+            case, seed = case_seed.rsplit("-s", 1)
+            s = json.loads((folder / f"{case_seed}-{variant}.json").read_text())
+            rows.append(
+                [
+                    label,
+                    case,
+                    seed,
+                    SOFT_ROW_VARIANTS[variant],
+                    "yes" if s["collision"] else "no",
+                    number(s["time_to_all_goals_s"]),
+                    number(s["min_point_to_shape_m"]),
+                    f"{100 * s['certified_share']:.1f}",
+                    str(s["fallbacks"]),
+                    str(s["failures"].get("brake_qp_unsafe", 0)),
+                    str(s["time_budget_cuts"]),
+                    number(s["budget_overrun_max_ms"]),
+                ]
+            )
+    header = [
+        "budget",
+        "case",
+        "seed",
+        "braking QP's soft rows",
+        "collision",
+        "time to all goals [s]",
+        "closest [m]",
+        "certified [%]",
+        "fallback periods",
+        "braking QPs whose plan failed its checks",
+        "budget cuts",
+        "over budget, max [ms]",
+    ]
+    return _rows(header, rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "alpha-theta": ("docs/results.md", alpha_theta),
     "noise-distance": ("docs/results.md", noise_distance),
@@ -654,6 +705,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "scaling-c64": ("docs/results.md", scaling_c64),
     "budget": ("docs/results.md", budget),
     "lqr-seeds": ("docs/results.md", lqr_seeds),
+    "braking-soft-rows": ("docs/performance.md", braking_soft_rows),
     "baselines": ("docs/results.md", baselines),
     "timing": ("docs/results.md", timing),
     "scaling-readme": ("README.md", scaling_readme),

@@ -29,6 +29,20 @@ from uncertified_periods import _feasible  # noqa: E402  (HiGHS on a row mask)
 _ASKED = ("cycling", "iteration_limit", "time_limit")
 
 
+def run_spied(args: list[str], spy) -> None:
+    """`riskmpc ARGS...` with `DaqpQP.solve` replaced by `spy` while it runs; a non-zero exit
+    raises."""
+    solve = qp_module.DaqpQP.solve
+    qp_module.DaqpQP.solve = spy
+    try:
+        app(args)
+    except SystemExit as stop:
+        if stop.code not in (0, None):
+            raise
+    finally:
+        qp_module.DaqpQP.solve = solve
+
+
 def main() -> None:
     """The command line (see the module docstring): the output JSON, then `riskmpc` arguments."""
     out, args = Path(sys.argv[1]), sys.argv[2:]
@@ -49,12 +63,7 @@ def main() -> None:
             counts[f"{kind}:{why}:{'feasible' if found else 'infeasible'} (HiGHS)"] += 1
         return x
 
-    qp_module.DaqpQP.solve = spy
-    try:
-        app(args)
-    except SystemExit as stop:
-        if stop.code not in (0, None):
-            raise
+    run_spied(args, spy)
     result = {"command": args, "qps": dict(sorted(counts.items())), "versions": versions()}
     out.write_text(json.dumps(result, indent=2))
     print(json.dumps(result["qps"], indent=1))

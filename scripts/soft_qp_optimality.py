@@ -25,9 +25,11 @@ import daqp
 import numpy as np
 import scipy.sparse as sp
 
-from riskmpc.cli import app
 from riskmpc.records.run_dir import versions
 from riskmpc.solvers import qp as qp_module
+
+sys.path.insert(0, str(Path(__file__).parent))
+from qp_failure_feasibility import run_spied  # noqa: E402  (riskmpc ARGS with a QP spy)
 
 _RHO = 1e-6  # DAQP's default rho_soft, which DaqpQP uses
 _NAMES = ("H", "g", "A", "lba", "uba", "lbx", "ubx", "priority")
@@ -148,13 +150,7 @@ def main() -> None:
             kept.append({k: np.array(v, copy=True) for k, v in zip(_NAMES, data, strict=True)})
         return solve(self, H, g, A, lba, uba, lbx, ubx, priority, time_limit_s)
 
-    qp_module.DaqpQP.solve = spy
-    try:
-        app(args)
-    except SystemExit as stop:
-        if stop.code not in (0, None):
-            raise
-    qp_module.DaqpQP.solve = solve
+    run_spied(args, spy)
     rows = [r for r in map(_compare, kept) if r is not None]
     methods = {}
     for name in ("daqp_soft", "daqp_slack"):

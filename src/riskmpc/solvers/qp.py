@@ -94,9 +94,9 @@ class DaqpQP:
                 well as it can be (least squares), then the next. With level 1 only, DAQP's
                 soft rows (its `rho_soft`), meant to minimise the cost plus 1/(2 rho_soft)
                 times each row's normalised violation squared: DAQP 0.11 stops short of that
-                minimum (on the braking QPs of a 16-robot circle, a median 42 % above it;
+                minimum (on the braking QPs of a 16-robot circle, a median 32 % above it;
                 `scripts/soft_qp_optimality.py`), and the fallback chain was tuned with what
-                it gives (the exact minimum, tried in b6ede91, certified fewer periods:
+                it gives (the exact minimum, tried in b6ede91, did not certify more periods:
                 docs/performance.md). With more levels, its hierarchical QP (lexicographic:
                 no violation of a level is traded for a later level, whatever the sizes).
                 DAQP normalises every row, so scaling a row cannot weight it. A solution that
