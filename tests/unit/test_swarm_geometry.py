@@ -118,6 +118,21 @@ def _forecast(rng, center, n_s=5, T=4, spread=0.3, warm=False):
     )
 
 
+def _capped_hull_points(weights, samples, alpha):
+    """The extreme points of S_alpha = {sum p_n w_n : sum p = 1, 0 <= p <= pi / alpha}: the
+    caps filled greedily in every order of the atoms."""
+    import itertools
+
+    caps, points = weights / alpha, []
+    for order in itertools.permutations(range(len(weights))):
+        p, mass = np.zeros(len(weights)), 1.0
+        for k in order:
+            p[k] = min(caps[k], mass)
+            mass -= p[k]
+        points.append(p @ samples)
+    return np.array(points)
+
+
 def _exact_distance(point, forecast, l, alpha):
     """dist(point - c, O ⊕ S_alpha) by brute force: the hull of box vertices plus the capped
     simplex's extreme points (convex hull of the samples when the caps are >= 1)."""
@@ -125,20 +140,8 @@ def _exact_distance(point, forecast, l, alpha):
     w, samples = forecast.weights[l], forecast.samples[l]
     if w.sum() == 0:
         return point_distance(point - forecast.centers[l], shape)
-    caps = w / alpha
-    n = len(w)
-    vertices = []
-    # Extreme points of {p : sum p = 1, 0 <= p <= caps}: fill caps greedily in every order of
-    # a random sample of orders (all orders for small n).
-    import itertools
-
-    for order in itertools.permutations(range(n)):
-        p, mass = np.zeros(n), 1.0
-        for k in order:
-            p[k] = min(caps[k], mass)
-            mass -= p[k]
-        vertices.append(p @ samples)
-    points = (shape.vertices()[:, None] + np.array(vertices)[None]).reshape(-1, 3)
+    vertices = _capped_hull_points(w, samples, alpha)
+    points = (shape.vertices()[:, None] + vertices[None]).reshape(-1, 3)
     hull = ConvexHull(points)
     K = Polytope(hull.equations[:, :3], -hull.equations[:, 3])
     return point_distance(point - forecast.centers[l], K)
@@ -440,21 +443,6 @@ def test_a_neighbour_is_far_exactly_when_its_bound_less_the_reach_stays_above_th
         4,
     )
     assert split.near == [1, 0]  # bounds 2.1 - 0.5 = 1.6 m and 2.0 - 0.3 = 1.7 m
-
-
-def _capped_hull_points(weights, samples, alpha):
-    """The extreme points of S_alpha = {sum p_n w_n : sum p = 1, 0 <= p <= pi / alpha}: the
-    caps filled greedily in every order of the atoms."""
-    import itertools
-
-    caps, points = weights / alpha, []
-    for order in itertools.permutations(range(len(weights))):
-        p, mass = np.zeros(len(weights)), 1.0
-        for k in order:
-            p[k] = min(caps[k], mass)
-            mass -= p[k]
-        points.append(p @ samples)
-    return np.array(points)
 
 
 @pytest.mark.parametrize("mode", [Mode.DRCVAR, Mode.DETERMINISTIC])
