@@ -19,6 +19,7 @@ bound in place and is counted (`Certificate.exact_failed`, `.exact_skipped`).
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -118,15 +119,17 @@ class InflatedForecasts:
     def support(self, normals: FloatArray) -> FloatArray:
         """h_K(n_jl) for unit normals (..., J, T, 3) -> (..., J, T) [m] (leading axes: several
         sets of normals at once)."""
-        local = np.einsum("...jtk,jkm->...jtm", normals, self.rotations)
-        h: FloatArray = np.einsum("...jtm,jm->...jt", np.abs(local), self.half)
+        # Batched matmuls rather than einsum: 2-7x faster at 16 neighbours and T = 20, where
+        # this runs for every candidate and every check.
+        local = normals @ self.rotations
+        h: FloatArray = (np.abs(local) @ self.half[:, :, None])[..., 0]
         if self.mode is Mode.DETERMINISTIC:
             return h
         if self.mode is Mode.CHANCE:
             spread = np.linalg.norm(np.einsum("jtkm,...jtm->...jtk", self.root, normals), axis=-1)
             chance: FloatArray = h + np.einsum("jtk,...jtk->...jt", self.mean, normals) + spread
             return chance
-        projections = np.einsum("jtnk,...jtk->...jtn", self.samples, normals)
+        projections = (self.samples @ normals[..., None])[..., 0]
         return h + tail_mean(projections, self.weights, self.alpha)
 
     def halfspace_offsets(self, normals: FloatArray) -> FloatArray:
@@ -146,18 +149,17 @@ class InflatedForecasts:
         Exact for K when the samples coincide, a close guess otherwise; any unit normal gives
         a valid (if conservative) half-space.
         """
-        shift = self._shift()
-        relative = points[None] - self.centers - shift
-        local = np.einsum("jtk,jkm->jtm", relative, self.rotations)
-        direction = box_normals(local, self.half[:, None, :])
-        unit: FloatArray = np.einsum("jtm,jkm->jtk", direction, self.rotations)
+        relative = points[None] - self.centers - self._shift
+        direction = box_normals(relative @ self.rotations, self.half[:, None, :])
+        unit: FloatArray = direction @ self.rotations.transpose(0, 2, 1)
         return unit
 
+    @functools.cached_property
     def _shift(self) -> FloatArray:
         """The weighted mean error per (j, l) [m], (J, T, 3) (zeros when deterministic)."""
         if self.mode is Mode.DETERMINISTIC:
             return np.zeros(self.centers.shape)
-        shift: FloatArray = np.einsum("jtn,jtnk->jtk", self.weights, self.samples)
+        shift: FloatArray = (self.weights[..., None, :] @ self.samples)[..., 0, :]
         return shift
 
     def _direction(self, point: FloatArray, j: int, l: int) -> FloatArray:
@@ -209,11 +211,12 @@ class Certificate:
     exact_failed: int = 0
     exact_skipped: int = 0
 
-    @property
+    # Cached: a candidate's checks ask for these several times (the slack is never changed).
+    @functools.cached_property
     def certified(self) -> bool:
-        return bool(np.all(self.slack >= -self.tolerance))
+        return bool((self.slack >= -self.tolerance).all())
 
-    @property
+    @functools.cached_property
     def min_slack(self) -> float:
         return float(self.slack.min()) if self.slack.size else float("inf")
 
@@ -236,11 +239,13 @@ def certify(
     """
     positions = np.asarray(positions, float)
     # The normals through the closest points, and the plan's own: both sets in one pass.
-    tries = np.stack([neighbours.directions(positions)] + ([] if normals is None else [normals]))
+    closest = neighbours.directions(positions)[None]
+    tries = closest if normals is None else np.concatenate([closest, normals[None]])
     slack = np.max(
         np.einsum("sjtk,tk->sjt", tries, positions) - neighbours.halfspace_offsets(tries), axis=0
     ).reshape(len(neighbours), len(positions))
-    close = np.argwhere((slack < -tolerance) & (slack >= -_EXACT_BAND))
+    near_miss = (slack < -tolerance) & (slack >= -_EXACT_BAND)
+    close = np.argwhere(near_miss) if near_miss.any() else np.zeros((0, 2), int)
     failed = skipped = 0
     for j, l in close:
         if time.perf_counter() >= deadline:

@@ -385,6 +385,13 @@ class HalfspaceController:
         self._qp_lb = self._x_lb[self._bounded].copy()
         if self._floor is not None:
             self._qp_lb[self._bounded == self._z] += _FLOOR_MARGIN_M
+        # The bounds `_bound_broken` checks, each widened by its tolerance.
+        lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
+        slack = _BOUND_TOL * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
+        self._checked_lb, self._checked_ub = lo - slack, hi + slack
+        # The stage weights over the horizon, as the condensed QP's cost takes them.
+        self._q_T, self._r_T = np.tile(self._q, T), np.tile(self._r, T)
+        self._R_T = np.diag(self._r_T)
         # The descent envelope: every applied state can still be stopped above the floor by the
         # braking law (height >= `stopping_height`), whichever branch comes next. The QP keeps
         # its linear bound z + tau v_z >= floor + margin, which implies it for every descent
@@ -458,10 +465,9 @@ class HalfspaceController:
     def track(self, x0: FloatArray, policy: Policy) -> Policy:
         """Roll a policy out from x0 through the model; the realised inputs and states."""
         K = policy.gains.transpose(0, 2, 1).reshape(len(policy.gains), -1)  # columns of each K_l
-        with np.errstate(over="ignore", invalid="ignore"):
-            states, inputs = self._track(x0, policy.inputs.T, policy.states[:-1].T, K.T)
-            states = np.vstack([x0, states.T])
-        return Policy(inputs.T, states, policy.gains)
+        # Compiled: a diverging rollout gives inf or NaN states, and no NumPy warning.
+        states, inputs = self._track(x0, policy.inputs.T, policy.states[:-1].T, K.T)
+        return Policy(inputs.T, np.concatenate([x0[None], states.T]), policy.gains)
 
     def brake_rollout(
         self, x0: FloatArray, velocity: FloatArray | None = None, gain: float | None = None
@@ -475,7 +481,7 @@ class HalfspaceController:
             x = states[-1]
             inputs.append(
                 self.dynamics.velocity_input(x, target, floor_z=self._floor, gain=gain)
-                if np.all(np.isfinite(x))
+                if np.isfinite(x).all()
                 else self._hover
             )
             with np.errstate(over="ignore", invalid="ignore"):
@@ -495,9 +501,10 @@ class HalfspaceController:
         a = min(self._age, T)
         end = c.states[T]
         rest = dyn.hover_state(end[dyn.position_index], dyn.yaw(end))
-        inputs = np.vstack([c.inputs[a:], np.tile(self._hover, (a, 1))])
-        states = np.vstack([c.states[a:T], np.tile(rest, (a + 1, 1))])
-        gains = np.concatenate([c.gains[a:], np.repeat(self._hold_gain(rest)[None], a, 0)])
+        inputs, states, gains = (np.empty_like(p) for p in (c.inputs, c.states, c.gains))
+        inputs[: T - a], inputs[T - a :] = c.inputs[a:], self._hover
+        states[: T - a], states[T - a :] = c.states[a:T], rest
+        gains[: T - a], gains[T - a :] = c.gains[a:], self._hold_gain(rest)
         return self.track(x0, Policy(inputs, states, gains))
 
     def _hold_gain(self, rest: FloatArray) -> FloatArray:
@@ -506,7 +513,7 @@ class HalfspaceController:
         only, and does not hold it)."""
         # Hover is the same everywhere but for the heading: one gain per 0.01 rad of it, taken
         # modulo a turn (the heading is not wrapped in the state), so at most 629 of them.
-        key = round(float(np.mod(self.dynamics.yaw(rest), 2 * np.pi)), 2)
+        key = round(float(self.dynamics.yaw(rest)) % (2 * np.pi), 2)
         if key not in self._hold:
             T = self.config.horizon
             at = self.dynamics.hover_state(np.zeros(3), key)
@@ -532,7 +539,7 @@ class HalfspaceController:
             self._age += 1
         has_plan = self._committed is not None
         reference = self._continued(x0) if has_plan else self.brake_rollout(x0)
-        if not np.all(np.isfinite(reference.states)):
+        if not np.isfinite(reference.states).all():
             reference, has_plan = self.brake_rollout(x0), False
         # The period is planned from the very vectors the record keeps (not from the objects):
         # arrays unpacked from them sum in the same order, so `replay` repeats it bit for bit.
@@ -807,7 +814,7 @@ class HalfspaceController:
         if committed is not None:
             kept = (reference, SolveStatus.FALLBACK_SHIFTED, "fallback:committed-last")
             last.append((*kept, continued, _KEEP))
-        inside = not law_checks.obstacles_clear and np.all(np.isfinite(law.states))
+        inside = not law_checks.obstacles_clear and np.isfinite(law.states).all()
         if inside and np.any(period.static):
             escape = self._escape_rollout(period, law_checks)
             escape_checks = self._checks(escape, period)
@@ -929,14 +936,14 @@ class HalfspaceController:
         self, reference: Policy, failures: Counter[str]
     ) -> tuple[_Linearisation, FloatArray] | tuple[None, None]:
         """Linearisation and LQR gains along the reference, or (None, None) if they diverge."""
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            lin = self._linearisation(reference)
-            if not all(np.all(np.isfinite(m)) for m in lin):
-                failures["linearisation"] += 1
-                return None, None
-            # A singular recursion shows as non-finite gains (the compiled solve does not raise).
-            gains = self._lqr(lin)
-        if not np.all(np.isfinite(gains)):
+        # Both compiled: a diverging reference or a singular recursion shows as non-finite
+        # numbers (the compiled solve does not raise), and no NumPy warning.
+        lin = self._linearisation(reference)
+        if not all(np.isfinite(m).all() for m in lin):
+            failures["linearisation"] += 1
+            return None, None
+        gains = self._lqr(lin)
+        if not np.isfinite(gains).all():
             failures["lqr"] += 1
             return None, None
         return lin, gains
@@ -948,7 +955,7 @@ class HalfspaceController:
         half-spaces, the floor and the state bounds."""
         pos, tol = self.dynamics.position_index, self.solver_config.feasibility_tol
         positions = policy.states[1:, pos]
-        if not np.all(np.isfinite(policy.states)):
+        if not np.isfinite(policy.states).all():
             period.failures["rollout"] += 1
             empty = Certificate(np.full((1, 1), -np.inf), 0, tol)
             return _Checks(empty, -np.inf, -np.inf, -np.inf, -np.inf, -np.inf, False, tol, tol)
@@ -999,20 +1006,18 @@ class HalfspaceController:
         x0, the floor and the envelope within 1 mm."""
         if self._floor is not None:
             # Anchored at the floor: a robot already below it (a disturbance) may only rise.
-            if np.any(states[1:, self._z] < min(self._floor - _FLOOR_TOL_M, x0[self._z])):
+            if (states[1:, self._z] < min(self._floor - _FLOOR_TOL_M, x0[self._z])).any():
                 return "floor"
             # A descent the braking law could no longer stop above the floor (a plan that
             # free-falls to pull up late) is refused, anchored the same way.
             descent_now = float(self._descent_slack(x0[None])[0])
-            if np.any(self._descent_slack(states[1:]) < min(-_FLOOR_TOL_M, descent_now)):
+            if (self._descent_slack(states[1:]) < min(-_FLOOR_TOL_M, descent_now)).any():
                 return "descent"
-        lo, hi = self._x_lb[self._bounded], self._x_ub[self._bounded]
-        slack = _BOUND_TOL * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
         xs, now = states[1:, self._bounded], x0[self._bounded]
-        broken = np.any(
-            (xs > np.maximum(hi + slack, now)) | (xs < np.minimum(lo - slack, now)), axis=0
-        )
-        if np.any(broken):
+        broken = (
+            (xs > np.maximum(self._checked_ub, now)) | (xs < np.minimum(self._checked_lb, now))
+        ).any(axis=0)
+        if broken.any():
             name: str = self.dynamics.state_names[self._bounded[int(np.argmax(broken))]]
             return name
         return None
@@ -1168,12 +1173,12 @@ class HalfspaceController:
         vel, pos = dyn.velocity_index, dyn.position_index
         # Cost 1/2 du^T H du + g^T du: the stage cost plus the terminal velocity penalty.
         flat = G.reshape(-1, T * nu)
-        qG = np.tile(self._q, T)[:, None] * flat
+        qG = self._q_T[:, None] * flat
         Gv = G[-1, vel]
         w_T = cfg.terminal_velocity_weight
-        r = np.tile(self._r, T)
+        r = self._r_T
         with np.errstate(over="ignore", invalid="ignore"):
-            H = 2.0 * (flat.T @ qG + np.diag(r) + w_T * Gv.T @ Gv)
+            H = 2.0 * (flat.T @ qG + self._R_T + w_T * Gv.T @ Gv)
             g = 2.0 * (
                 qG.T @ (ref_x[1:] - goal).ravel()
                 + r * (ref_u - self._hover).ravel()
@@ -1183,7 +1188,7 @@ class HalfspaceController:
             Gp = G[:, pos].reshape(-1, T * nu)
             H += 2.0 * cfg.position_weight * Gp.T @ Gp
             g += 2.0 * cfg.position_weight * Gp.T @ (ref_x[1:, pos] - pull).ravel()
-        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):
+        if not (np.isfinite(H).all() and np.isfinite(g).all()):
             period.failures["qp_data"] += 1
             return None
         # State bounds, relaxed to contain the reference (du = 0 always meets them).
@@ -1209,7 +1214,7 @@ class HalfspaceController:
                     np.full(T, np.inf),
                 )
             )
-        bound_rows = np.vstack([rows for rows, _, _ in parts])
+        bound_rows = np.concatenate([rows for rows, _, _ in parts])
         bound_lo = np.concatenate([low for _, low, _ in parts])
         bound_hi = np.concatenate([high for _, _, high in parts])
         Gz = G[:, pos]
@@ -1259,7 +1264,7 @@ class HalfspaceController:
                 need[j, t] for (_, need, *_), (j, t) in zip(families, picked, strict=True)
             ]
             highs = [bound_hi] + [np.full(j.size, np.inf) for j, _ in picked]
-            A, lba, uba = np.vstack(rows), np.concatenate(lows), np.concatenate(highs)
+            A, lba, uba = np.concatenate(rows), np.concatenate(lows), np.concatenate(highs)
             priority = np.concatenate(
                 [np.zeros(bound_rows.shape[0], int)]
                 + [
@@ -1278,12 +1283,12 @@ class HalfspaceController:
                 uba,
                 lbx,
                 ubx,
-                priority if np.any(priority) else None,
+                priority if priority.any() else None,
                 max(left, 1e-3) if np.isfinite(left) else None,
             )
             period.qp_seconds.append(time.perf_counter() - started)
             period.qp_iterations.append(self._qp.last_iterations)
-            if solution is None or not np.all(np.isfinite(solution)):
+            if solution is None or not np.isfinite(solution).all():
                 # By DAQP's reason ("qp:infeasible", "qp:iteration_limit", ...).
                 why = "not finite" if solution is not None else self._qp.last_failure
                 period.failures[f"qp:{why or 'failed'}"] += 1
@@ -1297,7 +1302,7 @@ class HalfspaceController:
                 if level > 0:
                     continue  # soft rows: a violation is the plan's choice, not a missing row
                 broken = ~masks[k] & (np.einsum("jtk,tk->jt", n, moved) < need - sc.feasibility_tol)
-                if np.any(broken):
+                if broken.any():
                     masks[k] = masks[k] | broken
                     added = True
             if not added:
@@ -1308,17 +1313,16 @@ class HalfspaceController:
         # The first round (round_ == 0) never breaks before setting du, and returns if its QP
         # fails: after the loop (_ROW_ROUNDS >= 1 rounds) du is set.
         assert du is not None
-        planned = np.vstack([x0, ref_x[1:] + G @ du])
+        planned = np.concatenate([x0[None], ref_x[1:] + G @ du])
         policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
         checks = self._checks(policy, period, normals)
-        moved = Gz @ du
-        held = any(
-            bool(np.any((np.einsum("jtk,tk->jt", n, moved) - need)[mask] < _BLOCKED_M))
+        held = any(  # `moved`: the last QP's, of this du
+            bool(((np.einsum("jtk,tk->jt", n, moved) - need)[mask] < _BLOCKED_M).any())
             for (n, need, *_), mask in zip(families, masks, strict=True)
         )
         blocked = held and self._stalled(x0, policy.states[-1], period.problem.goal)
         missed = checks.certificate.slack < -sc.feasibility_tol
-        cost = self._cost(policy, goal) if np.all(np.isfinite(policy.states)) else np.inf
+        cost = self._cost(policy, goal) if np.isfinite(policy.states).all() else np.inf
         at_rest = bool(
             np.all(np.abs(policy.states[-1, self._rest]) <= _REST_SLACK * self._rest_tol)
         )

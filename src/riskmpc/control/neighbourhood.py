@@ -76,7 +76,7 @@ def split_neighbours(
         spread = np.zeros(has.shape)  # K = O: the samples are not read
     elif mode is Mode.DRCVAR:
         samples = np.array([f.samples for f in forecasts])
-        norms = np.where(weights > 0, np.linalg.norm(samples, axis=-1), 0.0)
+        norms = np.where(weights > 0, np.sqrt((samples * samples).sum(axis=-1)), 0.0)
         spread = norms.max(axis=-1, initial=0.0)
     else:
         # Chance: h_E(n) <= |mu| + ||L||_2 for every unit n, so E lies in that ball

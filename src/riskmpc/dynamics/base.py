@@ -182,7 +182,7 @@ def _vector(arg: str, value: npt.ArrayLike, n: int) -> FloatArray:
     array = np.asarray(value, dtype=np.float64).reshape(-1)
     if array.shape != (n,):
         raise ValueError(f"{arg} must have {n} elements, got shape {np.shape(value)}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"{arg} must be finite, got {array}")
     return array
 

@@ -186,8 +186,13 @@ class NumpyFunction:
         self._buffer, self._eval = f.buffer()
         self._in = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
         self._out = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        self._in_shapes = [f.size_in(i) for i in range(f.n_in())]
-        self._out_shapes = [f.size_out(i) for i in range(f.n_out())]
+        # Column-major views of the buffers, made once: a call only copies into and out of them.
+        self._in_views = [
+            array.reshape(f.size_in(i), order="F") for i, array in enumerate(self._in)
+        ]
+        self._out_views = [
+            array.reshape(f.size_out(i), order="F") for i, array in enumerate(self._out)
+        ]
         # CasADi's stubs ask for a size that its binding refuses next to a memoryview.
         for i, array in enumerate(self._in):
             self._buffer.set_arg(i, memoryview(array))  # type: ignore[call-arg, arg-type]
@@ -197,16 +202,12 @@ class NumpyFunction:
     def __call__(self, *args: np.ndarray) -> tuple[FloatArray, ...]:
         if len(args) != len(self._in):
             raise ValueError(f"{self.function.name()}: expected {len(self._in)} arguments")
-        for buffer, shape, arg in zip(self._in, self._in_shapes, args, strict=True):
-            arg = np.asarray(arg, dtype=float)
-            if arg.ndim <= 1:
+        for buffer, view, arg in zip(self._in, self._in_views, args, strict=True):
+            if np.ndim(arg) <= 1:
                 buffer[:] = arg
             else:
-                buffer.reshape(shape, order="F")[...] = arg
+                view[...] = arg
         self._eval()
         if self._buffer.ret() != 0:
             raise RuntimeError(f"{self.function.name()}: evaluation failed")
-        return tuple(
-            out.reshape(shape, order="F").copy()
-            for out, shape in zip(self._out, self._out_shapes, strict=True)
-        )
+        return tuple(view.copy() for view in self._out_views)

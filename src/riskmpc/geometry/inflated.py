@@ -72,8 +72,8 @@ def capped_hull_support(values: Any, weights: Any, alpha: float) -> FloatArray:
     order = np.argsort(-rows, axis=-1, kind="stable") + n * np.arange(len(rows))[:, None]
     x, p = rows.ravel()[order], p.reshape(-1, n).ravel()[order]
     mass_before = np.cumsum(p, axis=-1) - p
-    tail = np.clip(alpha - mass_before, 0.0, p)
-    return cast(FloatArray, (np.sum(tail * x, axis=-1) / alpha).reshape(leading))
+    tail = np.minimum(np.maximum(alpha - mass_before, 0.0), p)  # np.clip, without its overhead
+    return cast(FloatArray, ((tail * x).sum(axis=-1) / alpha).reshape(leading))
 
 
 @dataclass(frozen=True)
@@ -104,11 +104,14 @@ class BoxFrame:
 def box_normals(local: FloatArray, half: FloatArray) -> FloatArray:
     """Outward unit normals of the boxes |q| <= half through the closest points of `local`
     (body coordinates, (..., 3)); inside a box, the nearest face's normal."""
-    excess = local - np.clip(local, -half, half)
-    norm = np.linalg.norm(excess, axis=-1, keepdims=True)
-    face = np.argmin(half - np.abs(local), axis=-1)
+    excess = local - np.minimum(np.maximum(local, -half), half)
+    norm = np.sqrt((excess * excess).sum(axis=-1, keepdims=True))
+    outside = norm > 0
+    if outside.all():  # the usual case: no point inside a box
+        return cast(FloatArray, excess / norm)
+    face = (half - np.abs(local)).argmin(axis=-1)
     inside = _AXES[face] * np.where(local >= 0, 1.0, -1.0)
-    return np.where(norm > 0, excess / np.where(norm > 0, norm, 1.0), inside)
+    return np.where(outside, excess / np.where(outside, norm, 1.0), inside)
 
 
 def box_frame(A: Any, b: Any) -> BoxFrame | None:

@@ -37,6 +37,7 @@ _ITER_LIMIT = 10_000  # DAQP's default
 _ITER_HEADROOM = 1.2
 _FIRST_ITER_S = 2e-5  # the cost of one iteration [s] until one is measured
 _ITER_MEMORY = 0.8  # weight of the earlier QPs in that cost, per QP
+_C_INT = np.dtype(c_int)  # DAQP's int arrays (the ctypes type, converted once)
 # DAQP's exit flags (daqp's constants.h) by the name a failure is counted under.
 FAILURE_NAMES = {
     -1: "infeasible",
@@ -68,7 +69,7 @@ class DaqpQP:
         """The iterations DAQP may take within `time_limit_s` [s] (None: its default)."""
         if time_limit_s is None:
             return _ITER_LIMIT
-        return int(np.clip(_ITER_HEADROOM * time_limit_s / self.iteration_s, 32, _ITER_LIMIT))
+        return int(min(max(_ITER_HEADROOM * time_limit_s / self.iteration_s, 32), _ITER_LIMIT))
 
     def solve(
         self,
@@ -112,10 +113,10 @@ class DaqpQP:
             A, lba, uba, levels = A[order], lba[order], uba[order], levels[order]
             # The end of every level, counting the variable bounds (hard, with level 0).
             ends = lbx.size + np.searchsorted(levels, np.unique([0, *levels]), side="right")
-            options["break_points"] = np.ascontiguousarray(ends, dtype=c_int)
+            options["break_points"] = np.ascontiguousarray(ends, dtype=_C_INT)
         upper = np.minimum(np.concatenate([ubx, uba]), _INF)
         lower = np.maximum(np.concatenate([lbx, lba]), -_INF)
-        sense = np.zeros(upper.size, dtype=c_int)
+        sense = np.zeros(upper.size, dtype=_C_INT)
         if top == 1:
             sense[lbx.size :][levels == 1] = _SOFT
         x, _, flag, info = daqp.solve(
