@@ -336,6 +336,31 @@ def test_certificate_agrees_with_the_exact_distance_on_random_plans(robust):
     assert safe > 40 and refused <= 0.1 * safe
 
 
+def test_certificate_with_the_plans_normals_and_their_offsets_stays_below_the_exact_distance():
+    """The QP's normals with their offsets handed in (as `_solve` does): the same slack as when
+    certify computes them, and never above the exact distance to K less the margin."""
+    rng = np.random.default_rng(16)
+    T, alpha, theta, d_min = 8, 0.2, 0.01, 0.3
+    for _ in range(20):
+        samples = rng.normal(scale=0.3, size=(T, 5, 3))
+        weights = rng.dirichlet(np.ones(5), size=T)
+        shape = box(rng.uniform(0.5, 2.0, 3), yaw=rng.uniform(-3, 3))
+        forecast = NeighbourForecast(rng.normal(size=(T, 3)), shape.A, shape.b, samples, weights)
+        inflated = InflatedForecasts.from_forecasts([forecast], theta, alpha, d_min, Mode.DRCVAR, T)
+        positions = rng.normal(scale=2.5, size=(T, 3))
+        normals = rng.normal(size=(1, T, 3))
+        normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+        offsets = inflated.halfspace_offsets(normals)
+        given = certify(positions, inflated, normals, 1e-7, normal_offsets=offsets)
+        np.testing.assert_array_equal(
+            given.slack, certify(positions, inflated, normals, 1e-7).slack
+        )
+        for l in range(T):
+            rel = positions[l] - forecast.centers[l]
+            exact = project_inflated(rel, shape, samples[l], weights[l] / alpha).distance
+            assert given.slack[0, l] <= exact - (d_min + theta / alpha) + 1e-7
+
+
 @pytest.mark.parametrize("mode", [Mode.DRCVAR, Mode.DETERMINISTIC])
 def test_certificate_is_the_exact_slack_near_the_margin_for_every_neighbour_and_step(mode):
     """Two rotated neighbours away from the origin, with other data at every step: a plan placed

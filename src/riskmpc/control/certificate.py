@@ -227,6 +227,7 @@ def certify(
     normals: FloatArray | None = None,
     tolerance: float = 1e-6,
     deadline: float = np.inf,
+    normal_offsets: FloatArray | None = None,
 ) -> Certificate:
     """Certify planned positions z_i(k+l|k), l = 1..T, (T, 3), against every neighbour.
 
@@ -236,14 +237,23 @@ def certify(
         normals: Half-space normals the plan was built with, (J, T, 3), or None.
         tolerance: Accepted negative slack [m].
         deadline: `time.perf_counter()` value after which no exact check starts.
+        normal_offsets: `neighbours.halfspace_offsets(normals)`, when the caller has it (the
+            plan's QP did): not computed again.
     """
     positions = np.asarray(positions, float)
     # The normals through the closest points, and the plan's own: both sets in one pass.
     closest = neighbours.directions(positions)[None]
-    tries = closest if normals is None else np.concatenate([closest, normals[None]])
-    slack = np.max(
-        np.einsum("sjtk,tk->sjt", tries, positions) - neighbours.halfspace_offsets(tries), axis=0
-    ).reshape(len(neighbours), len(positions))
+    if normals is None:
+        tries, offsets = closest, neighbours.halfspace_offsets(closest)
+    elif normal_offsets is None:
+        tries = np.concatenate([closest, normals[None]])
+        offsets = neighbours.halfspace_offsets(tries)
+    else:
+        tries = np.concatenate([closest, normals[None]])
+        offsets = np.concatenate([neighbours.halfspace_offsets(closest), normal_offsets[None]])
+    slack = np.max(np.einsum("sjtk,tk->sjt", tries, positions) - offsets, axis=0).reshape(
+        len(neighbours), len(positions)
+    )
     near_miss = (slack < -tolerance) & (slack >= -_EXACT_BAND)
     close = np.argwhere(near_miss) if near_miss.any() else np.zeros((0, 2), int)
     failed = skipped = 0

@@ -949,17 +949,21 @@ class HalfspaceController:
         return lin, gains
 
     def _checks(
-        self, policy: Policy, period: _Period, normals: FloatArray | None = None
+        self,
+        policy: Policy,
+        period: _Period,
+        normals: FloatArray | None = None,
+        offsets: FloatArray | None = None,
     ) -> _Checks:
         """Check an applied plan: the paper's constraint (near and far), the reciprocal
-        half-spaces, the floor and the state bounds."""
+        half-spaces, the floor and the state bounds (`offsets`: those of `normals`, if known)."""
         pos, tol = self.dynamics.position_index, self.solver_config.feasibility_tol
         positions = policy.states[1:, pos]
         if not np.isfinite(policy.states).all():
             period.failures["rollout"] += 1
             empty = Certificate(np.full((1, 1), -np.inf), 0, tol)
             return _Checks(empty, -np.inf, -np.inf, -np.inf, -np.inf, -np.inf, False, tol, tol)
-        certificate = certify(positions, period.inflated, normals, tol, period.deadline)
+        certificate = certify(positions, period.inflated, normals, tol, period.deadline, offsets)
         if certificate.exact_failed:
             period.failures["exact_unsolved"] += certificate.exact_failed
         if certificate.exact_skipped:
@@ -1228,10 +1232,11 @@ class HalfspaceController:
             # Not relaxed: a reference at its side's limit moves the tightening off it, so that
             # the rollout (checked to within the tightening) never eats into the neighbour's.
             families.append((period.reciprocal_normals, need, None, levels["reciprocal"]))
+        offsets = None
         if len(inflated):
             gap = np.einsum("jtk,tk->jt", normals, ref_x[1:, pos])
-            need = _relaxed(inflated.halfspace_offsets(normals) + sc.tightening_m - gap,
-                            sc.tightening_m)  # fmt: skip
+            offsets = inflated.halfspace_offsets(normals)
+            need = _relaxed(offsets + sc.tightening_m - gap, sc.tightening_m)
             if levels["robots"] == levels["obstacles"]:
                 families.append((normals, need, force, levels["robots"]))
             else:
@@ -1315,7 +1320,7 @@ class HalfspaceController:
         assert du is not None
         planned = np.concatenate([x0[None], ref_x[1:] + G @ du])
         policy = self.track(x0, Policy(ref_u + du.reshape(T, nu), planned, gains))
-        checks = self._checks(policy, period, normals)
+        checks = self._checks(policy, period, normals, offsets)
         held = any(  # `moved`: the last QP's, of this du
             bool(((np.einsum("jtk,tk->jt", n, moved) - need)[mask] < _BLOCKED_M).any())
             for (n, need, *_), mask in zip(families, masks, strict=True)
