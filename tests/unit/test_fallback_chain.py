@@ -486,16 +486,41 @@ def test_no_qp_starts_without_time_for_its_set_up_and_checks(clock):
     assert slow.calls > 0 and not r.budget_cut
 
 
+def test_a_stage_whose_cost_kept_every_qp_from_starting_starts_again_periods_later(clock):
+    """The estimate of a stage that did not run falls each period: a robot whose checks were
+    once measured at more than its whole budget (no QP starts) plans certified again a few
+    periods later, where an estimate that only a measurement can lower stranded it for good."""
+    dyn = DoubleIntegrator(dim=3, max_accel=3.0, max_speed=2.0)
+    c = HalfspaceController(dyn, MPCConfig(horizon=T, time_budget_s=0.2), SolverConfig())
+    x0, goal = dyn.hover_state([0, 0, 1.0]), dyn.hover_state([5, 0, 1.0])
+    c._after_qp.seconds = 0.5
+    problem = PeriodProblem(x0, goal, [_forecast([[2.5, 3.0, 1.0]])], THETA, ALPHA, DMIN)
+    results = [c.step(problem) for _ in range(20)]
+    assert results[0].qps == 0 and results[0].solver_status.endswith("(time budget)")
+    planned = [k for k, r in enumerate(results) if r.solver_status.startswith("certified:")]
+    assert planned and 1 < planned[0] < 20  # once 0.5 s * 0.8^k is below the time left
+    assert c._after_qp.seconds < 0.05  # measured again: the stage's real cost
+
+
 def test_a_stage_cost_takes_a_longer_duration_at_once_and_a_shorter_one_slowly():
-    from riskmpc.control.halfspace import _COST_MEMORY, _Cost
+    from riskmpc.control.halfspace import _COST_MEMORY, _FIRST_COST_S, _Cost
 
     cost = _Cost()
+    cost.idle()  # the first period: the first estimate
+    assert cost.seconds == _FIRST_COST_S
     cost.add(0.004)
     assert cost.seconds == 0.004
     cost.add(0.001)
     assert cost.seconds == pytest.approx(_COST_MEMORY * 0.004 + (1 - _COST_MEMORY) * 0.001)
     cost.add(0.01)
     assert cost.seconds == 0.01
+    cost.idle()  # it ran in the period before: kept
+    assert cost.seconds == 0.01
+    cost.idle()  # it did not: falls, to no less than the first estimate
+    assert cost.seconds == pytest.approx(_COST_MEMORY * 0.01)
+    for _ in range(50):
+        cost.idle()
+    assert cost.seconds == _FIRST_COST_S
 
 
 class _LimitSpyQP(DaqpQP):

@@ -165,13 +165,28 @@ RECIPROCAL_BASES = ("plans", "positions")
 
 class _Cost:
     """A stage's measured cost [s]: the upper envelope of its durations (`_COST_MEMORY`), so
-    that the time kept for it covers its recent worst case, not its average."""
+    that the time kept for it covers its recent worst case, not its average.
+
+    A stage that the estimate keeps from starting is never measured again, so `idle` lets the
+    estimate of one that did not run in a period fall by `_COST_MEMORY` (to no less than
+    `_FIRST_COST_S`): without it, a robot whose checks once took most of the budget in a
+    crowd started no QP in any of its 848 periods after, long after the crowd had gone (a
+    64-robot circle at 4b06e28). It may then start a QP that ends the period one stage late,
+    once, and is measured again."""
 
     def __init__(self) -> None:
         self.seconds = _FIRST_COST_S
+        self._ran = True  # measured since the last `idle` (before the first period: as if)
 
     def add(self, seconds: float) -> None:
         self.seconds = max(seconds, _COST_MEMORY * self.seconds + (1.0 - _COST_MEMORY) * seconds)
+        self._ran = True
+
+    def idle(self) -> None:
+        """A period starts: if the stage did not run in the last one, let its estimate fall."""
+        if not self._ran:
+            self.seconds = max(_FIRST_COST_S, _COST_MEMORY * self.seconds)
+        self._ran = False
 
 
 @dataclass(frozen=True)
@@ -666,6 +681,8 @@ class HalfspaceController:
             The result, and what to commit: a policy, None (the braking law) or `_KEEP`.
         """
         T, dyn = self.config.horizon, self.dynamics
+        for stage in (self._before_qp, self._after_qp):  # they decide whether a QP starts
+            stage.idle()
         problem = HalfspaceProblem.unpack(data, dyn.n_x, T)
         has_plan = bool(guess[0])
         reference = _unpack_policy(guess[1:], T, dyn.n_x, dyn.n_u)
