@@ -220,8 +220,10 @@ def timing() -> str:
 
 
 def performance_readme() -> str:
-    """README.md: the crossing's Table II grid, riskmpc against the paper stack in one run."""
-    cells = json.loads((DATA / "bench_vs_paper_stack.json").read_text())["grid"]["cells"]
+    """README.md: the crossing's Table II grid, riskmpc against the paper stack in one run (the
+    latest bench)."""
+    bench = DATA / "checks-4b06e28" / "bench_vs_paper_stack.json"
+    cells = json.loads(bench.read_text())["grid"]["cells"]
     rows = []
     for c in cells:
         ours = c["paths"]["riskmpc"]
@@ -691,6 +693,96 @@ def braking_soft_rows() -> str:
     return _rows(header, rows)
 
 
+FEWER_CALLS = DATA / "checks-4b06e28"
+FEWER_CALLS_COMMITS = {
+    "a8360aa": "a8360aa (before)",
+    "4b06e28": "4b06e28 (after)",
+    "393ce89": "393ce89 (after, with the stage costs' fall)",
+}
+
+
+def fewer_calls_timing() -> str:
+    """performance.md: a period before and after the fewer NumPy calls (checks-4b06e28): the
+    crossing's least time a period (scripts/period_time.py) and one agent against J neighbours
+    (`riskmpc bench --neighbours`), the commits alternating."""
+    old, new = "a8360aa", "4b06e28"  # the timing pairs
+
+    def pairs(folder: str) -> list[tuple[int, dict, dict]]:
+        found = sorted((FEWER_CALLS / folder).glob(f"{old}_*.json"))
+        return [
+            (
+                int(p.stem.rsplit("_", 1)[1]),
+                json.loads(p.read_text()),
+                json.loads((p.parent / p.name.replace(old, new)).read_text()),
+            )
+            for p in found
+        ]
+
+    rows = []
+    for i, before, after in pairs("period_time"):
+        a, b = before["least_median_ms"], after["least_median_ms"]
+        T, n_s = before["horizon"], before["n_samples"]
+        measure = f"crossing, T = {T}, N_s = {n_s}: least time a period, median"
+        rows.append([measure, str(i), number(a), number(b), f"{b / a:.2f}"])
+    for i, before, after in pairs("bench_neighbours"):
+        for ra, rb in zip(
+            before["neighbour_scaling"]["rows"], after["neighbour_scaling"]["rows"], strict=True
+        ):
+            n = ra["neighbours"]
+            measure = f"one agent against {n} neighbour{'s' * (n != 1)}, T = 20: median a period"
+            rows.append([measure, str(i), number(ra["median_ms"]), number(rb["median_ms"]),
+                         f"{rb['median_ms'] / ra['median_ms']:.2f}"])  # fmt: skip
+    header = ["measure", "invocation", f"{old} [ms]", f"{new} [ms]", "after / before"]
+    return _rows(header, rows)
+
+
+def fewer_calls_runs() -> str:
+    """performance.md: whole runs before and after the fewer NumPy calls, one at a time
+    (checks-4b06e28: runs-<budget>/<case>-<commit>/summary.json, and for runs kept without their
+    steps summaries-<budget>/<case>-<commit>.json)."""
+    rows = []
+    order = list(FEWER_CALLS_COMMITS)
+    for budget, label in (("10s", "10 s"), ("default", "80 ms (default)")):
+        found = {p.parent.name: p for p in (FEWER_CALLS / f"runs-{budget}").glob("*/summary.json")}
+        found |= {p.stem: p for p in (FEWER_CALLS / f"summaries-{budget}").glob("*.json")}
+        for name in sorted(
+            found, key=lambda n: (n.rsplit("-", 1)[0], order.index(n.rsplit("-", 1)[1]))
+        ):
+            case, commit = name.rsplit("-", 1)
+            s = json.loads(found[name].read_text())
+            rows.append(
+                [
+                    label,
+                    case,
+                    FEWER_CALLS_COMMITS[commit],
+                    s["exit_status"],
+                    "yes" if s["collision"] else "no",
+                    number(s["time_to_all_goals_s"]),
+                    number(s["min_point_to_shape_m"]),
+                    f"{100 * s['certified_share']:.1f}",
+                    number(s["solve_time"]["median_ms"]),
+                    number(s["solve_time"]["p99_ms"]),
+                    str(s["time_budget_cuts"]),
+                    number(s["wall_time_s"]),
+                ]
+            )
+    header = [
+        "budget",
+        "case",
+        "commit",
+        "outcome",
+        "collision",
+        "time to all goals [s]",
+        "closest [m]",
+        "certified [%]",
+        "solve median [ms]",
+        "p99 [ms]",
+        "budget cuts",
+        "wall [s]",
+    ]
+    return _rows(header, rows)
+
+
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "alpha-theta": ("docs/results.md", alpha_theta),
     "noise-distance": ("docs/results.md", noise_distance),
@@ -706,6 +798,8 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "budget": ("docs/results.md", budget),
     "lqr-seeds": ("docs/results.md", lqr_seeds),
     "braking-soft-rows": ("docs/performance.md", braking_soft_rows),
+    "fewer-calls-timing": ("docs/performance.md", fewer_calls_timing),
+    "fewer-calls-runs": ("docs/performance.md", fewer_calls_runs),
     "baselines": ("docs/results.md", baselines),
     "timing": ("docs/results.md", timing),
     "scaling-readme": ("README.md", scaling_readme),
