@@ -698,6 +698,7 @@ FEWER_CALLS_COMMITS = {
     "a8360aa": "a8360aa (before)",
     "4b06e28": "4b06e28 (after)",
     "393ce89": "393ce89 (after, with the stage costs' fall)",
+    "1acda6a": "1acda6a (the code of 393ce89)",
 }
 
 
