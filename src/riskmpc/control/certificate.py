@@ -119,8 +119,8 @@ class InflatedForecasts:
     def support(self, normals: FloatArray) -> FloatArray:
         """h_K(n_jl) for unit normals (..., J, T, 3) -> (..., J, T) [m] (leading axes: several
         sets of normals at once)."""
-        # Batched matmuls rather than einsum: 2-7x faster at 16 neighbours and T = 20, where
-        # this runs for every candidate and every check.
+        # Batched matmuls rather than einsum: several times faster at 16 neighbours and T = 20,
+        # where this runs for every candidate and every check (docs/performance.md).
         local = normals @ self.rotations
         h: FloatArray = (np.abs(local) @ self.half[:, :, None])[..., 0]
         if self.mode is Mode.DETERMINISTIC:
@@ -243,14 +243,11 @@ def certify(
     positions = np.asarray(positions, float)
     # The normals through the closest points, and the plan's own: both sets in one pass.
     closest = neighbours.directions(positions)[None]
-    if normals is None:
-        tries, offsets = closest, neighbours.halfspace_offsets(closest)
-    elif normal_offsets is None:
-        tries = np.concatenate([closest, normals[None]])
-        offsets = neighbours.halfspace_offsets(tries)
-    else:
-        tries = np.concatenate([closest, normals[None]])
+    tries = closest if normals is None else np.concatenate([closest, normals[None]])
+    if normals is not None and normal_offsets is not None:
         offsets = np.concatenate([neighbours.halfspace_offsets(closest), normal_offsets[None]])
+    else:
+        offsets = neighbours.halfspace_offsets(tries)
     slack = np.max(np.einsum("sjtk,tk->sjt", tries, positions) - offsets, axis=0).reshape(
         len(neighbours), len(positions)
     )
